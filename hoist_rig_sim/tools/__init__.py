@@ -1,0 +1,1 @@
+"""Command-line tools of the rig: offline runs, demonstration, comparison of recordings."""
