@@ -1,0 +1,61 @@
+"""Numerical core of hoist_rig_sim: the Galerkin model of the hoisting rope (no ROS)."""
+
+from hoist_rig_sim.model.errors import (
+    HoistRigSimError,
+    ModelDivergenceError,
+    ParameterError,
+    ParameterFileError,
+)
+from hoist_rig_sim.model.excitation import (
+    Excitation,
+    ExcitationSample,
+    NoExcitation,
+    SineExcitation,
+)
+from hoist_rig_sim.model.parameters import (
+    PARAMETER_NAMES,
+    CarParameters,
+    ModelOptions,
+    Nonlinearity,
+    RigParameters,
+    RopeParameters,
+    SensorPlacement,
+    TravelParameters,
+    load_parameter_file,
+)
+from hoist_rig_sim.model.profiles import (
+    ConstantLength,
+    MotionProfile,
+    MotionSample,
+    SCurveProfile,
+    TrapezoidalProfile,
+    paper_down,
+    paper_up,
+)
+
+__all__ = [
+    'PARAMETER_NAMES',
+    'CarParameters',
+    'ConstantLength',
+    'Excitation',
+    'ExcitationSample',
+    'HoistRigSimError',
+    'ModelDivergenceError',
+    'ModelOptions',
+    'MotionProfile',
+    'MotionSample',
+    'NoExcitation',
+    'Nonlinearity',
+    'ParameterError',
+    'ParameterFileError',
+    'RigParameters',
+    'RopeParameters',
+    'SCurveProfile',
+    'SensorPlacement',
+    'SineExcitation',
+    'TrapezoidalProfile',
+    'TravelParameters',
+    'load_parameter_file',
+    'paper_down',
+    'paper_up',
+]
