@@ -1,0 +1,495 @@
+"""Frequency converter, motor and traction sheave: motor speed setpoint in, rope motion out.
+
+Sign convention (CONTRACT.md): a positive motor speed lowers the car, the rope pays out and
+the rope length l grows. The chain is
+
+    setpoint -> ramp generator (acceleration / deceleration limits, optional jerk limit)
+             -> speed reference -> motor, first-order lag tau -> motor speed omega_m
+             -> gear ratio i, sheave radius R -> rope speed v = omega_m / i * R -> l = int v dt
+
+Within one step the ramp generator follows its time-optimal plan exactly (segments of constant
+jerk) and the first-order lag is solved in closed form for that piecewise-quadratic input, so
+l, v, a and the jerk at the ends of each step are exact for the model whatever dt is: the rope
+stepper gets kinematics with continuous v and a, and a jerk that only jumps.
+
+Limit switches sit at ``travel.min_length - limit_overtravel`` (car at the top: upper limit)
+and ``travel.max_length + limit_overtravel`` (car at the bottom: lower limit). Reaching one
+stops the drive at once (brake: speed, acceleration and jerk zero), latches a fault, and from
+then on only setpoints that move away from that limit are followed until ``reset_fault()``.
+
+Loss of reference: when the caller reports a command age above ``reference_timeout``, the
+drive ramps to a stop on its deceleration ramp and reports STOPPING_NO_REFERENCE until
+commands return. The age is measured by the caller on a steady (monotonic wall) clock, so the
+watchdog still fires when simulated time stalls, while the plant steps on simulated time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import enum
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.plant import _checks
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from hoist_rig_sim.model.parameters import RigParameters
+
+__all__ = ['Drive', 'DriveOutput', 'DriveParameters', 'DriveState']
+
+# Motor speed (rad/s) below which the drive counts as standing still.
+STANDSTILL_SPEED = 1e-3
+# A decaying motor speed below this (rad/s) with a settled zero reference is set to rest.
+_REST_SNAP_SPEED = 1e-9
+
+
+def _meta(unit: str, description: str) -> dict[str, str]:
+    return {'unit': unit, 'description': description}
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveParameters:
+    """Frequency converter, motor and traction sheave (ROS names ``drive.<field>``).
+
+    The defaults are a small geared induction-motor drive that reaches the paper's motion
+    (v_max 0.55 m/s, a_max 0.4 m/s^2) with headroom: sheave radius 0.05 m and gear 10 give
+    0.005 m of rope per motor radian, so 0.55 m/s is 110 rad/s (1050 rpm) at the motor.
+
+    Attributes:
+        gear_ratio: motor revolutions per sheave revolution i (1).
+        sheave_radius: traction sheave radius R (m).
+        max_motor_speed: largest accepted setpoint magnitude (rad/s); 150 rad/s is about the
+            rated speed of a 4-pole 50 Hz induction motor (1430 rpm), 0.75 m/s at the rope.
+        acceleration_limit: ramp limit while the speed magnitude grows (rad/s^2); 100 rad/s^2
+            is 0.5 m/s^2 at the rope.
+        deceleration_limit: ramp limit while the speed magnitude shrinks (rad/s^2).
+        jerk_limit: S-curve limit of the ramp's acceleration rate (rad/s^3), 0 disables it;
+            1000 rad/s^3 is 5 m/s^3 at the rope (S-rounding of 0.1 s at 100 rad/s^2), above
+            travel.max_jerk so that S-curve profiles pass unchanged.
+        motor_time_constant: first-order lag of motor speed behind the reference (s), 0 for
+            an ideal motor; 0.02 s is the speed response of a V/f or sensorless vector drive.
+        reference_timeout: command age after which the drive ramps to a stop (s).
+        limit_overtravel: distance of the limit switches beyond the travel limits (m), so that
+            a motion that ends exactly at a travel limit does not trip them.
+    """
+
+    gear_ratio: float = field(default=10.0, metadata=_meta('1', 'motor turns per sheave turn'))
+    sheave_radius: float = field(default=0.05, metadata=_meta('m', 'traction sheave radius'))
+    max_motor_speed: float = field(
+        default=150.0, metadata=_meta('rad/s', 'largest accepted motor speed setpoint')
+    )
+    acceleration_limit: float = field(
+        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| grows')
+    )
+    deceleration_limit: float = field(
+        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| shrinks')
+    )
+    jerk_limit: float = field(
+        default=1000.0, metadata=_meta('rad/s^3', 'S-curve limit of the ramp, 0 disables')
+    )
+    motor_time_constant: float = field(
+        default=0.02, metadata=_meta('s', 'first-order lag of the motor, 0 = ideal')
+    )
+    reference_timeout: float = field(
+        default=0.5, metadata=_meta('s', 'command age after which the drive ramps to a stop')
+    )
+    limit_overtravel: float = field(
+        default=0.05, metadata=_meta('m', 'limit switches beyond the travel limits')
+    )
+
+    def __post_init__(self) -> None:
+        for name in (
+            'gear_ratio',
+            'sheave_radius',
+            'max_motor_speed',
+            'acceleration_limit',
+            'deceleration_limit',
+            'reference_timeout',
+        ):
+            _checks.set_field(self, name, _checks.positive(f'drive.{name}', getattr(self, name)))
+        for name in ('jerk_limit', 'motor_time_constant', 'limit_overtravel'):
+            value = _checks.non_negative(f'drive.{name}', getattr(self, name))
+            _checks.set_field(self, name, value)
+
+    @property
+    def rope_per_motor_radian(self) -> float:
+        """Rope paid out per motor radian R / i (m/rad)."""
+        return self.sheave_radius / self.gear_ratio
+
+    def rope_speed(self, motor_speed: float) -> float:
+        """Rope speed (m/s) for a motor speed (rad/s)."""
+        return motor_speed * self.rope_per_motor_radian
+
+    def motor_speed(self, rope_speed: float) -> float:
+        """Motor speed (rad/s) for a rope speed (m/s)."""
+        return rope_speed / self.rope_per_motor_radian
+
+    def check_setpoint(self, setpoint: object) -> float:
+        """Return a valid motor speed setpoint (rad/s) as float, or raise.
+
+        The node calls this before the model sees a command, so that a refused command
+        never reaches the plant.
+
+        Raises:
+            ParameterError: named 'setpoint'; not a finite number or beyond max_motor_speed.
+        """
+        value = _checks.real('setpoint', setpoint)
+        if abs(value) > self.max_motor_speed:
+            raise ParameterError(
+                'setpoint',
+                f'setpoint must lie within +/- drive.max_motor_speed '
+                f'({self.max_motor_speed!r} rad/s), got {value!r}',
+            )
+        return value
+
+    def to_flat(self) -> dict[str, float | int | str | bool]:
+        """Return every parameter under its dotted ROS 2 name ``drive.<field>``."""
+        return _checks.flat_parameters(self, 'drive')
+
+    def with_overrides(self, mapping: Mapping[str, object]) -> DriveParameters:
+        """Return a copy with the ``drive.*`` names of mapping replaced; others are ignored."""
+        return DriveParameters(**(self.__dict__ | _checks.overrides(type(self), mapping, 'drive')))
+
+    @classmethod
+    def descriptions(cls) -> dict[str, str]:
+        """Return ``drive.<field>`` -> 'description (unit)'."""
+        return _checks.parameter_descriptions(cls, 'drive')
+
+
+class DriveState(enum.Enum):
+    """Status of the drive, as reported in diagnostics."""
+
+    READY = 'ready'
+    """At rest with a valid reference."""
+    RUNNING = 'running'
+    """Following the setpoint."""
+    STOPPING_NO_REFERENCE = 'stopping_no_reference'
+    """Warning: no command within reference_timeout; ramping to (or held at) a stop."""
+    FAULT_LIMIT_UPPER = 'fault_limit_upper'
+    """Latched: the upper limit switch (shortest rope, car at the top) was reached."""
+    FAULT_LIMIT_LOWER = 'fault_limit_lower'
+    """Latched: the lower limit switch (longest rope, car at the bottom) was reached."""
+
+    @property
+    def is_fault(self) -> bool:
+        """True for the latched limit-switch faults."""
+        return self in (DriveState.FAULT_LIMIT_UPPER, DriveState.FAULT_LIMIT_LOWER)
+
+
+class DriveOutput(NamedTuple):
+    """State of the drive at the end of a step (a tuple: cheap to build at 1 kHz).
+
+    Attributes:
+        length: rope length l (m).
+        speed: rope speed v = dl/dt (m/s), positive lowering.
+        acceleration: rope acceleration a = dv/dt (m/s^2).
+        jerk: da/dt (m/s^3).
+        motor_speed: motor shaft speed (rad/s).
+        motor_speed_reference: output of the converter's ramp generator (rad/s).
+        sheave_angle: traction sheave angle (rad), zero at the initial length, positive
+            paying out.
+        sheave_speed: sheave angular velocity (rad/s).
+        sheave_torque: torque of the car-side rope on the sheave (N m), positive in the
+            pay-out direction: (m_car + rho l) (g - a) R.
+        state: drive status.
+        setpoint_refused: the setpoint pointed into a latched limit and was replaced by zero.
+    """
+
+    length: float
+    speed: float
+    acceleration: float
+    jerk: float
+    motor_speed: float
+    motor_speed_reference: float
+    sheave_angle: float
+    sheave_speed: float
+    sheave_torque: float
+    state: DriveState
+    setpoint_refused: bool
+
+
+class Drive:
+    """The converter, motor and sheave, stepped with explicit state.
+
+    Example:
+        >>> drive = Drive(DriveParameters(), RigParameters())
+        >>> out = drive.step(1e-3, setpoint=50.0, command_age=0.0)
+    """
+
+    def __init__(
+        self,
+        params: DriveParameters,
+        rig: RigParameters,
+        *,
+        initial_length: float | None = None,
+    ) -> None:
+        """Set up the drive at rest.
+
+        Args:
+            params: drive parameters.
+            rig: rig parameters: travel limits, car mass, rope density and gravity.
+            initial_length: rope length at rest to start from (m); default
+                travel.min_length (the car at the top, where the paper's runs start).
+
+        Raises:
+            ParameterError: initial_length outside the limit switches.
+        """
+        self._params = params
+        self._rig = rig
+        travel = rig.travel
+        self._upper_switch = travel.min_length - params.limit_overtravel
+        self._lower_switch = travel.max_length + params.limit_overtravel
+        if self._upper_switch <= 0.0:
+            raise ParameterError(
+                'drive.limit_overtravel',
+                f'drive.limit_overtravel must be < travel.min_length ({travel.min_length!r} m), '
+                f'got {params.limit_overtravel!r}',
+            )
+        start = travel.min_length if initial_length is None else initial_length
+        self._initial_length = self._check_length(start)
+        # Hot-path constants.
+        self._rope_per_radian = params.rope_per_motor_radian
+        self._hanging_mass = rig.car.mass
+        self._rope_density = rig.rope.linear_density
+        self._gravity = rig.gravity
+        self.reset()
+
+    @property
+    def params(self) -> DriveParameters:
+        """Drive parameters."""
+        return self._params
+
+    @property
+    def state(self) -> DriveState:
+        """Current status."""
+        return self._output.state
+
+    @property
+    def output(self) -> DriveOutput:
+        """State at the end of the last step (at rest at the initial length before any)."""
+        return self._output
+
+    @property
+    def limit_switch_lengths(self) -> tuple[float, float]:
+        """Rope lengths (m) of the (upper, lower) limit switches."""
+        return self._upper_switch, self._lower_switch
+
+    def validate_setpoint(self, setpoint: object) -> float:
+        """Return setpoint (rad/s) as float if the drive accepts it, else raise ParameterError."""
+        return self._params.check_setpoint(setpoint)
+
+    def reset(self, *, length: float | None = None) -> None:
+        """Back to rest, faults cleared, at length (m) or at the initial length."""
+        if length is not None:
+            self._initial_length = self._check_length(length)
+        self._length = self._initial_length
+        self._reference = 0.0
+        self._reference_acceleration = 0.0
+        self._motor_speed = 0.0
+        self._fault: DriveState | None = None
+        self._output = self._make_output(0.0, 0.0, DriveState.READY, refused=False)
+
+    def reset_fault(self) -> None:
+        """Clear a latched limit-switch fault; the drive stays at rest where it is."""
+        self._fault = None
+        if self._output.state.is_fault:
+            self._output = self._output._replace(state=DriveState.READY, setpoint_refused=False)
+
+    def step(self, dt: float, *, setpoint: float, command_age: float = 0.0) -> DriveOutput:
+        """Advance the drive by dt.
+
+        Args:
+            dt: step (s), > 0.
+            setpoint: motor speed setpoint (rad/s), positive lowering; held over the step.
+            command_age: time since the last valid command (s) on the caller's steady clock;
+                math.inf if none was ever received.
+
+        Returns:
+            The drive at the end of the step.
+
+        Raises:
+            ParameterError: named 'dt', 'setpoint' or 'command_age' for an invalid input.
+        """
+        if not dt > 0.0 or not math.isfinite(dt):
+            raise ParameterError('dt', f'dt must be finite and > 0, got {dt!r}')
+        setpoint = self._params.check_setpoint(setpoint)
+        if not command_age >= 0.0:  # also refuses NaN
+            raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
+
+        target, refused = self._target(setpoint)
+        reference_lost = command_age > self._params.reference_timeout
+        if reference_lost:
+            target = 0.0
+        travelled_angle, jerk = self._advance(target, dt)
+        length = self._length + travelled_angle * self._rope_per_radian
+        tripped = self._limit_switch(length, travelled_angle)
+        if tripped is not None:
+            self._fault = tripped
+            upper = tripped is DriveState.FAULT_LIMIT_UPPER
+            length = self._upper_switch if upper else self._lower_switch
+            self._reference = self._reference_acceleration = self._motor_speed = 0.0
+            jerk = 0.0
+        self._length = length
+
+        if self._fault is not None:
+            state = self._fault
+        elif reference_lost:
+            state = DriveState.STOPPING_NO_REFERENCE
+        elif target != 0.0 or abs(self._motor_speed) > STANDSTILL_SPEED or self._reference:
+            state = DriveState.RUNNING
+        else:
+            state = DriveState.READY
+        self._output = self._make_output(self._motor_acceleration(), jerk, state, refused=refused)
+        return self._output
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _check_length(self, length: float) -> float:
+        value = _checks.real('initial_length', length)
+        if not self._upper_switch <= value <= self._lower_switch:
+            raise ParameterError(
+                'initial_length',
+                f'initial_length must lie between the limit switches '
+                f'[{self._upper_switch!r}, {self._lower_switch!r}] m, got {value!r}',
+            )
+        return value
+
+    def _target(self, setpoint: float) -> tuple[float, bool]:
+        """Setpoint the ramp generator aims at, and whether the setpoint was refused."""
+        if self._fault is DriveState.FAULT_LIMIT_LOWER and setpoint > 0.0:
+            return 0.0, True
+        if self._fault is DriveState.FAULT_LIMIT_UPPER and setpoint < 0.0:
+            return 0.0, True
+        return setpoint, False
+
+    def _limit_switch(self, length: float, travelled_angle: float) -> DriveState | None:
+        """The limit switch reached by moving to length, if any."""
+        if travelled_angle > 0.0 and length >= self._lower_switch:
+            return DriveState.FAULT_LIMIT_LOWER
+        if travelled_angle < 0.0 and length <= self._upper_switch:
+            return DriveState.FAULT_LIMIT_UPPER
+        return None
+
+    def _advance(self, target: float, dt: float) -> tuple[float, float]:
+        """Run ramp generator and motor over dt; return (motor angle travelled, motor jerk)."""
+        remaining = dt
+        angle = 0.0
+        segment_jerk = 0.0
+        for duration, acceleration, segment_jerk in self._plan(target):
+            h = min(duration, remaining)
+            angle += self._lag_segment(acceleration, segment_jerk, h)
+            remaining -= h
+            if remaining <= 0.0:
+                break
+        else:
+            # The plan is complete within the step: the reference holds the target.
+            self._reference = target
+            self._reference_acceleration = 0.0
+            segment_jerk = 0.0
+            if remaining > 0.0:
+                angle += self._lag_segment(0.0, 0.0, remaining)
+        if (
+            self._reference == 0.0
+            and self._reference_acceleration == 0.0
+            and abs(self._motor_speed) < _REST_SNAP_SPEED
+        ):
+            self._motor_speed = 0.0
+        tau = self._params.motor_time_constant
+        if tau == 0.0:
+            return angle, segment_jerk
+        return angle, (self._reference_acceleration - self._motor_acceleration()) / tau
+
+    def _motor_acceleration(self) -> float:
+        tau = self._params.motor_time_constant
+        if tau == 0.0:
+            return self._reference_acceleration
+        return (self._reference - self._motor_speed) / tau
+
+    def _plan(self, target: float) -> list[tuple[float, float, float]]:
+        """Time-optimal ramp from the current reference to target.
+
+        Returns:
+            Segments (duration s, acceleration at the segment's start rad/s^2, jerk rad/s^3)
+            whose end is the target with zero acceleration; empty when already there.
+        """
+        p = self._params
+        r0, a0 = self._reference, self._reference_acceleration
+        error = target - r0
+        if error == 0.0 and a0 == 0.0:
+            return []
+        speeding_up = r0 == 0.0 or (error > 0.0) == (r0 > 0.0)
+        limit = p.acceleration_limit if speeding_up else p.deceleration_limit
+        jerk = p.jerk_limit
+        if jerk == 0.0:
+            direction = 1.0 if error > 0.0 else -1.0
+            return [(abs(error) / limit, direction * limit, 0.0)]
+        # Velocity change if the acceleration were brought to zero now at full jerk.
+        stopping = a0 * abs(a0) / (2.0 * jerk)
+        if error == stopping:
+            return [(abs(a0) / jerk, a0, -math.copysign(jerk, a0))]
+        s = 1.0 if error > stopping else -1.0
+        a0s, errors = s * a0, s * error  # the frame where the motion goes up
+        peak = math.sqrt(max(jerk * errors + 0.5 * a0s * a0s, 0.0))
+        if peak <= limit:
+            rise = max((peak - a0s) / jerk, 0.0)
+            return [(rise, a0, s * jerk), (peak / jerk, s * peak, -s * jerk)]
+        rise_jerk = jerk if limit >= a0s else -jerk
+        rise = abs(limit - a0s) / jerk
+        rise_change = (limit * limit - a0s * a0s) / (2.0 * rise_jerk)
+        fall_change = limit * limit / (2.0 * jerk)
+        cruise = max((errors - rise_change - fall_change) / limit, 0.0)
+        return [
+            (rise, a0, s * rise_jerk),
+            (cruise, s * limit, 0.0),
+            (limit / jerk, s * limit, -s * jerk),
+        ]
+
+    def _lag_segment(self, acceleration: float, jerk: float, h: float) -> float:
+        """Advance reference and motor over h with reference r0 + a s + j s^2 / 2, exactly.
+
+        Returns:
+            The motor angle travelled (rad).
+        """
+        r0 = self._reference
+        w0 = self._motor_speed
+        b, c = acceleration, 0.5 * jerk
+        tau = self._params.motor_time_constant
+        self._reference = r0 + (b + c * h) * h
+        self._reference_acceleration = b + 2.0 * c * h
+        if tau == 0.0:
+            self._motor_speed = self._reference
+            return (r0 + (0.5 * b + c * h / 3.0) * h) * h
+        # Particular solution w_p = r - tau r' + tau^2 r'' plus the decaying homogeneous part.
+        wp0 = r0 - tau * b + 2.0 * c * tau * tau
+        wp1 = self._reference - tau * self._reference_acceleration + 2.0 * c * tau * tau
+        decay = math.exp(-h / tau)
+        offset = w0 - wp0
+        self._motor_speed = wp1 + offset * decay
+        particular_integral = (wp0 + (0.5 * (b - 2.0 * c * tau) + c * h / 3.0) * h) * h
+        return particular_integral - offset * tau * math.expm1(-h / tau)
+
+    def _make_output(
+        self, motor_acceleration: float, motor_jerk: float, state: DriveState, *, refused: bool
+    ) -> DriveOutput:
+        k = self._rope_per_radian
+        acceleration = motor_acceleration * k
+        tension = (self._hanging_mass + self._rope_density * self._length) * (
+            self._gravity - acceleration
+        )
+        gear = self._params.gear_ratio
+        return DriveOutput(
+            self._length,
+            self._motor_speed * k,
+            acceleration,
+            motor_jerk * k,
+            self._motor_speed,
+            self._reference,
+            (self._length - self._initial_length) / self._params.sheave_radius,
+            self._motor_speed / gear,
+            tension * self._params.sheave_radius,
+            state,
+            refused,
+        )

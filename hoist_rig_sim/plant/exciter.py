@@ -1,0 +1,275 @@
+"""The transverse shaker at the rope's top: commanded displacement in, e, e', e'' out.
+
+Dynamic mode: a second-order position-controlled shaker
+
+    x'' + 2 zeta w_n x' + w_n^2 x = w_n^2 u(t),
+
+integrated exactly over each step for an input u that is linear between the previous command
+and the current one (``input_hold='linear'``, the default, which keeps e'' continuous across
+steps) or held at the current command (``input_hold='zero'``). The discrete-time solution comes
+from one matrix exponential per distinct dt (cached), so the update is stable for any dt.
+e and e' are states; e'' = w_n^2 (u - e) - 2 zeta w_n e' is the model's own acceleration, so
+none of the three is differentiated from samples.
+
+Stroke limit: a hard stop. When the armature would pass +/- stroke_limit its position is
+clipped there and its velocity towards the stop zeroed (an inelastic stop), and while pressed
+against the stop its acceleration is zero. The same clipping applies in ideal mode.
+
+Ideal mode: e = u, with e' and e'' supplied by the caller (for the paper's comparisons the
+signal generator provides an analytic sine and its derivatives).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import TYPE_CHECKING, Literal, NamedTuple, get_args
+
+import numpy as np
+from scipy.linalg import expm
+
+from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.plant import _checks
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+__all__ = ['ExcitationState', 'Exciter', 'ExciterParameters', 'InputHold']
+
+InputHold = Literal['linear', 'zero']
+INPUT_HOLDS: tuple[str, ...] = get_args(InputHold)
+_CACHE_SIZE = 8
+
+
+def _meta(unit: str, description: str) -> dict[str, str]:
+    return {'unit': unit, 'description': description}
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExciterParameters:
+    """The shaker (ROS names ``exciter.<field>``).
+
+    The defaults are a small permanent-magnet shaker in a position loop: a closed-loop natural
+    frequency of 50 Hz with damping 0.7 follows the paper's 0.5 Hz excitation with a gain error
+    below 1e-7 and 0.8 degrees of lag, and stays above the rope's first natural frequencies at
+    the long end of the travel; a +/- 5 mm stroke is ten times the paper's 0.5 mm amplitude.
+
+    Attributes:
+        natural_frequency: undamped natural frequency f_n = w_n / (2 pi) (Hz).
+        damping_ratio: damping ratio zeta (1), >= 0.
+        stroke_limit: hard stop at +/- this displacement (m).
+        ideal: follow the command exactly (e = u) with caller-supplied derivatives.
+        input_hold: 'linear' (command interpolated from the previous one) or 'zero' (held).
+    """
+
+    natural_frequency: float = field(default=50.0, metadata=_meta('Hz', 'natural frequency'))
+    damping_ratio: float = field(default=0.7, metadata=_meta('1', 'damping ratio'))
+    stroke_limit: float = field(default=5e-3, metadata=_meta('m', 'hard stop at +/- stroke'))
+    ideal: bool = field(default=False, metadata=_meta('', 'ideal exciter: e = command'))
+    input_hold: InputHold = field(
+        default='linear', metadata=_meta('', "command between steps: 'linear' or 'zero'")
+    )
+
+    def __post_init__(self) -> None:
+        value = _checks.positive('exciter.natural_frequency', self.natural_frequency)
+        _checks.set_field(self, 'natural_frequency', value)
+        value = _checks.non_negative('exciter.damping_ratio', self.damping_ratio)
+        _checks.set_field(self, 'damping_ratio', value)
+        _checks.set_field(
+            self, 'stroke_limit', _checks.positive('exciter.stroke_limit', self.stroke_limit)
+        )
+        if not isinstance(self.ideal, bool):
+            raise ParameterError(
+                'exciter.ideal', f'exciter.ideal must be a bool, got {self.ideal!r}'
+            )
+        if self.input_hold not in INPUT_HOLDS:
+            raise ParameterError(
+                'exciter.input_hold',
+                f'exciter.input_hold must be one of {", ".join(INPUT_HOLDS)}, '
+                f'got {self.input_hold!r}',
+            )
+
+    @property
+    def angular_frequency(self) -> float:
+        """w_n = 2 pi f_n (rad/s)."""
+        return 2.0 * math.pi * self.natural_frequency
+
+    def to_flat(self) -> dict[str, float | int | str | bool]:
+        """Return every parameter under its dotted ROS 2 name ``exciter.<field>``."""
+        return _checks.flat_parameters(self, 'exciter')
+
+    def with_overrides(self, mapping: Mapping[str, object]) -> ExciterParameters:
+        """Return a copy with the ``exciter.*`` names of mapping replaced; others ignored."""
+        changes = _checks.overrides(type(self), mapping, 'exciter')
+        return ExciterParameters(**(self.__dict__ | changes))
+
+    @classmethod
+    def descriptions(cls) -> dict[str, str]:
+        """Return ``exciter.<field>`` -> 'description (unit)'."""
+        return _checks.parameter_descriptions(cls, 'exciter')
+
+
+class ExcitationState(NamedTuple):
+    """The excitation at the rope's top at one instant.
+
+    Attributes:
+        displacement: e (m).
+        velocity: e' (m/s).
+        acceleration: e'' (m/s^2).
+        at_stroke_limit: the armature is at a hard stop.
+    """
+
+    displacement: float
+    velocity: float
+    acceleration: float
+    at_stroke_limit: bool
+
+
+class Exciter:
+    """The shaker, stepped with explicit state."""
+
+    def __init__(self, params: ExciterParameters) -> None:
+        """Set up the shaker at rest at zero displacement.
+
+        Args:
+            params: exciter parameters.
+        """
+        self._params = params
+        self._wn2 = params.angular_frequency**2
+        self._two_zeta_wn = 2.0 * params.damping_ratio * params.angular_frequency
+        self._stroke = params.stroke_limit
+        self._linear_hold = params.input_hold == 'linear'
+        self._cache: dict[float, tuple[float, ...]] = {}
+        self.reset()
+
+    @property
+    def params(self) -> ExciterParameters:
+        """Exciter parameters."""
+        return self._params
+
+    @property
+    def state(self) -> ExcitationState:
+        """Excitation at the end of the last step (at rest before any)."""
+        return self._state
+
+    @property
+    def stroke_limit_hits(self) -> int:
+        """Number of steps that ended at a hard stop since the last reset."""
+        return self._limit_hits
+
+    def reset(self, *, displacement: float = 0.0) -> None:
+        """At rest at displacement (m), with the previous command equal to it."""
+        value = _checks.real('displacement', displacement)
+        if abs(value) > self._stroke:
+            raise ParameterError(
+                'displacement',
+                f'displacement must lie within +/- exciter.stroke_limit '
+                f'({self._stroke!r} m), got {value!r}',
+            )
+        self._position = value
+        self._velocity = 0.0
+        self._command = value
+        self._limit_hits = 0
+        self._state = ExcitationState(value, 0.0, 0.0, False)
+
+    def step(
+        self,
+        dt: float,
+        command: float,
+        *,
+        command_velocity: float | None = None,
+        command_acceleration: float | None = None,
+    ) -> ExcitationState:
+        """Advance the shaker by dt towards command.
+
+        Args:
+            dt: step (s), > 0.
+            command: commanded displacement u at the end of the step (m).
+            command_velocity: u' (m/s); required in ideal mode, ignored otherwise.
+            command_acceleration: u'' (m/s^2); required in ideal mode, ignored otherwise.
+
+        Returns:
+            e, e', e'' at the end of the step.
+
+        Raises:
+            ParameterError: named 'dt', 'command', 'command_velocity' or
+                'command_acceleration' for a missing or non-finite input.
+        """
+        if not dt > 0.0 or not math.isfinite(dt):
+            raise ParameterError('dt', f'dt must be finite and > 0, got {dt!r}')
+        if not math.isfinite(command):
+            raise ParameterError('command', f'command must be finite, got {command!r}')
+        if self._params.ideal:
+            velocity = _required('command_velocity', command_velocity)
+            acceleration = _required('command_acceleration', command_acceleration)
+            self._command = command
+            if abs(command) > self._stroke:
+                return self._finish(command, 0.0, 0.0)
+            return self._finish(command, velocity, acceleration)
+        start = self._command if self._linear_hold else command
+        p00, p01, p10, p11, gx, gv, sx, sv = self._coefficients(dt)
+        x0, v0 = self._position, self._velocity
+        slope_term = command - start
+        x = p00 * x0 + p01 * v0 + gx * start + sx * slope_term
+        v = p10 * x0 + p11 * v0 + gv * start + sv * slope_term
+        self._command = command
+        if abs(x) > self._stroke:
+            x = math.copysign(self._stroke, x)
+        acceleration = self._wn2 * (command - x) - self._two_zeta_wn * v
+        return self._finish(x, v, acceleration)
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _finish(self, x: float, v: float, acceleration: float) -> ExcitationState:
+        """Apply the hard stop, store and return the state."""
+        at_limit = abs(x) >= self._stroke
+        if at_limit:
+            # Inelastic stop: no motion into it, and the stop takes any force pressing on it.
+            x = math.copysign(self._stroke, x)
+            if v * x > 0.0:
+                v = 0.0
+            if v == 0.0 and acceleration * x > 0.0:
+                acceleration = 0.0
+            self._limit_hits += 1
+        self._position, self._velocity = x, v
+        self._state = ExcitationState(x, v, acceleration, at_limit)
+        return self._state
+
+    def _coefficients(self, dt: float) -> tuple[float, ...]:
+        """Exact discrete-time coefficients for dt, from the cache or one matrix exponential.
+
+        x(dt) = Phi x(0) + Gamma_0 u(0) + Gamma_1 (u(dt) - u(0)) / dt for u linear over dt,
+        from the exponential of the system augmented with u and u' as states.
+        """
+        cached = self._cache.get(dt)
+        if cached is not None:
+            return cached
+        augmented = np.zeros((4, 4))
+        augmented[0, 1] = 1.0
+        augmented[1, 0] = -self._wn2
+        augmented[1, 1] = -self._two_zeta_wn
+        augmented[1, 2] = self._wn2
+        augmented[2, 3] = 1.0
+        transition = expm(augmented * dt)
+        coefficients = (
+            float(transition[0, 0]),
+            float(transition[0, 1]),
+            float(transition[1, 0]),
+            float(transition[1, 1]),
+            float(transition[0, 2]),
+            float(transition[1, 2]),
+            float(transition[0, 3] / dt),
+            float(transition[1, 3] / dt),
+        )
+        if len(self._cache) >= _CACHE_SIZE:
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[dt] = coefficients
+        return coefficients
+
+
+def _required(name: str, value: float | None) -> float:
+    if value is None:
+        raise ParameterError(name, f'{name} is required in ideal mode (exciter.ideal)')
+    if not math.isfinite(value):
+        raise ParameterError(name, f'{name} must be finite, got {value!r}')
+    return float(value)
