@@ -12,6 +12,7 @@ from hoist_rig_sim.model.excitation import (
     NoExcitation,
     SineExcitation,
 )
+from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import (
     PARAMETER_NAMES,
     CarParameters,
@@ -32,8 +33,10 @@ from hoist_rig_sim.model.profiles import (
     paper_down,
     paper_up,
 )
+from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
 
 __all__ = [
+    'CSV_COLUMNS',
     'PARAMETER_NAMES',
     'CarParameters',
     'ConstantLength',
@@ -49,13 +52,18 @@ __all__ = [
     'ParameterError',
     'ParameterFileError',
     'RigParameters',
+    'RopeInputs',
+    'RopeModel',
     'RopeParameters',
+    'RopeState',
     'SCurveProfile',
     'SensorPlacement',
+    'SimulationResult',
     'SineExcitation',
     'TrapezoidalProfile',
     'TravelParameters',
     'load_parameter_file',
     'paper_down',
     'paper_up',
+    'simulate',
 ]

@@ -132,6 +132,11 @@ class _PiecewiseMotion:
         return self._start_length
 
     @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times where a segment starts or the motion ends (s): a(t) or its slope may jump."""
+        return (*(float(t) for t in self._starts), self._duration)
+
+    @property
     def end_length(self) -> float:
         """Rope length after the motion (m)."""
         return self._end_length

@@ -1,0 +1,315 @@
+"""Compiled kernels of the Galerkin rope model (numba, cached on disk).
+
+Private: `galerkin.RopeModel` validates its arguments and calls these. Every array is float64
+and C-contiguous; the model's constants travel in a few packed arrays:
+
+- ``mats`` (3, n, n): A[j, i] = int (1-z) phi_i' phi_j, Bq[j, i] = int (1-z)^2 phi_i' phi_j',
+  Kp[j, i] = int (1-z) phi_i' phi_j' over z in [0, 1];
+- ``vecs`` (2, n): i pi, b_j = int (1-z) phi_j; c_j = int phi_j is ``vecs[2]`` (3, n);
+- ``phi``, ``dphi`` (Nq, n): phi_i and phi_i' on the midpoint grid z_m = (m + 1/2) / Nq;
+- ``consts`` (5,): rho (kg/m), car mass (kg), g (m/s^2), EA (N), nonlinearity code.
+
+Inputs of a step are rows [l, v, a, e, e', e''] (m, m/s, m/s^2, m, m/s, m/s^2).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+NONLINEARITY_CODES = {'none': 0, 'paper': 1, 'kirchhoff': 2}
+_PAPER = 1
+_KIRCHHOFF = 2
+
+# RK4 is stable for purely imaginary eigenvalues up to |lambda h| = 2 sqrt(2).
+_SQRT2 = math.sqrt(2.0)
+
+
+@njit(cache=True)
+def rhs(
+    q: Array,
+    qd: Array,
+    length: float,
+    speed: float,
+    accel: float,
+    e: float,
+    e_dot: float,
+    e_ddot: float,
+    mats: Array,
+    vecs: Array,
+    phi: Array,
+    dphi: Array,
+    consts: Array,
+    grid: Array,
+    out: Array,
+) -> None:
+    """Generalised accelerations q'' (m/s^2) of Eq. 29 with the derived M, C, K, S, F.
+
+    rho q'' = F - C q' - K q - S(q): everything below is divided by rho.
+    """
+    n = q.shape[0]
+    rho = consts[0]
+    mass = consts[1]
+    g = consts[2]
+    ea = consts[3]
+    code = int(consts[4])
+    inv_l = 1.0 / length
+    c_gyro = 2.0 * speed * inv_l  # C = 2 rho (v/l) A
+    c_acc = accel * inv_l  # rho (a/l) A
+    c_conv = -speed * speed * inv_l * inv_l  # -rho (v/l)^2 Bq
+    c_grav = g * inv_l  # rho (g/l) Kp
+    c_car = mass * g * inv_l * inv_l / rho  # (m g / l^2) diag (i pi)^2
+    bracket = e_ddot - c_gyro * e_dot - c_acc * e - 2.0 * c_conv * e  # D^2 h / (1 - z)
+    a_mat = mats[0]
+    b_mat = mats[1]
+    k_mat = mats[2]
+    ipi = vecs[0]
+    b_vec = vecs[1]
+    c_vec = vecs[2]
+    for j in range(n):
+        s_a = 0.0
+        s_b = 0.0
+        s_k = 0.0
+        for i in range(n):
+            s_a += a_mat[j, i] * (c_gyro * qd[i] + c_acc * q[i])
+            s_b += b_mat[j, i] * q[i]
+            s_k += k_mat[j, i] * q[i]
+        stiffness = s_a + c_conv * s_b + c_grav * s_k + c_car * ipi[j] * ipi[j] * q[j]
+        out[j] = -bracket * b_vec[j] + c_grav * e * c_vec[j] - stiffness
+    if code == _PAPER:
+        # S_j = -(3 EA / 2 l^4) int Y_z^2 W_zz phi_j, exact on the midpoint grid (Nq > 2 n)
+        nq = phi.shape[0]
+        for m in range(nq):
+            y_z = -e
+            w_zz = 0.0
+            for i in range(n):
+                y_z += dphi[m, i] * q[i]
+                w_zz -= phi[m, i] * ipi[i] * ipi[i] * q[i]
+            grid[m] = y_z * y_z * w_zz
+        coef = 1.5 * ea * inv_l**4 / (rho * nq)
+        for m in range(nq):
+            f = coef * grid[m]
+            for j in range(n):
+                out[j] += f * phi[m, j]
+    elif code == _KIRCHHOFF:
+        # S_j = (EA / 2 l^4) (int Y_z^2 dz) (j pi)^2 q_j
+        integral = e * e
+        for i in range(n):
+            integral += ipi[i] * ipi[i] * q[i] * q[i]
+        coef = 0.5 * ea * inv_l**4 * integral / rho
+        for j in range(n):
+            out[j] -= coef * ipi[j] * ipi[j] * q[j]
+
+
+@njit(cache=True)
+def _hermite5(
+    p0: float, d0: float, s0: float, p1: float, d1: float, s1: float, dt: float, coeffs: Array
+) -> None:
+    """Coefficients of the quintic in tau = t/dt matching value, d/dt, d2/dt2 at both ends."""
+    c0 = p0
+    c1 = dt * d0
+    c2 = 0.5 * dt * dt * s0
+    big_p = p1 - c0 - c1 - c2
+    big_d = dt * d1 - c1 - 2.0 * c2
+    big_s = dt * dt * s1 - 2.0 * c2
+    coeffs[0] = c0
+    coeffs[1] = c1
+    coeffs[2] = c2
+    coeffs[3] = 10.0 * big_p - 4.0 * big_d + 0.5 * big_s
+    coeffs[4] = -15.0 * big_p + 7.0 * big_d - big_s
+    coeffs[5] = 6.0 * big_p - 3.0 * big_d + 0.5 * big_s
+
+
+@njit(cache=True)
+def _eval5(coeffs: Array, tau: float, dt: float) -> tuple[float, float, float]:
+    """Value, d/dt and d2/dt2 of the quintic at tau."""
+    c = coeffs
+    value = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+    slope = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
+    curve = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+    return value, slope / dt, curve / (dt * dt)
+
+
+@njit(cache=True)
+def substeps(
+    q: Array,
+    start: Array,
+    end: Array,
+    dt: float,
+    vecs: Array,
+    consts: Array,
+    stability: float,
+    accuracy: float,
+) -> int:
+    """Number of RK4 sub-steps for a step of dt (s) from the fastest wave speed.
+
+    The highest Galerkin mode has omega_n ~ n pi (c + |v|) / l with c^2 = T / rho, T the top
+    tension including the dynamic part of the nonlinearity (bounded from the state); the
+    sub-step h keeps omega_n h <= stability and omega_1 h <= accuracy.
+    """
+    n = q.shape[0]
+    rho = consts[0]
+    ea = consts[3]
+    code = int(consts[4])
+    length = min(start[0], end[0])
+    speed = max(abs(start[1]), abs(end[1]))
+    e_abs = max(abs(start[3]), abs(end[3]))
+    tension = (consts[1] + rho * max(start[0], end[0])) * consts[2]
+    if code == _PAPER:
+        slope_bound = e_abs
+        for i in range(n):
+            slope_bound += _SQRT2 * vecs[0, i] * abs(q[i])
+        slope_bound /= length
+        tension += 1.5 * ea * slope_bound * slope_bound
+    elif code == _KIRCHHOFF:
+        integral = e_abs * e_abs
+        for i in range(n):
+            integral += vecs[0, i] * vecs[0, i] * q[i] * q[i]
+        tension += 0.5 * ea * integral / (length * length)
+    wave_speed = math.sqrt(tension / rho)
+    omega_1 = math.pi * (wave_speed + speed) / length
+    h = min(stability / (n * omega_1), accuracy / omega_1)
+    count: int = math.ceil(dt / h - 1e-9)
+    return max(count, 1)
+
+
+@njit(cache=True)
+def advance(
+    q: Array,
+    qd: Array,
+    dt: float,
+    count: int,
+    start: Array,
+    end: Array,
+    mats: Array,
+    vecs: Array,
+    phi: Array,
+    dphi: Array,
+    consts: Array,
+    work: Array,
+    grid: Array,
+) -> None:
+    """Advance (q, q') in place over dt (s) with `count` RK4 sub-steps.
+
+    The inputs inside the step follow quintic Hermite interpolants of l(t) and e(t) through
+    (value, first, second derivative) at both ends, so v and a stay consistent with l.
+    """
+    n = q.shape[0]
+    cl = work[0, :6]
+    ce = work[1, :6]
+    _hermite5(start[0], start[1], start[2], end[0], end[1], end[2], dt, cl)
+    _hermite5(start[3], start[4], start[5], end[3], end[4], end[5], dt, ce)
+    k1 = work[2]
+    k2 = work[3]
+    k3 = work[4]
+    k4 = work[5]
+    q_stage = work[6]
+    qd1 = work[8]
+    qd2 = work[9]
+    qd3 = work[10]
+    h = dt / count
+    for k in range(count):
+        tau0 = k / count
+        tau_mid = (k + 0.5) / count
+        tau1 = (k + 1.0) / count
+        l0, v0, a0 = _eval5(cl, tau0, dt)
+        e0, ed0, edd0 = _eval5(ce, tau0, dt)
+        lm, vm, am = _eval5(cl, tau_mid, dt)
+        em, edm, eddm = _eval5(ce, tau_mid, dt)
+        l1, v1, a1 = _eval5(cl, tau1, dt)
+        e1, ed1, edd1 = _eval5(ce, tau1, dt)
+        rhs(q, qd, l0, v0, a0, e0, ed0, edd0, mats, vecs, phi, dphi, consts, grid, k1)
+        for i in range(n):
+            q_stage[i] = q[i] + 0.5 * h * qd[i]
+            qd1[i] = qd[i] + 0.5 * h * k1[i]
+        rhs(q_stage, qd1, lm, vm, am, em, edm, eddm, mats, vecs, phi, dphi, consts, grid, k2)
+        for i in range(n):
+            q_stage[i] = q[i] + 0.5 * h * qd1[i]
+            qd2[i] = qd[i] + 0.5 * h * k2[i]
+        rhs(q_stage, qd2, lm, vm, am, em, edm, eddm, mats, vecs, phi, dphi, consts, grid, k3)
+        for i in range(n):
+            q_stage[i] = q[i] + h * qd2[i]
+            qd3[i] = qd[i] + h * k3[i]
+        rhs(q_stage, qd3, l1, v1, a1, e1, ed1, edd1, mats, vecs, phi, dphi, consts, grid, k4)
+        for i in range(n):
+            q[i] += h / 6.0 * (qd[i] + 2.0 * qd1[i] + 2.0 * qd2[i] + qd3[i])
+            qd[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def diverged(q: Array, qd: Array, length: float, e: float, vecs: Array) -> bool:
+    """True if the state is not finite or its mean-square slope exceeds 1 (runaway energy).
+
+    (1/l) int_0^l y_x^2 dx = (sum (i pi q_i)^2 + e^2) / l^2; a mean-square slope of 1 is far
+    outside the small-slope string of Eq. 9-10, and a numerical blow-up passes it in a few steps.
+    """
+    total = e * e
+    for i in range(q.shape[0]):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return True
+        total += vecs[0, i] * vecs[0, i] * q[i] * q[i]
+    return not total / (length * length) < 1.0
+
+
+@njit(cache=True)
+def run(
+    q: Array,
+    qd: Array,
+    dt: float,
+    inputs: Array,
+    mats: Array,
+    vecs: Array,
+    phi: Array,
+    dphi: Array,
+    consts: Array,
+    stability: float,
+    accuracy: float,
+    min_count: int,
+    q_out: Array,
+    qd_out: Array,
+    qdd_out: Array,
+) -> int:
+    """Fixed-step run over the rows of inputs, spaced dt (s); fills q, q', q'' at every row.
+
+    Each step takes max(substeps(...), min_count) RK4 sub-steps. Returns -1 on success, or the
+    index of the first row whose state diverged (rows before it are valid). q and qd are the
+    initial state and are overwritten.
+    """
+    n = q.shape[0]
+    work = np.empty((11, max(n, 6)))
+    grid = np.empty(phi.shape[0])
+    rows = inputs.shape[0]
+    for k in range(rows):
+        row = inputs[k]
+        if diverged(q, qd, row[0], row[3], vecs):
+            return k
+        for i in range(n):
+            q_out[k, i] = q[i]
+            qd_out[k, i] = qd[i]
+        rhs(
+            q,
+            qd,
+            row[0],
+            row[1],
+            row[2],
+            row[3],
+            row[4],
+            row[5],
+            mats,
+            vecs,
+            phi,
+            dphi,
+            consts,
+            grid,
+            qdd_out[k],
+        )
+        if k + 1 < rows:
+            nxt = inputs[k + 1]
+            count = max(substeps(q, row, nxt, dt, vecs, consts, stability, accuracy), min_count)
+            advance(q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, work, grid)
+    return -1

@@ -1,0 +1,262 @@
+"""Offline runs of the rope model: prescribed motion and excitation, sampled at a fixed rate.
+
+Two methods integrate the same right-hand side:
+
+- 'fixed': the real-time stepper (`RopeModel.step`, RK4 with automatic sub-steps), run for all
+  samples in one compiled loop; the arithmetic is that of calling `step` sample after sample.
+- 'reference': scipy's DOP853 at rtol 1e-10, fed with the exact profile and excitation at every
+  stage, and restarted at the profile's breakpoints (the jumps of the acceleration).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+import itertools
+import math
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from hoist_rig_sim.model import _kernels
+from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
+from hoist_rig_sim.model.excitation import Excitation
+from hoist_rig_sim.model.galerkin import RopeModel
+from hoist_rig_sim.model.parameters import RigParameters, _require_positive, _require_real
+from hoist_rig_sim.model.profiles import MotionProfile
+
+__all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate']
+
+FloatArray = NDArray[np.float64]
+
+CSV_COLUMNS = ('t', 'l', 'v', 'a', 'e', 'y_sensor', 'accel_sensor', 'energy')
+
+REFERENCE_RTOL = 1e-10
+REFERENCE_ATOL = 1e-14
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A run sampled at a fixed rate; every array has one entry (row) per sample.
+
+    Attributes:
+        t: time (s).
+        l: rope length (m).
+        v: speed dl/dt (m/s), positive lowering.
+        a: acceleration (m/s^2).
+        e: top excitation (m).
+        y_sensor: transverse displacement at the sensor point (m).
+        accel_sensor: transverse material acceleration at the sensor point (m/s^2).
+        energy: transverse vibration energy of Eq. 17 (J).
+        q: generalised coordinates (N x n) (m).
+        q_dot: their rates (N x n) (m/s).
+        tension: dynamic tension change at the top (N), see `RopeModel.top_tension_change`.
+        method: 'fixed' or 'reference'.
+    """
+
+    t: FloatArray
+    l: FloatArray  # noqa: E741 (the CONTRACT's column name)
+    v: FloatArray
+    a: FloatArray
+    e: FloatArray
+    y_sensor: FloatArray
+    accel_sensor: FloatArray
+    energy: FloatArray
+    q: FloatArray
+    q_dot: FloatArray
+    tension: FloatArray
+    method: str
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the CONTRACT's columns t,l,v,a,e,y_sensor,accel_sensor,energy (SI) to path."""
+        columns = [getattr(self, name) for name in CSV_COLUMNS]
+        with Path(path).open('w', newline='', encoding='utf-8') as stream:
+            writer = csv.writer(stream)
+            writer.writerow(CSV_COLUMNS)
+            for row in zip(*columns, strict=True):
+                writer.writerow([f'{value:.12g}' for value in row])
+
+
+def simulate(
+    params: RigParameters,
+    profile: MotionProfile,
+    excitation: Excitation,
+    *,
+    duration: float,
+    rate: float,
+    initial_amplitude: float = 0.0,
+    method: Literal['fixed', 'reference'] = 'fixed',
+    max_step: float | None = None,
+) -> SimulationResult:
+    """Run the rope model from t = 0 to duration, sampled at rate.
+
+    Args:
+        params: rig parameters.
+        profile: prescribed motion l(t); its lengths must stay within the travel limits.
+        excitation: top displacement e(t).
+        duration: end time T (s), > 0; samples at t = k / rate, k = 0 .. round(T rate).
+        rate: sample rate R (Hz), > 0; the step of the 'fixed' method is 1 / R.
+        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
+        method: 'fixed' (the real-time stepper) or 'reference' (DOP853, rtol 1e-10).
+        max_step: upper bound of the sub-step ('fixed') or of the solver step ('reference') (s).
+
+    Returns:
+        The sampled run.
+
+    Raises:
+        ParameterError: a bad argument or a profile leaving the travel limits.
+        ModelDivergenceError: the integration diverged; the message gives the time.
+    """
+    duration = _require_positive('duration', duration)
+    rate = _require_positive('rate', rate)
+    amplitude = _require_real('initial_amplitude', initial_amplitude)
+    if method not in ('fixed', 'reference'):
+        raise ParameterError('method', f"method must be 'fixed' or 'reference', got {method!r}")
+    if max_step is not None:
+        max_step = _require_positive('max_step', max_step)
+    count = round(duration * rate) + 1
+    t = np.arange(count) / rate
+    rows = _input_rows(profile, excitation, t)
+    _check_travel(params, rows[:, 0])
+    model = RopeModel(params, max_substep=max_step if method == 'fixed' else None)
+    state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
+    if method == 'fixed':
+        q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
+    else:
+        q, qd, qdd = _run_reference(
+            model, state.q, state.q_dot, profile, excitation, t, rows, max_step
+        )
+    outputs = model._outputs_many(q, qd, qdd, rows)
+    return SimulationResult(
+        t=t,
+        l=rows[:, 0].copy(),
+        v=rows[:, 1].copy(),
+        a=rows[:, 2].copy(),
+        e=rows[:, 3].copy(),
+        y_sensor=outputs['y_sensor'],
+        accel_sensor=outputs['accel_sensor'],
+        energy=outputs['energy'],
+        q=q,
+        q_dot=qd,
+        tension=outputs['tension'],
+        method=method,
+    )
+
+
+def _input_rows(profile: MotionProfile, excitation: Excitation, t: FloatArray) -> FloatArray:
+    length, speed, accel, _ = profile.sample_many(t)
+    e, e_dot, e_ddot = excitation.sample_many(t)
+    rows = np.ascontiguousarray(np.column_stack([length, speed, accel, e, e_dot, e_ddot]))
+    if not np.all(np.isfinite(rows)):
+        raise ParameterError('profile', 'the profile or the excitation gave non-finite values')
+    return rows
+
+
+def _check_travel(params: RigParameters, length: FloatArray) -> None:
+    travel = params.travel
+    tolerance = 1e-9 * travel.max_length
+    if (
+        length.min() < travel.min_length - tolerance
+        or length.max() > travel.max_length + tolerance
+    ):
+        raise ParameterError(
+            'profile.length',
+            f'the profile reaches lengths [{length.min()}, {length.max()}] m outside the travel '
+            f'limits [{travel.min_length}, {travel.max_length}] m',
+        )
+
+
+def _run_fixed(
+    model: RopeModel, q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    count, n = rows.shape[0], model.modes
+    q_out = np.empty((count, n))
+    qd_out = np.empty((count, n))
+    qdd_out = np.empty((count, n))
+    min_count = 1 if model._max_substep is None else math.ceil(dt / model._max_substep - 1e-9)
+    status = _kernels.run(
+        np.array(q0), np.array(qd0), dt, rows, model._mats, model._vecs, model._phi,
+        model._dphi, model._consts, model._stability, model._accuracy, min_count,
+        q_out, qd_out, qdd_out,
+    )  # fmt: skip
+    if status >= 0:
+        raise ModelDivergenceError(
+            f'rope model diverged before t = {t[status]:.6g} s (length {rows[status, 0]:.6g} m): '
+            'non-finite state or runaway energy'
+        )
+    return q_out, qd_out, qdd_out
+
+
+def _run_reference(
+    model: RopeModel,
+    q0: FloatArray,
+    qd0: FloatArray,
+    profile: MotionProfile,
+    excitation: Excitation,
+    t: FloatArray,
+    rows: FloatArray,
+    max_step: float | None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    n = model.modes
+    breaks = [float(b) for b in getattr(profile, 'breakpoints', ()) if 0.0 < b < t[-1]]
+    edges = [0.0, *sorted(set(breaks)), float(t[-1])]
+    y = np.concatenate([q0, qd0])
+    states = np.empty((t.size, 2 * n))
+    states[0] = y
+    for left, right in itertools.pairwise(edges):
+        inside = np.flatnonzero((t > left) & (t <= right))
+        y, samples = _integrate_piece(
+            model, profile, excitation, y, left, right, t[inside], max_step
+        )
+        states[inside] = samples
+    q = np.ascontiguousarray(states[:, :n])
+    qd = np.ascontiguousarray(states[:, n:])
+    qdd = np.array([model._accelerations(q[k], qd[k], rows[k]) for k in range(t.size)])
+    return q, qd, qdd
+
+
+def _integrate_piece(
+    model: RopeModel,
+    profile: MotionProfile,
+    excitation: Excitation,
+    y0: FloatArray,
+    left: float,
+    right: float,
+    t_inside: FloatArray,
+    max_step: float | None,
+) -> tuple[FloatArray, FloatArray]:
+    """Integrate one smooth piece [left, right]: the state at right and at the times t_inside."""
+    n = model.modes
+    # the motion inside the piece: at its right edge take the left-sided limit of a(t)
+    inner_right = right - 1e-12 * max(1.0, abs(right))
+
+    def fun(time: float, y: FloatArray) -> FloatArray:
+        motion = profile.sample(min(time, inner_right))
+        exc = excitation.sample(time)
+        row = np.array(
+            [motion.length, motion.speed, motion.acceleration,
+             exc.displacement, exc.velocity, exc.acceleration]
+        )  # fmt: skip
+        return np.concatenate([y[n:], model._accelerations(y[:n], y[n:], row)])
+
+    t_eval = np.unique(np.append(t_inside, right))
+    solution = solve_ivp(
+        fun,
+        (left, right),
+        y0,
+        method='DOP853',
+        t_eval=t_eval,
+        rtol=REFERENCE_RTOL,
+        atol=REFERENCE_ATOL,
+        max_step=np.inf if max_step is None else max_step,
+    )
+    if solution.status != 0 or not np.all(np.isfinite(solution.y)):
+        raise ModelDivergenceError(
+            f'reference integration failed between t = {left:.6g} and {right:.6g} s: '
+            f'{solution.message}'
+        )
+    samples = solution.y.T[np.searchsorted(t_eval, t_inside)]
+    return solution.y[:, -1].copy(), samples
