@@ -44,6 +44,7 @@ __all__ = ['Drive', 'DriveOutput', 'DriveParameters', 'DriveState']
 STANDSTILL_SPEED = 1e-3
 # A decaying motor speed below this (rad/s) with a settled zero reference is set to rest.
 _REST_SNAP_SPEED = 1e-9
+_STEP_END_TOLERANCE = 1.0 + 1e-9
 
 
 def _meta(unit: str, description: str) -> dict[str, str]:
@@ -379,10 +380,11 @@ class Drive:
         angle = 0.0
         segment_jerk = 0.0
         for duration, acceleration, segment_jerk in self._plan(target):
-            h = min(duration, remaining)
+            # A segment ending within rounding of the step's end completes in this step.
+            h = duration if duration <= remaining * _STEP_END_TOLERANCE else remaining
             angle += self._lag_segment(acceleration, segment_jerk, h)
             remaining -= h
-            if remaining <= 0.0:
+            if h < duration:
                 break
         else:
             # The plan is complete within the step: the reference holds the target.

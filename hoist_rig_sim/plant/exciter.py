@@ -11,9 +11,11 @@ from one matrix exponential per distinct dt (cached), so the update is stable fo
 e and e' are states; e'' = w_n^2 (u - e) - 2 zeta w_n e' is the model's own acceleration, so
 none of the three is differentiated from samples.
 
-Stroke limit: a hard stop. When the armature would pass +/- stroke_limit its position is
-clipped there and its velocity towards the stop zeroed (an inelastic stop), and while pressed
-against the stop its acceleration is zero. The same clipping applies in ideal mode.
+Stroke limit: a hard stop, chosen over a saturated input because a shaker's armature does hit
+its end stops. When the armature reaches +/- stroke_limit within a step it ends the step at
+rest at the stop (an inelastic stop, resolved at the step's end); while the force presses it
+against the stop its acceleration is zero, and it leaves as soon as the force turns inwards.
+In ideal mode a command beyond the stroke gives e = +/- stroke_limit, e' = e'' = 0.
 
 Ideal mode: e = u, with e' and e'' supplied by the caller (for the paper's comparisons the
 signal generator provides an analytic sine and its derivatives).
@@ -214,7 +216,8 @@ class Exciter:
         v = p10 * x0 + p11 * v0 + gv * start + sv * slope_term
         self._command = command
         if abs(x) > self._stroke:
-            x = math.copysign(self._stroke, x)
+            # It reached the stop within the step: an inelastic stop leaves it at rest there.
+            x, v = math.copysign(self._stroke, x), 0.0
         acceleration = self._wn2 * (command - x) - self._two_zeta_wn * v
         return self._finish(x, v, acceleration)
 
