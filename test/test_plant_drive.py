@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -47,7 +49,9 @@ def test_motor_step_response_reaches_63_percent_at_one_time_constant():
     speed = np.array([out.motor_speed for out in outputs])
     t = dt * np.arange(1, len(outputs) + 1)
     # The reference takes 1e-4 s to ramp up; the response is shifted by half of that.
-    assert np.interp(tau + 0.5e-4, t, speed) / 100.0 == pytest.approx(1.0 - math.exp(-1.0), abs=1e-4)
+    assert np.interp(tau + 0.5e-4, t, speed) / 100.0 == pytest.approx(
+        1.0 - math.exp(-1.0), abs=1e-4
+    )
     assert np.interp(2 * tau + 0.5e-4, t, speed) / 100.0 == pytest.approx(
         1.0 - math.exp(-2.0), abs=1e-4
     )
@@ -266,7 +270,12 @@ def test_reset_returns_to_rest_with_faults_cleared():
     drive.reset(length=3.0)
     out = drive.output
     assert isinstance(out, DriveOutput)
-    assert (out.length, out.speed, out.sheave_angle, out.state) == (3.0, 0.0, 0.0, DriveState.READY)
+    assert (out.length, out.speed, out.sheave_angle, out.state) == (
+        3.0,
+        0.0,
+        0.0,
+        DriveState.READY,
+    )
     with pytest.raises(ParameterError) as caught:
         drive.reset(length=10.0)
     assert caught.value.name == 'initial_length'
@@ -309,3 +318,13 @@ def test_parameters_round_trip_through_flat_names():
     with pytest.raises(ParameterError) as caught:
         params.with_overrides({'drive.gear': 3.0})
     assert caught.value.name == 'drive.gear'
+
+
+def test_the_plant_imports_no_ros():
+    code = (
+        'import sys, hoist_rig_sim.plant; print(any(m.startswith("rclpy") for m in sys.modules))'
+    )
+    result = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == 'False'

@@ -26,7 +26,9 @@ def sine_response(params: ExciterParameters, frequency: float, dt: float) -> com
     settle = 10.0 / (params.damping_ratio * params.angular_frequency)
     duration = settle + periods / frequency
     t = dt * np.arange(1, round(duration / dt) + 1)
-    x = np.array([exciter.step(dt, AMPLITUDE * math.sin(2 * math.pi * frequency * tk))[0] for tk in t])
+    x = np.array(
+        [exciter.step(dt, AMPLITUDE * math.sin(2 * math.pi * frequency * tk))[0] for tk in t]
+    )
     window = t > t[-1] - periods / frequency
     w = 2 * math.pi * frequency
     basis = np.column_stack([np.sin(w * t[window]), np.cos(w * t[window])])
@@ -75,7 +77,9 @@ def test_zero_hold_samples_the_exact_step_response():
 def test_acceleration_is_the_derivative_of_velocity():
     exciter = Exciter(ExciterParameters())
     dt = 1e-4
-    states = [exciter.step(dt, AMPLITUDE * math.sin(2 * math.pi * 7.0 * k * dt)) for k in range(3000)]
+    states = [
+        exciter.step(dt, AMPLITUDE * math.sin(2 * math.pi * 7.0 * k * dt)) for k in range(3000)
+    ]
     velocity = np.array([s.velocity for s in states])
     acceleration = np.array([s.acceleration for s in states])
     displacement = np.array([s.displacement for s in states])

@@ -196,6 +196,9 @@ class AccelerometerParameters:
     ) -> AccelerometerParameters:
         """Build parameters from the values of a gz-sensors ``<noise>`` element.
 
+        Gazebo has no anti-alias filter: it is off here unless ``anti_alias_cutoff`` is given.
+        Saturation and the range stay those of AccelerometerParameters unless given.
+
         Args:
             rate: the sensor's update rate (Hz), which fixes noise_density = stddev / sqrt(rate).
             mean: gz mean (m/s^2).
@@ -209,6 +212,7 @@ class AccelerometerParameters:
         """
         rate = _checks.positive('accelerometer.rate', rate)
         stddev = _checks.non_negative('accelerometer.stddev', stddev)
+        others.setdefault('anti_alias_cutoff', 0.0)
         return cls(
             rate=rate,
             noise_density=stddev / math.sqrt(rate),

@@ -252,6 +252,9 @@ class Drive:
         start = travel.min_length if initial_length is None else initial_length
         self._initial_length = self._check_length(start)
         # Hot-path constants.
+        self._tau = params.motor_time_constant
+        self._jerk_limit = params.jerk_limit
+        self._max_speed = params.max_motor_speed
         self._rope_per_radian = params.rope_per_motor_radian
         self._hanging_mass = rig.car.mass
         self._rope_density = rig.rope.linear_density
@@ -316,7 +319,8 @@ class Drive:
         """
         if not dt > 0.0 or not math.isfinite(dt):
             raise ParameterError('dt', f'dt must be finite and > 0, got {dt!r}')
-        setpoint = self._params.check_setpoint(setpoint)
+        if type(setpoint) is not float or not abs(setpoint) <= self._max_speed:  # NaN fails
+            setpoint = self._params.check_setpoint(setpoint)
         if not command_age >= 0.0:  # also refuses NaN
             raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
 
@@ -399,13 +403,13 @@ class Drive:
             and abs(self._motor_speed) < _REST_SNAP_SPEED
         ):
             self._motor_speed = 0.0
-        tau = self._params.motor_time_constant
+        tau = self._tau
         if tau == 0.0:
             return angle, segment_jerk
         return angle, (self._reference_acceleration - self._motor_acceleration()) / tau
 
     def _motor_acceleration(self) -> float:
-        tau = self._params.motor_time_constant
+        tau = self._tau
         if tau == 0.0:
             return self._reference_acceleration
         return (self._reference - self._motor_speed) / tau
@@ -424,7 +428,7 @@ class Drive:
             return []
         speeding_up = r0 == 0.0 or (error > 0.0) == (r0 > 0.0)
         limit = p.acceleration_limit if speeding_up else p.deceleration_limit
-        jerk = p.jerk_limit
+        jerk = self._jerk_limit
         if jerk == 0.0:
             direction = 1.0 if error > 0.0 else -1.0
             return [(abs(error) / limit, direction * limit, 0.0)]
@@ -458,7 +462,7 @@ class Drive:
         r0 = self._reference
         w0 = self._motor_speed
         b, c = acceleration, 0.5 * jerk
-        tau = self._params.motor_time_constant
+        tau = self._tau
         self._reference = r0 + (b + c * h) * h
         self._reference_acceleration = b + 2.0 * c * h
         if tau == 0.0:

@@ -51,10 +51,11 @@ def _meta(unit: str, description: str) -> dict[str, str]:
 class ExciterParameters:
     """The shaker (ROS names ``exciter.<field>``).
 
-    The defaults are a small permanent-magnet shaker in a position loop: a closed-loop natural
-    frequency of 50 Hz with damping 0.7 follows the paper's 0.5 Hz excitation with a gain error
-    below 1e-7 and 0.8 degrees of lag, and stays above the rope's first natural frequencies at
-    the long end of the travel; a +/- 5 mm stroke is ten times the paper's 0.5 mm amplitude.
+    The defaults are a small permanent-magnet shaker in a position loop (our choice; the paper
+    does not describe its exciter): a closed-loop natural frequency of 50 Hz with damping 0.7
+    follows the paper's 0.5 Hz excitation with a gain error of 2e-6 and 0.8 degrees of lag, and
+    lies above the rope's first natural frequency over the whole travel (about 6 Hz at 4.8 m to
+    37 Hz at 0.8 m); a +/- 5 mm stroke is ten times the paper's 0.5 mm amplitude.
 
     Attributes:
         natural_frequency: undamped natural frequency f_n = w_n / (2 pi) (Hz).
