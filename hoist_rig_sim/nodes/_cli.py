@@ -11,9 +11,12 @@ from collections.abc import Callable, Sequence
 import sys
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
+
+from hoist_rig_sim.model.errors import HoistRigSimError
 
 
 def parse_node_arguments(
@@ -40,21 +43,25 @@ def spin_node(node_factory: Callable[[], Node], ros_args: list[str]) -> int:
     """Initialise rclpy, spin the node until SIGINT or shutdown, tear down cleanly.
 
     Returns:
-        The process exit code: 0 on a clean stop.
+        The process exit code: 0 on a clean stop, 1 when the node refused its parameters.
     """
     rclpy.init(args=ros_args)
     node = None
     executor = SingleThreadedExecutor()
+    code = 0
     try:
         node = node_factory()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (HoistRigSimError, ParameterException) as error:  # bad parameters at start-up
+        print(f'ERROR: {error}', file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()
-    return 0
+    return code

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
+from hoist_rig_sim.model.errors import ParameterError
+
 
 @dataclass(frozen=True)
 class ParameterSpec:
@@ -61,9 +63,16 @@ class ParameterSpec:
 
 
 def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
-    """Declare every parameter of `specs` on `node`."""
+    """Declare every parameter of `specs` on `node`; refuse a start-up value out of its choices.
+
+    Raises:
+        ParameterError: a string parameter was given a value that is not one of its choices.
+    """
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        reason = check_choice(spec, value)
+        if reason:
+            raise ParameterError(spec.name, reason)
 
 
 def parameters_help(specs: Sequence[ParameterSpec]) -> str:

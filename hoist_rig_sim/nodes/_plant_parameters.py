@@ -1,0 +1,46 @@
+"""ROS parameters of the plant models (drive.*, exciter.*, accelerometer.*) from their classes.
+
+Names, defaults and descriptions come from the parameter classes themselves; their validation
+(in `__post_init__`) decides what a node accepts, and its message names the parameter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Protocol
+
+from hoist_rig_sim.nodes._params import ParameterSpec
+from hoist_rig_sim.plant import AccelerometerParameters, DriveParameters, ExciterParameters
+
+DRIVE_GEOMETRY = ('drive.gear_ratio', 'drive.sheave_radius')
+
+
+class _FlatParameters(Protocol):
+    def to_flat(self) -> dict[str, float | int | str | bool]: ...
+
+    @classmethod
+    def descriptions(cls) -> dict[str, str]: ...
+
+
+def plant_parameter_specs(
+    parameters: _FlatParameters, *, only: Iterable[str] | None = None
+) -> tuple[ParameterSpec, ...]:
+    """Specs of every flat parameter of `parameters` (defaults = its values), or of `only`."""
+    defaults = parameters.to_flat()
+    descriptions = type(parameters).descriptions()
+    names = list(defaults) if only is None else list(only)
+    return tuple(ParameterSpec(name, defaults[name], descriptions[name]) for name in names)
+
+
+def drive_geometry_specs() -> tuple[ParameterSpec, ...]:
+    """The drive parameters a controller needs to turn rope speed into motor speed."""
+    return plant_parameter_specs(DriveParameters(), only=DRIVE_GEOMETRY)
+
+
+def all_plant_specs() -> tuple[ParameterSpec, ...]:
+    """Specs of drive.*, exciter.* and accelerometer.* with their default values."""
+    return (
+        plant_parameter_specs(DriveParameters())
+        + plant_parameter_specs(ExciterParameters())
+        + plant_parameter_specs(AccelerometerParameters())
+    )
