@@ -1,0 +1,20 @@
+"""Independent references for the rope model, written from the PDE (not from sine modes).
+
+- ``bessel``: exact natural frequencies of the fixed-fixed string under its own weight plus a
+  car (Bessel J0, Y0), and a finite-difference eigenproblem that cross-checks them.
+- ``moving_string``: a Chebyshev collocation solver of the linear moving-string equation
+  (Eq. 15 with the cubic term dropped) on the moving domain 0 < x < l(t).
+"""
+
+from __future__ import annotations
+
+from .bessel import bessel_frequencies, finite_difference_frequencies
+from .moving_string import MovingStringResult, semi_discrete_operator, solve_moving_string
+
+__all__ = [
+    'MovingStringResult',
+    'bessel_frequencies',
+    'finite_difference_frequencies',
+    'semi_discrete_operator',
+    'solve_moving_string',
+]
