@@ -1,16 +1,178 @@
-"""`offline`: Runs a scenario with no ROS graph and writes CSV."""
+"""`offline`: run one scenario of the rope model with no ROS graph and write it as CSV.
 
+Prescribed motion (the paper's down or up run, or a fixed length) and an ideal exciter
+e(t) = A sin(2 pi F t), exactly as CONTRACT.md specifies; see `--help`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+import os
+from pathlib import Path
 import sys
+import tempfile
 
-from hoist_rig_sim._pending import run_pending
+from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
+from hoist_rig_sim.model.parameters import RigParameters
+from hoist_rig_sim.model.profiles import (
+    ConstantLength,
+    MotionProfile,
+    SCurveProfile,
+    TrapezoidalProfile,
+)
+from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
+from hoist_rig_sim.tools._arguments import add_parameter_arguments, parameters_from_arguments
+
+REST_AFTER_MOTION_S = 1.0
 
 
-def main() -> int:
-    """Entry point of `ros2 run hoist_rig_sim offline`."""
-    return run_pending(
-        'offline',
-        'Runs a scenario with no ROS graph and writes CSV.',
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of CONTRACT.md, plus --method, --speed-profile and --plot."""
+    parser = argparse.ArgumentParser(
+        prog='offline',
+        description='Run the hoisting-rope model with no ROS graph (prescribed motion, ideal '
+        'exciter) and write the samples as CSV with the columns ' + ','.join(CSV_COLUMNS) + '.',
+        epilog='Example: offline --params-file config/paper_rig.yaml --profile down '
+        '--initial-amplitude 1e-3 --csv down.csv --plot down.png',
     )
+    add_parameter_arguments(parser)
+    parser.add_argument(
+        '--profile',
+        required=True,
+        choices=('down', 'up', 'constant'),
+        help='down: travel.min_length -> max_length; up: the reverse; '
+        'constant: fixed length --length',
+    )
+    parser.add_argument(
+        '--length',
+        type=float,
+        metavar='L',
+        help='rope length of --profile constant (m); default travel.min_length',
+    )
+    parser.add_argument(
+        '--speed-profile',
+        choices=('trapezoidal', 's_curve'),
+        default='trapezoidal',
+        help='trapezoidal (the paper) or jerk-limited by travel.max_jerk',
+    )
+    parser.add_argument(
+        '--excitation-amplitude',
+        type=float,
+        default=0.0,
+        metavar='A',
+        help='A of e(t) = A sin(2 pi F t) at the rope top (m); default 0',
+    )
+    parser.add_argument(
+        '--excitation-frequency',
+        type=float,
+        default=0.5,
+        metavar='F',
+        help='F of e(t) (Hz); default 0.5 (the paper: sin(pi t))',
+    )
+    parser.add_argument(
+        '--initial-amplitude',
+        type=float,
+        default=0.0,
+        metavar='A0',
+        help='y(x, 0) = A0 sin(pi x / l(0)) at rest (m); default 0',
+    )
+    parser.add_argument(
+        '--duration',
+        type=float,
+        metavar='T',
+        help=f'end time (s); default: the motion plus {REST_AFTER_MOTION_S:g} s',
+    )
+    parser.add_argument(
+        '--rate',
+        type=float,
+        default=1000.0,
+        metavar='R',
+        help='sample rate of the CSV (Hz); default 1000',
+    )
+    parser.add_argument(
+        '--method',
+        choices=('fixed', 'reference'),
+        default='fixed',
+        help='fixed: the real-time stepper; reference: DOP853 at rtol 1e-10',
+    )
+    parser.add_argument('--csv', required=True, metavar='OUT.csv', help='CSV file to write')
+    parser.add_argument('--plot', metavar='OUT.png', help='also plot the run as a PNG')
+    return parser
+
+
+def build_profile(params: RigParameters, options: argparse.Namespace) -> MotionProfile:
+    """The prescribed motion of --profile, --length and --speed-profile."""
+    travel = params.travel
+    if options.profile == 'constant':
+        length = travel.min_length if options.length is None else options.length
+        return ConstantLength(travel.check_length(length, name='--length'))
+    if options.length is not None:
+        raise ParameterError('--length', '--length applies only to --profile constant')
+    start, end = (travel.min_length, travel.max_length)
+    if options.profile == 'up':
+        start, end = end, start
+    if options.speed_profile == 's_curve':
+        return SCurveProfile(
+            start, end, travel.max_speed, travel.max_acceleration, travel.max_jerk
+        )
+    return TrapezoidalProfile(start, end, travel.max_speed, travel.max_acceleration)
+
+
+def run(options: argparse.Namespace) -> SimulationResult:
+    """Run the scenario described by the parsed options."""
+    params = parameters_from_arguments(options.params_file, options.param)
+    profile = build_profile(params, options)
+    excitation = (
+        SineExcitation(
+            amplitude=options.excitation_amplitude, frequency=options.excitation_frequency
+        )
+        if options.excitation_amplitude != 0.0
+        else NoExcitation()
+    )
+    duration = options.duration
+    if duration is None:
+        duration = profile.duration + REST_AFTER_MOTION_S
+    return simulate(
+        params,
+        profile,
+        excitation,
+        duration=duration,
+        rate=options.rate,
+        initial_amplitude=options.initial_amplitude,
+        method=options.method,
+    )
+
+
+def write_atomically(path: Path, write: Callable[[Path], None]) -> None:
+    """Write through a temporary file in the same folder: a failure leaves `path` untouched."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.tmp')
+    os.close(handle)
+    try:
+        write(Path(temporary))
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `ros2 run hoist_rig_sim offline`."""
+    options = build_parser().parse_args(argv)
+    try:
+        result = run(options)
+        write_atomically(Path(options.csv), result.to_csv)
+        if options.plot:
+            from hoist_rig_sim.tools.plots import plot_run
+
+            write_atomically(Path(options.plot), lambda p: plot_run(result, p))
+    except (HoistRigSimError, OSError) as error:
+        print(f'ERROR: {error}', file=sys.stderr)
+        return 1
+    print(f'offline: {len(result.t)} samples, t = 0 .. {result.t[-1]:g} s -> {options.csv}')
+    return 0
 
 
 if __name__ == '__main__':
