@@ -15,6 +15,8 @@ EXECUTABLES = {
     'demo': 'hoist_rig_sim.tools.demo:main',
     'offline': 'hoist_rig_sim.tools.offline:main',
     'compare': 'hoist_rig_sim.tools.compare:main',
+    # Beyond the contract:
+    'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }
 
 setup(

@@ -10,6 +10,9 @@ EXECUTABLES = (
     'compare',
 )
 
+# Installed beside the contract's executables.
+EXTRA_EXECUTABLES = ('paper_figures',)
+
 TOPICS = {
     '/hoist/motor/speed_command': 'std_msgs/msg/Float64',
     '/hoist/exciter/command': 'std_msgs/msg/Float64',

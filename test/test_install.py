@@ -7,7 +7,7 @@ from pathlib import Path
 import subprocess
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from contract import EXECUTABLES
+from contract import EXECUTABLES, EXTRA_EXECUTABLES
 import pytest
 from ros_support import PACKAGE, installed_executable
 
@@ -19,14 +19,14 @@ def test_the_ament_index_knows_the_package() -> None:
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).is_file()
 
 
-@pytest.mark.parametrize('name', EXECUTABLES)
+@pytest.mark.parametrize('name', EXECUTABLES + EXTRA_EXECUTABLES)
 def test_every_contract_executable_is_installed_in_lib_package(name: str) -> None:
     path = installed_executable(name)
     assert path.is_file(), f'{path} is missing'
     assert os.access(path, os.X_OK), f'{path} is not executable'
 
 
-@pytest.mark.parametrize('name', EXECUTABLES)
+@pytest.mark.parametrize('name', EXECUTABLES + EXTRA_EXECUTABLES)
 def test_every_executable_answers_help(name: str, ros_env: dict[str, str]) -> None:
     result = subprocess.run(
         [str(installed_executable(name)), '--help'],

@@ -7,7 +7,7 @@ from pathlib import Path
 import re
 
 from catkin_pkg.package import parse_package
-from contract import EXECUTABLES
+from contract import EXECUTABLES, EXTRA_EXECUTABLES
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -72,10 +72,10 @@ def test_every_imported_third_party_module_is_an_exec_depend() -> None:
     assert not unknown, f'imports with no rosdep key known to this test: {unknown}'
 
 
-def test_setup_py_installs_exactly_the_contract_executables() -> None:
+def test_setup_py_installs_the_contract_executables_and_our_extras() -> None:
     text = (REPO / 'setup.py').read_text()
     names = set(re.findall(r"^\s+'(\w+)': 'hoist_rig_sim\.[\w.]+:main',$", text, re.MULTILINE))
-    assert names == set(EXECUTABLES)
+    assert names == set(EXECUTABLES) | set(EXTRA_EXECUTABLES)
 
 
 def test_setup_cfg_puts_scripts_where_ros2_run_looks() -> None:
