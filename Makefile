@@ -6,6 +6,7 @@
 #   make test                      set up, build, run every test (ROS 2 Kilted)
 #   make test ROS_DISTRO=jazzy     the same on ROS 2 Jazzy
 
+SHELL := /bin/bash
 ROS_DISTRO ?= kilted
 PYTHON ?= python3.11
 SUPPORTED_DISTROS := kilted jazzy
