@@ -1,0 +1,68 @@
+"""Derivatives of a sampled command stream, for the ideal exciter.
+
+In ideal mode the exciter follows its command exactly (e = u), but the rope model also needs
+e' and e''. A ROS command stream (`std_msgs/Float64`) carries only values, so the rig estimates
+u' and u'' from the commands it holds at each sample with a state-variable filter: the
+critically damped second-order low-pass
+
+    x'' + 2 w_c x' + w_c^2 x = w_c^2 u(t),   w_c = 2 pi f_c,
+
+whose states give the estimates u' ~ x', u'' ~ x'' = w_c^2 (u - x) - 2 w_c x'. It is the shaker
+model of `hoist_rig_sim.plant.Exciter` with damping 1 (the same exact discretisation, input
+linear between samples), reused as a filter. Its properties:
+
+- exact at steady state for ramps and parabolas (u' and u'' of u = c0 + c1 t + c2 t^2 are
+  recovered once the transient, time constant 1 / w_c, has decayed);
+- for a sine of frequency f the estimates lag by 2 atan(f / f_c) with gain
+  1 / (1 + (f / f_c)^2): at the paper's 0.5 Hz and the default f_c = 20 Hz, 2.9 degrees and
+  -0.06 %;
+- a command that arrives one sample late (a step of the held value delta = u' dt) gives an
+  error of order w_c^2 delta in u'': a lower f_c trades lag for robustness to jitter.
+"""
+
+from __future__ import annotations
+
+from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.plant import Exciter, ExciterParameters
+
+__all__ = ['CommandDerivativeEstimator']
+
+# The filter must never touch a stroke limit: the command itself is bounded by the node.
+_UNBOUNDED_STROKE = 1e30
+
+
+class CommandDerivativeEstimator:
+    """u' and u'' of a command sampled at a fixed period, by a state-variable filter."""
+
+    def __init__(self, cutoff: float) -> None:
+        """Set up the filter at rest at u = 0.
+
+        Args:
+            cutoff: f_c (Hz), > 0.
+
+        Raises:
+            ParameterError: named 'ideal_exciter.derivative_cutoff'.
+        """
+        if isinstance(cutoff, bool) or not isinstance(cutoff, int | float) or not cutoff > 0.0:
+            raise ParameterError(
+                'ideal_exciter.derivative_cutoff',
+                f'ideal_exciter.derivative_cutoff must be > 0 Hz, got {cutoff!r}',
+            )
+        self.cutoff = float(cutoff)
+        self._filter = Exciter(
+            ExciterParameters(
+                natural_frequency=self.cutoff,
+                damping_ratio=1.0,
+                stroke_limit=_UNBOUNDED_STROKE,
+                input_hold='linear',
+            )
+        )
+
+    def reset(self, command: float = 0.0) -> None:
+        """At rest at `command` (m): both derivative estimates zero."""
+        self._filter.reset(displacement=command)
+
+    def update(self, dt: float, command: float) -> tuple[float, float]:
+        """Take the command held over the next dt (s); return (u' m/s, u'' m/s^2)."""
+        state = self._filter.step(dt, command)
+        return state.velocity, state.acceleration

@@ -1,0 +1,476 @@
+"""The emulated rig: drive, exciter, rope model and accelerometer, stepped sample by sample.
+
+One call of `RigSimulation.step_sample` advances the whole rig over one accelerometer sample
+period dt = 1 / accelerometer.rate, from t_k to t_{k+1} = (k + 1) dt:
+
+1. the drive follows the motor speed setpoint (held over the sample) -> l, v, a, jerk at
+   t_{k+1};
+2. the exciter follows its command (held over the sample; in ideal mode e = u and e', e''
+   come from `CommandDerivativeEstimator`) -> e, e', e'' at t_{k+1};
+3. the rope model advances from t_k to t_{k+1} with the inputs [l, v, a, e, e', e''] at both
+   ends (its RK4 sub-steps inside the sample follow quintic interpolants of l and e through
+   both ends; the number of sub-steps is chosen by the model from the fastest wave);
+4. at t_{k+1}: the transverse material acceleration at the sensor point
+   x_s = l - sensor.distance_above_car, the axial specific force a - g, and the
+   accelerometer's sample of that specific force.
+
+A numerical divergence of the rope model puts the rig in FAULT: the rope keeps its last good
+state (that of t_k), the drive is braked to rest where it stands, `fault` holds the message, and
+every further `step_sample` raises until `reset()`. No sample with a non-finite value is ever
+returned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
+from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel
+from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
+from hoist_rig_sim.plant import (
+    Accelerometer,
+    AccelerometerParameters,
+    Drive,
+    DriveParameters,
+    DriveState,
+    Exciter,
+    ExciterParameters,
+)
+from hoist_rig_sim.rig._rope_stepper import RopeStepper
+from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
+
+__all__ = ['RigConfig', 'RigSample', 'RigSimulation', 'RopeSnapshot']
+
+DEFAULT_DERIVATIVE_CUTOFF = 20.0
+_PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
+_OPTION_NAMES = ('initial_length', 'initial_amplitude', 'seed', 'ideal_exciter.derivative_cutoff')
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigConfig:
+    """Everything that defines the emulated rig.
+
+    Attributes:
+        rig: rope, car, gravity, model options, sensor placement, travel limits.
+        drive: frequency converter, motor and sheave.
+        exciter: the shaker at the rope's top.
+        accelerometer: the sensor; its rate is the rig's sample rate.
+        initial_length: rope length at rest at the start and after reset (m); None for
+            travel.min_length (the car at the top, where the paper's runs start).
+        initial_amplitude: A0 (m) of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest.
+        seed: seed of the accelerometer's noise (same seed, same stream); None for fresh entropy.
+        derivative_cutoff: f_c (Hz) of the ideal exciter's derivative estimator.
+    """
+
+    rig: RigParameters = field(default_factory=RigParameters)
+    drive: DriveParameters = field(default_factory=DriveParameters)
+    exciter: ExciterParameters = field(default_factory=ExciterParameters)
+    accelerometer: AccelerometerParameters = field(default_factory=AccelerometerParameters)
+    initial_length: float | None = None
+    initial_amplitude: float = 0.0
+    seed: int | None = 0
+    derivative_cutoff: float = DEFAULT_DERIVATIVE_CUTOFF
+
+    def __post_init__(self) -> None:
+        if self.initial_length is not None:
+            self.rig.travel.check_length(self.initial_length, name='initial_length')
+        amplitude = self.initial_amplitude
+        if isinstance(amplitude, bool) or not isinstance(amplitude, int | float):
+            raise ParameterError('initial_amplitude', 'initial_amplitude must be a number')
+        if not math.isfinite(amplitude):
+            raise ParameterError('initial_amplitude', 'initial_amplitude must be finite')
+        seed = self.seed
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise ParameterError('seed', f'seed must be an integer >= 0 or None, got {seed!r}')
+        if not self.derivative_cutoff > 0.0:
+            raise ParameterError(
+                'ideal_exciter.derivative_cutoff',
+                f'ideal_exciter.derivative_cutoff must be > 0 Hz, got {self.derivative_cutoff!r}',
+            )
+
+    @classmethod
+    def from_flat(cls, mapping: Mapping[str, object]) -> RigConfig:
+        """Build the configuration from the rig_simulator's dotted ROS 2 parameter names.
+
+        Args:
+            mapping: any of the shared rig names (``rope.linear_density`` ...), ``drive.*``,
+                ``exciter.*``, ``accelerometer.*`` and the options ``initial_length``
+                (0 = travel.min_length), ``initial_amplitude``, ``seed`` (-1 = fresh entropy)
+                and ``ideal_exciter.derivative_cutoff``; missing names keep their defaults.
+
+        Raises:
+            ParameterError: an unknown name or an invalid value, naming it.
+        """
+        groups: dict[str, dict[str, object]] = {name: {} for name in _PLANT_GROUPS}
+        rig: dict[str, object] = {}
+        options: dict[str, object] = {}
+        for name, value in mapping.items():
+            group = name.split('.', 1)[0]
+            if group in _PLANT_GROUPS:
+                groups[group][name] = value
+            elif name in PARAMETER_NAMES:
+                rig[name] = value
+            elif name in _OPTION_NAMES:
+                options[name] = value
+            else:
+                raise ParameterError(name, f'unknown rig_simulator parameter {name!r}')
+        initial_length = options.get('initial_length', 0.0)
+        seed = options.get('seed', 0)
+        return cls(
+            rig=RigParameters.from_flat(rig),
+            drive=DriveParameters().with_overrides(groups['drive']),
+            exciter=ExciterParameters().with_overrides(groups['exciter']),
+            accelerometer=AccelerometerParameters().with_overrides(groups['accelerometer']),
+            initial_length=None if initial_length == 0.0 else initial_length,  # type: ignore[arg-type]
+            initial_amplitude=options.get('initial_amplitude', 0.0),  # type: ignore[arg-type]
+            seed=None if seed == -1 else seed,  # type: ignore[arg-type]
+            derivative_cutoff=options.get(  # type: ignore[arg-type]
+                'ideal_exciter.derivative_cutoff', DEFAULT_DERIVATIVE_CUTOFF
+            ),
+        )
+
+    @property
+    def start_length(self) -> float:
+        """The rope length at rest at the start (m)."""
+        if self.initial_length is None:
+            return self.rig.travel.min_length
+        return self.initial_length
+
+
+class RigSample(NamedTuple):
+    """The rig at the end of one sample (a tuple: cheap to build at 1 kHz).
+
+    Attributes:
+        number: sample number k since the last reset (1 for the first sample).
+        time: t = k / rate (s) since the last reset.
+        measured: accelerometer output (a_x, a_y, a_z) (m/s^2): filtered, noisy, saturated,
+            quantised; x down the rope, y transverse in the excitation plane.
+        specific_force: the true specific force (f_x, f_y, f_z) (m/s^2) it measured.
+        transverse_acceleration: noise-free transverse material acceleration at the sensor
+            (m/s^2), = specific_force[1].
+        sensor_displacement: transverse displacement y at the sensor (m).
+        length: rope length l (m).
+        speed: v = dl/dt (m/s), positive lowering.
+        acceleration: a = dv/dt (m/s^2).
+        jerk: da/dt (m/s^3).
+        excitation: e (m).
+        excitation_velocity: e' (m/s).
+        excitation_acceleration: e'' (m/s^2).
+        sheave_angle: (l - travel.min_length) / sheave_radius (rad), positive paying out.
+        sheave_speed: sheave angular velocity (rad/s).
+        sheave_torque: torque of the car-side rope on the sheave (N m).
+        motor_speed: motor shaft speed (rad/s).
+        drive_state: status of the drive.
+        setpoint_refused: the setpoint pointed into a latched limit and was replaced by 0.
+        at_stroke_limit: the exciter is at a hard stop.
+        substeps: RK4 sub-steps of the rope model in this sample.
+        motor_setpoint: the setpoint held over the sample (rad/s).
+        exciter_command: the exciter command held over the sample (m).
+    """
+
+    number: int
+    time: float
+    measured: tuple[float, float, float]
+    specific_force: tuple[float, float, float]
+    transverse_acceleration: float
+    sensor_displacement: float
+    length: float
+    speed: float
+    acceleration: float
+    jerk: float
+    excitation: float
+    excitation_velocity: float
+    excitation_acceleration: float
+    sheave_angle: float
+    sheave_speed: float
+    sheave_torque: float
+    motor_speed: float
+    drive_state: DriveState
+    setpoint_refused: bool
+    at_stroke_limit: bool
+    substeps: int
+    motor_setpoint: float
+    exciter_command: float
+
+
+class RopeSnapshot(NamedTuple):
+    """The rope's state for plotting, computed on demand (tens of microseconds).
+
+    Attributes:
+        time: t since the last reset (s).
+        top_tension_change: dynamic tension change at the top (N), `RopeModel.top_tension_change`.
+        energy: transverse vibration energy of Eq. 17 (J).
+        q: modal coordinates q_1 .. q_n (m).
+        q_dot: their rates (m/s).
+        natural_frequencies: linear natural frequencies at rest at the current length (Hz).
+    """
+
+    time: float
+    top_tension_change: float
+    energy: float
+    q: tuple[float, ...]
+    q_dot: tuple[float, ...]
+    natural_frequencies: tuple[float, ...]
+
+
+class RigSimulation:
+    """The rig, advanced one accelerometer sample at a time (see the module docstring).
+
+    Example:
+        >>> rig = RigSimulation(RigConfig())
+        >>> sample = rig.step_sample(motor_setpoint=50.0, exciter_command=1e-4, command_age=0.0)
+    """
+
+    def __init__(self, config: RigConfig | None = None) -> None:
+        """Build every model from `config` and put the rig in its initial state.
+
+        Raises:
+            ParameterError: an inconsistent configuration (e.g. limit switches off the rope).
+        """
+        self._config = config = config if config is not None else RigConfig()
+        rig = config.rig
+        self._dt = 1.0 / config.accelerometer.rate
+        self._gravity = rig.gravity
+        self._travel_top = rig.travel.min_length
+        self._sheave_radius = config.drive.sheave_radius
+        self._sensor_distance = rig.sensor.distance_above_car
+        self._stroke_limit = config.exciter.stroke_limit
+        self._model = RopeModel(rig)
+        self._initial_state = self._model.initial_state(
+            length=config.start_length, amplitude=config.initial_amplitude
+        )
+        self._stepper = RopeStepper(self._model, self._initial_state)
+        self._drive = Drive(config.drive, rig, initial_length=config.start_length)
+        self._exciter = Exciter(config.exciter)
+        self._estimator = (
+            CommandDerivativeEstimator(config.derivative_cutoff) if config.exciter.ideal else None
+        )
+        self._sensor = Accelerometer(config.accelerometer, seed=config.seed)
+        self._row = np.zeros(6)
+        self._next_row = np.zeros(6)
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------
+
+    @property
+    def config(self) -> RigConfig:
+        """The configuration the rig was built from."""
+        return self._config
+
+    @property
+    def model(self) -> RopeModel:
+        """The rope model."""
+        return self._model
+
+    @property
+    def sample_period(self) -> float:
+        """The sample period dt = 1 / accelerometer.rate (s)."""
+        return self._dt
+
+    @property
+    def index(self) -> int:
+        """Samples since the last reset."""
+        return self._index
+
+    @property
+    def time(self) -> float:
+        """Time since the last reset (s)."""
+        return self._index * self._dt
+
+    @property
+    def fault(self) -> str | None:
+        """The divergence that stopped the rig, or None."""
+        return self._fault
+
+    @property
+    def last_sample(self) -> RigSample | None:
+        """The last sample returned by step_sample, or None since the last reset."""
+        return self._last_sample
+
+    @property
+    def drive_state(self) -> DriveState:
+        """Status of the drive."""
+        return self._drive.state
+
+    @property
+    def linear_acceleration_covariance(self) -> tuple[float, ...]:
+        """The accelerometer's row-major 3x3 covariance ((m/s^2)^2), see Accelerometer."""
+        return self._sensor.linear_acceleration_covariance
+
+    @property
+    def exciter_stroke_limit_hits(self) -> int:
+        """Samples that ended with the exciter at a hard stop since the last reset."""
+        return self._exciter.stroke_limit_hits
+
+    def reset(self) -> None:
+        """Back to the initial state, faults cleared.
+
+        The drive is at rest at the initial length, the exciter at rest at 0, the rope in its
+        initial shape, the accelerometer restarted from its seed.
+        """
+        start = self._config.start_length
+        self._drive.reset(length=start)
+        self._exciter.reset()
+        if self._estimator is not None:
+            self._estimator.reset()
+        self._sensor.reset()
+        self._stepper.set_state(self._initial_state)
+        self._row[:] = (start, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._index = 0
+        self._fault: str | None = None
+        self._last_sample: RigSample | None = None
+
+    # -- inputs ------------------------------------------------------------------------------
+
+    def validate_motor_setpoint(self, value: object) -> float:
+        """Return a motor speed setpoint (rad/s) the drive accepts, or raise ParameterError.
+
+        Refused: non-numbers, NaN, inf, |value| > drive.max_motor_speed.
+        """
+        return self._drive.validate_setpoint(value)
+
+    def validate_exciter_command(self, value: object) -> float:
+        """Return an exciter command (m) the exciter accepts, or raise ParameterError.
+
+        Refused: non-numbers, NaN, inf, |value| > exciter.stroke_limit.
+        """
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError('exciter_command', f'command must be a number, got {value!r}')
+        number = float(value)
+        if not abs(number) <= self._stroke_limit:  # also refuses NaN
+            raise ParameterError(
+                'exciter_command',
+                f'command must be finite and within +/- exciter.stroke_limit '
+                f'({self._stroke_limit!r} m), got {number!r}',
+            )
+        return number
+
+    # -- stepping ----------------------------------------------------------------------------
+
+    def step_sample(
+        self, *, motor_setpoint: float, exciter_command: float, command_age: float
+    ) -> RigSample:
+        """Advance the rig by one sample period with the commands held over it.
+
+        Args:
+            motor_setpoint: motor speed setpoint (rad/s), positive lowering.
+            exciter_command: commanded exciter displacement (m).
+            command_age: age of the last valid speed command (s) on the caller's steady clock,
+                math.inf if none was received; above drive.reference_timeout the drive stops.
+
+        Returns:
+            The rig at t_{k+1}.
+
+        Raises:
+            ParameterError: an invalid input (see the validate_* methods); nothing moved.
+            ModelDivergenceError: the rope model diverged in this sample or earlier (FAULT
+                until reset()).
+        """
+        if self._fault is not None:
+            raise ModelDivergenceError(f'the rig is in FAULT until reset: {self._fault}')
+        if not abs(exciter_command) <= self._stroke_limit:
+            exciter_command = self.validate_exciter_command(exciter_command)
+        dt = self._dt
+        drive = self._drive.step(dt, setpoint=motor_setpoint, command_age=command_age)
+        estimator = self._estimator
+        if estimator is None:
+            excitation = self._exciter.step(dt, exciter_command)
+        else:
+            command_velocity, command_acceleration = estimator.update(dt, exciter_command)
+            excitation = self._exciter.step(
+                dt,
+                exciter_command,
+                command_velocity=command_velocity,
+                command_acceleration=command_acceleration,
+            )
+        row = self._next_row
+        row[0] = length = drive.length
+        row[1] = drive.speed
+        row[2] = drive.acceleration
+        row[3] = excitation.displacement
+        row[4] = excitation.velocity
+        row[5] = excitation.acceleration
+        try:
+            substeps = self._stepper.advance(dt, self._row, row)
+        except ModelDivergenceError as error:
+            self._fault = f'{error} (t = {(self._index + 1) * dt:.6f} s)'
+            self._drive.reset(length=length)  # the brake: at rest where it stands
+            raise ModelDivergenceError(self._fault) from error
+        self._row, self._next_row = row, self._row
+        self._index += 1
+        time = self._index * dt
+        zeta = 1.0 - self._sensor_distance / length
+        transverse, displacement, _ = self._stepper.sensor(row, zeta)
+        force = (drive.acceleration - self._gravity, transverse, 0.0)
+        measured = self._sensor.measure(time, force)
+        sample = RigSample(
+            self._index,
+            time,
+            measured,
+            force,
+            transverse,
+            displacement,
+            length,
+            drive.speed,
+            drive.acceleration,
+            drive.jerk,
+            excitation.displacement,
+            excitation.velocity,
+            excitation.acceleration,
+            (length - self._travel_top) / self._sheave_radius,
+            drive.sheave_speed,
+            drive.sheave_torque,
+            drive.motor_speed,
+            drive.state,
+            drive.setpoint_refused,
+            excitation.at_stroke_limit,
+            substeps,
+            motor_setpoint,
+            exciter_command,
+        )
+        self._last_sample = sample
+        return sample
+
+    # -- outputs on demand -------------------------------------------------------------------
+
+    def rope_inputs(self) -> RopeInputs:
+        """The rope model's inputs at the current time."""
+        l, v, a, e, e_dot, e_ddot = (float(x) for x in self._row)  # noqa: E741
+        return RopeInputs(
+            length=l,
+            speed=v,
+            acceleration=a,
+            excitation=e,
+            excitation_velocity=e_dot,
+            excitation_acceleration=e_ddot,
+        )
+
+    def rope_snapshot(self) -> RopeSnapshot:
+        """Energy, top tension change, modal coordinates and natural frequencies, now.
+
+        The natural frequencies are those at the length clamped to the travel limits:
+        `RopeModel.natural_frequencies` refuses lengths beyond them, and the limit switches sit
+        drive.limit_overtravel beyond.
+        """
+        state = self._stepper.state()
+        inputs = self.rope_inputs()
+        model = self._model
+        return RopeSnapshot(
+            self.time,
+            model.top_tension_change(state, inputs),
+            model.energy(state, inputs),
+            tuple(state.q.tolist()),
+            tuple(state.q_dot.tolist()),
+            tuple(model.natural_frequencies(_clamped_length(inputs.length, model)).tolist()),
+        )
+
+
+def _clamped_length(length: float, model: RopeModel) -> float:
+    """The length within the travel limits (the limit switches sit a little beyond them)."""
+    travel = model.params.travel
+    return min(max(length, travel.min_length), travel.max_length)

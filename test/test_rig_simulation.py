@@ -1,0 +1,339 @@
+"""RigSimulation composes drive, exciter, rope model and accelerometer, one sample at a time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hoist_rig_sim.model import (
+    ModelDivergenceError,
+    ParameterError,
+    RigParameters,
+    RopeInputs,
+    RopeModel,
+    simulate,
+)
+from hoist_rig_sim.plant import AccelerometerParameters, DriveState, ExciterParameters
+from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation
+
+FIELDS = (
+    'length',
+    'speed',
+    'acceleration',
+    'excitation',
+    'excitation_velocity',
+    'excitation_acceleration',
+)
+NOISE_FREE = AccelerometerParameters(noise_density=0.0, precision=0.0, anti_alias_cutoff=0.0)
+
+
+def run(rig: RigSimulation, setpoints: list[float], commands: list[float]) -> list[RigSample]:
+    return [
+        rig.step_sample(motor_setpoint=s, exciter_command=c, command_age=0.0)
+        for s, c in zip(setpoints, commands, strict=True)
+    ]
+
+
+def lowering_then_braking(count: int) -> list[float]:
+    """Motor setpoints (rad/s): lower the car for the first half, then stop."""
+    return [60.0 if k < count // 2 else 0.0 for k in range(count)]
+
+
+def sine_commands(count: int, rate: float, amplitude: float = 5e-4) -> list[float]:
+    return [amplitude * math.sin(2.0 * math.pi * 4.0 * (k + 1) / rate) for k in range(count)]
+
+
+class Recorded:
+    """Prescribed motion and excitation that replay the rig's inputs at its sample times."""
+
+    def __init__(self, rows: np.ndarray, rate: float) -> None:
+        self.rows = rows
+        self.rate = rate
+
+    @property
+    def duration(self) -> float:
+        return (len(self.rows) - 1) / self.rate
+
+    def _at(self, t: np.ndarray) -> np.ndarray:
+        index = np.rint(np.asarray(t) * self.rate).astype(int)
+        assert np.allclose(index / self.rate, t, atol=1e-12)
+        return self.rows[index]
+
+    def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        rows = self._at(t)
+        return rows[:, 0], rows[:, 1], rows[:, 2], np.zeros(len(rows))
+
+    def excitation(self) -> Recorded.Excitation:
+        return Recorded.Excitation(self)
+
+    class Excitation:
+        def __init__(self, recorded: Recorded) -> None:
+            self.recorded = recorded
+
+        def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+            rows = self.recorded._at(t)
+            return rows[:, 3], rows[:, 4], rows[:, 5]
+
+
+def input_rows(config: RigConfig, samples: list[RigSample]) -> np.ndarray:
+    """[l, v, a, e, e', e''] at t = 0 (at rest) and at the end of every sample."""
+    first = [config.start_length, 0.0, 0.0, 0.0, 0.0, 0.0]
+    rest = [
+        [
+            s.length,
+            s.speed,
+            s.acceleration,
+            s.excitation,
+            s.excitation_velocity,
+            s.excitation_acceleration,
+        ]
+        for s in samples
+    ]
+    return np.array([first, *rest])
+
+
+def test_samples_are_spaced_exactly_one_sensor_period_from_zero() -> None:
+    rig = RigSimulation(RigConfig(accelerometer=AccelerometerParameters(rate=400.0, anti_alias_cutoff=100.0)))
+    samples = run(rig, [0.0] * 5, [0.0] * 5)
+    assert rig.sample_period == 1.0 / 400.0
+    assert [s.number for s in samples] == [1, 2, 3, 4, 5]
+    assert [s.time for s in samples] == [k / 400.0 for k in range(1, 6)]
+    assert rig.index == 5
+    assert rig.time == 5 / 400.0
+
+
+def test_rope_path_equals_simulate_fixed_for_the_recorded_inputs() -> None:
+    """The rope part is the offline 'fixed' method fed with the drive's and exciter's outputs."""
+    config = RigConfig(accelerometer=NOISE_FREE, initial_amplitude=2e-3)
+    rig = RigSimulation(config)
+    count = 600
+    rate = config.accelerometer.rate
+    samples = run(rig, lowering_then_braking(count), sine_commands(count, rate))
+    rows = input_rows(config, samples)
+    recorded = Recorded(rows, rate)
+    result = simulate(
+        config.rig,
+        recorded,  # type: ignore[arg-type]
+        recorded.excitation(),  # type: ignore[arg-type]
+        duration=count / rate,
+        rate=rate,
+        initial_amplitude=config.initial_amplitude,
+    )
+    assert max(s.speed for s in samples) > 0.1  # the drive did move the rope
+    np.testing.assert_allclose(result.l[1:], [s.length for s in samples], rtol=0, atol=0)
+    scale = float(np.max(np.abs(result.accel_sensor)))
+    assert scale > 1e-3  # the rope does move
+    np.testing.assert_allclose(
+        [s.transverse_acceleration for s in samples],
+        result.accel_sensor[1:],
+        rtol=0,
+        atol=1e-12 * scale,
+    )
+    np.testing.assert_allclose(
+        [s.sensor_displacement for s in samples], result.y_sensor[1:], rtol=0, atol=1e-15
+    )
+    snapshot = rig.rope_snapshot()
+    np.testing.assert_array_equal(snapshot.q, result.q[-1])
+    np.testing.assert_array_equal(snapshot.q_dot, result.q_dot[-1])
+    assert snapshot.energy == pytest.approx(result.energy[-1], rel=1e-12)
+
+
+def test_rope_path_equals_rope_model_step_and_material_acceleration() -> None:
+    """The in-place stepper and sensor kernel give what the public RopeModel API gives."""
+    config = RigConfig(
+        rig=RigParameters.from_flat({'model.modes': 6}),
+        accelerometer=NOISE_FREE,
+        initial_amplitude=1e-3,
+    )
+    rig = RigSimulation(config)
+    samples = run(rig, lowering_then_braking(300), sine_commands(300, 1000.0))
+    model = RopeModel(config.rig)
+    state = model.initial_state(length=config.start_length, amplitude=1e-3)
+    rows = input_rows(config, samples)
+    inputs = [RopeInputs(**dict(zip(FIELDS, row, strict=True))) for row in rows]
+    for k, sample in enumerate(samples):
+        assert sample.substeps == model.substeps(state, 1e-3, inputs[k], inputs[k + 1])
+        state = model.step(state, 1e-3, inputs[k], inputs[k + 1])
+        x_sensor = model.sensor_position(sample.length)
+        expected = model.material_acceleration(state, inputs[k + 1], x_sensor)
+        assert sample.transverse_acceleration == pytest.approx(expected, rel=1e-12, abs=1e-14)
+    np.testing.assert_array_equal(rig.rope_snapshot().q, state.q)
+
+
+def test_noise_free_sensor_reads_the_specific_force_of_the_rope() -> None:
+    rig = RigSimulation(RigConfig(accelerometer=NOISE_FREE))
+    samples = run(rig, lowering_then_braking(200), sine_commands(200, 1000.0))
+    g = rig.config.rig.gravity
+    assert samples[0].measured[0] == pytest.approx(-g, abs=1e-3)  # at rest: -g along x
+    for sample in samples:
+        assert sample.measured == sample.specific_force
+        assert sample.specific_force == (
+            sample.acceleration - g,
+            sample.transverse_acceleration,
+            0.0,
+        )
+    assert max(s.acceleration for s in samples) > 0.1  # the drive accelerated
+
+
+def test_noisy_sensor_repeats_its_stream_from_the_seed_and_after_reset() -> None:
+    config = RigConfig(seed=7)
+    first = run(RigSimulation(config), [30.0] * 50, [1e-4] * 50)
+    rig = RigSimulation(config)
+    second = run(rig, [30.0] * 50, [1e-4] * 50)
+    assert [s.measured for s in first] == [s.measured for s in second]
+    assert first[10].measured[1] != first[10].specific_force[1]  # noise is on
+    rig.reset()
+    assert rig.index == 0
+    assert rig.last_sample is None
+    assert run(rig, [30.0] * 50, [1e-4] * 50) == first
+    other = run(RigSimulation(RigConfig(seed=8)), [30.0] * 50, [1e-4] * 50)
+    assert other[10].measured != first[10].measured
+
+
+def test_sheave_joint_follows_the_contract_convention() -> None:
+    config = RigConfig(initial_length=2.0)
+    rig = RigSimulation(config)
+    sample = run(rig, [80.0] * 400, [0.0] * 400)[-1]
+    radius = config.drive.sheave_radius
+    assert sample.sheave_angle == pytest.approx((sample.length - 0.8) / radius, rel=1e-12)
+    assert sample.sheave_speed == pytest.approx(sample.speed / radius, rel=1e-12)
+    assert sample.sheave_speed > 0.0
+
+
+def test_divergence_faults_the_rig_keeps_the_last_good_state_and_reset_recovers() -> None:
+    config = RigConfig(
+        exciter=ExciterParameters(ideal=True, stroke_limit=1.0), accelerometer=NOISE_FREE
+    )
+    rig = RigSimulation(config)
+    good = run(rig, [40.0] * 20, [1e-4] * 20)[-1]
+    q_good = rig.rope_snapshot().q
+    with pytest.raises(ModelDivergenceError, match='diverged'):
+        rig.step_sample(motor_setpoint=40.0, exciter_command=0.95, command_age=0.0)
+    assert rig.fault is not None and 't = 0.021' in rig.fault
+    assert rig.last_sample == good
+    assert rig.index == 20
+    assert rig.rope_snapshot().q == q_good
+    with pytest.raises(ModelDivergenceError, match='FAULT'):
+        rig.step_sample(motor_setpoint=40.0, exciter_command=0.0, command_age=0.0)
+    rig.reset()
+    assert rig.fault is None
+    sample = rig.step_sample(motor_setpoint=0.0, exciter_command=0.0, command_age=0.0)
+    assert sample.number == 1
+    assert all(math.isfinite(x) for x in sample.measured)
+
+
+def test_divergence_brakes_the_drive_where_it_stands() -> None:
+    config = RigConfig(exciter=ExciterParameters(ideal=True, stroke_limit=1.0))
+    rig = RigSimulation(config)
+    run(rig, [100.0] * 300, [0.0] * 300)
+    with pytest.raises(ModelDivergenceError):
+        rig.step_sample(motor_setpoint=100.0, exciter_command=0.95, command_age=0.0)
+    rig_length = rig.last_sample.length  # type: ignore[union-attr]
+    drive = rig._drive.output
+    assert drive.speed == 0.0
+    assert drive.length == pytest.approx(rig_length, abs=1e-3)
+
+
+def test_limit_switch_latches_a_fault_that_only_reset_clears() -> None:
+    rig = RigSimulation(RigConfig())
+    samples = run(rig, [-50.0] * 800, [0.0] * 800)  # raising the car from the top
+    assert samples[-1].drive_state is DriveState.FAULT_LIMIT_UPPER
+    upper, _ = rig._drive.limit_switch_lengths
+    assert samples[-1].length == upper
+    assert samples[-1].speed == 0.0
+    refused = rig.step_sample(motor_setpoint=-10.0, exciter_command=0.0, command_age=0.0)
+    assert refused.setpoint_refused
+    rig.reset()
+    assert rig.drive_state is DriveState.READY
+    assert run(rig, [0.0], [0.0])[0].length == 0.8
+
+
+def test_stale_commands_stop_the_drive_with_a_warning_state() -> None:
+    rig = RigSimulation(RigConfig(initial_length=2.0))
+    run(rig, [80.0] * 500, [0.0] * 500)
+    timeout = rig.config.drive.reference_timeout
+    stale = [
+        rig.step_sample(motor_setpoint=80.0, exciter_command=0.0, command_age=timeout + 0.1)
+        for _ in range(2000)
+    ]
+    assert stale[0].drive_state is DriveState.STOPPING_NO_REFERENCE
+    assert stale[-1].speed == 0.0
+    never = rig.step_sample(motor_setpoint=80.0, exciter_command=0.0, command_age=math.inf)
+    assert never.drive_state is DriveState.STOPPING_NO_REFERENCE
+
+
+def test_ideal_exciter_follows_the_command_with_estimated_derivatives() -> None:
+    config = RigConfig(exciter=ExciterParameters(ideal=True), derivative_cutoff=20.0)
+    rig = RigSimulation(config)
+    rate, slope = 1000.0, 2e-3  # a ramp u = slope t (m/s)
+    samples = run(rig, [0.0] * 500, [slope * (k + 1) / rate for k in range(500)])
+    assert [s.excitation for s in samples] == [s.exciter_command for s in samples]
+    assert samples[-1].excitation_velocity == pytest.approx(slope, rel=1e-6)
+    assert samples[-1].excitation_acceleration == pytest.approx(0.0, abs=1e-6)
+
+
+def test_invalid_inputs_are_refused_before_the_model_sees_them() -> None:
+    rig = RigSimulation(RigConfig())
+    stroke = rig.config.exciter.stroke_limit
+    for bad in (math.nan, math.inf, -math.inf, 1.01 * stroke, True, 'x'):
+        with pytest.raises(ParameterError) as error:
+            rig.validate_exciter_command(bad)
+        assert error.value.name == 'exciter_command'
+    limit = rig.config.drive.max_motor_speed
+    for bad in (math.nan, math.inf, 1.01 * limit):
+        with pytest.raises(ParameterError):
+            rig.validate_motor_setpoint(bad)
+    assert rig.validate_exciter_command(-stroke) == -stroke
+    with pytest.raises(ParameterError):
+        rig.step_sample(motor_setpoint=0.0, exciter_command=math.nan, command_age=0.0)
+    assert rig.index == 0
+
+
+def test_config_from_flat_reads_the_node_parameter_names() -> None:
+    config = RigConfig.from_flat(
+        {
+            'rope.youngs_modulus': 1e11,
+            'model.modes': 8,
+            'drive.gear_ratio': 12.0,
+            'exciter.ideal': True,
+            'accelerometer.rate': 500.0,
+            'accelerometer.anti_alias_cutoff': 125.0,
+            'initial_length': 0.0,
+            'seed': -1,
+            'ideal_exciter.derivative_cutoff': 5.0,
+        }
+    )
+    assert config.rig.rope.youngs_modulus == 1e11
+    assert config.rig.model.modes == 8
+    assert config.drive.gear_ratio == 12.0
+    assert config.exciter.ideal
+    assert config.accelerometer.rate == 500.0
+    assert config.initial_length is None and config.start_length == 0.8
+    assert config.seed is None
+    assert config.derivative_cutoff == 5.0
+    with pytest.raises(ParameterError) as error:
+        RigConfig.from_flat({'initial_length': 7.0})
+    assert error.value.name == 'initial_length'
+    with pytest.raises(ParameterError) as error:
+        RigConfig.from_flat({'drive.no_such': 1.0})
+    assert error.value.name == 'drive.no_such'
+    with pytest.raises(ParameterError):
+        RigConfig.from_flat({'rope.linear_density': -1.0})
+
+
+def test_rope_snapshot_reports_energy_tension_modes_and_frequencies() -> None:
+    config = RigConfig(initial_amplitude=1e-3, initial_length=2.0)
+    rig = RigSimulation(config)
+    before = rig.rope_snapshot()
+    model = RopeModel(config.rig)
+    state = model.initial_state(length=2.0, amplitude=1e-3)
+    inputs = RopeInputs(length=2.0)
+    assert before.energy == pytest.approx(model.energy(state, inputs), rel=1e-12)
+    assert before.top_tension_change == pytest.approx(
+        model.top_tension_change(state, inputs), rel=1e-12
+    )
+    np.testing.assert_allclose(before.natural_frequencies, model.natural_frequencies(2.0))
+    assert before.q[0] == pytest.approx(1e-3 / math.sqrt(2.0))
+    assert len(before.q) == len(before.q_dot) == config.rig.model.modes
