@@ -45,36 +45,29 @@ def sine_commands(count: int, rate: float, amplitude: float = 5e-4) -> list[floa
     return [amplitude * math.sin(2.0 * math.pi * 4.0 * (k + 1) / rate) for k in range(count)]
 
 
-class Recorded:
-    """Prescribed motion and excitation that replay the rig's inputs at its sample times."""
+class RecordedMotion:
+    """A prescribed motion that replays the rig's l, v, a at its sample times."""
 
     def __init__(self, rows: np.ndarray, rate: float) -> None:
         self.rows = rows
         self.rate = rate
 
-    @property
-    def duration(self) -> float:
-        return (len(self.rows) - 1) / self.rate
-
-    def _at(self, t: np.ndarray) -> np.ndarray:
+    def at(self, t: np.ndarray) -> np.ndarray:
         index = np.rint(np.asarray(t) * self.rate).astype(int)
         assert np.allclose(index / self.rate, t, atol=1e-12)
         return self.rows[index]
 
     def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
-        rows = self._at(t)
+        rows = self.at(t)
         return rows[:, 0], rows[:, 1], rows[:, 2], np.zeros(len(rows))
 
-    def excitation(self) -> Recorded.Excitation:
-        return Recorded.Excitation(self)
 
-    class Excitation:
-        def __init__(self, recorded: Recorded) -> None:
-            self.recorded = recorded
+class RecordedExcitation(RecordedMotion):
+    """A prescribed excitation that replays the rig's e, e', e'' at its sample times."""
 
-        def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
-            rows = self.recorded._at(t)
-            return rows[:, 3], rows[:, 4], rows[:, 5]
+    def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        rows = self.at(t)
+        return rows[:, 3], rows[:, 4], rows[:, 5]
 
 
 def input_rows(config: RigConfig, samples: list[RigSample]) -> np.ndarray:
@@ -95,7 +88,8 @@ def input_rows(config: RigConfig, samples: list[RigSample]) -> np.ndarray:
 
 
 def test_samples_are_spaced_exactly_one_sensor_period_from_zero() -> None:
-    rig = RigSimulation(RigConfig(accelerometer=AccelerometerParameters(rate=400.0, anti_alias_cutoff=100.0)))
+    sensor = AccelerometerParameters(rate=400.0, anti_alias_cutoff=100.0)
+    rig = RigSimulation(RigConfig(accelerometer=sensor))
     samples = run(rig, [0.0] * 5, [0.0] * 5)
     assert rig.sample_period == 1.0 / 400.0
     assert [s.number for s in samples] == [1, 2, 3, 4, 5]
@@ -112,11 +106,10 @@ def test_rope_path_equals_simulate_fixed_for_the_recorded_inputs() -> None:
     rate = config.accelerometer.rate
     samples = run(rig, lowering_then_braking(count), sine_commands(count, rate))
     rows = input_rows(config, samples)
-    recorded = Recorded(rows, rate)
     result = simulate(
         config.rig,
-        recorded,  # type: ignore[arg-type]
-        recorded.excitation(),  # type: ignore[arg-type]
+        RecordedMotion(rows, rate),  # type: ignore[arg-type]
+        RecordedExcitation(rows, rate),  # type: ignore[arg-type]
         duration=count / rate,
         rate=rate,
         initial_amplitude=config.initial_amplitude,
