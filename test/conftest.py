@@ -48,7 +48,8 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     domain_id, fd = _acquire_domain()
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
     monkeypatch.setenv(
-        'ROS_AUTOMATIC_DISCOVERY_RANGE', os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        'ROS_AUTOMATIC_DISCOVERY_RANGE',
+        os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
     )
     monkeypatch.setenv('PYTHONUNBUFFERED', '1')
     try:
