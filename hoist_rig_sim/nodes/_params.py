@@ -26,7 +26,7 @@ class ParameterSpec:
     """
 
     name: str
-    default: float | int | str | bool
+    default: float | int | str | bool | list[str]
     description: str
     minimum: float | None = None
     maximum: float | None = None
