@@ -8,12 +8,13 @@
 
 from __future__ import annotations
 
-from .bessel import bessel_frequencies, finite_difference_frequencies
+from .bessel import bessel_frequencies, bessel_mode_shape, finite_difference_frequencies
 from .moving_string import MovingStringResult, semi_discrete_operator, solve_moving_string
 
 __all__ = [
     'MovingStringResult',
     'bessel_frequencies',
+    'bessel_mode_shape',
     'finite_difference_frequencies',
     'semi_discrete_operator',
     'solve_moving_string',

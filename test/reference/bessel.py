@@ -18,10 +18,12 @@ second-order finite-difference scheme and Richardson extrapolation: an independe
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import linalg, optimize, special
 
-__all__ = ['bessel_frequencies', 'finite_difference_frequencies']
+__all__ = ['bessel_frequencies', 'bessel_mode_shape', 'finite_difference_frequencies']
 
 
 def _check_positive(**values: float) -> None:
@@ -87,6 +89,52 @@ def bessel_frequencies(
         for k in brackets[:count]
     ]
     return np.asarray(roots) / (2.0 * np.pi)
+
+
+def bessel_mode_shape(
+    *, length: float, linear_density: float, car_mass: float, gravity: float, mode: int = 1
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The exact mode shape Y0(z_car) J0(z) - J0(z_car) Y0(z) of the hanging string.
+
+    Normalised to a maximum of 1 (on a grid of 2001 points) and with a positive slope at the top,
+    like sin(mode pi x / l).
+
+    Args:
+        length: rope length l (m).
+        linear_density: rope mass per length rho (kg/m).
+        car_mass: mass m hanging at x = l (kg).
+        gravity: gravitational acceleration g (m/s^2).
+        mode: which mode, 1 for the fundamental.
+
+    Returns:
+        A function x (m) -> (y(x) (1), y_x(x) (1/m)).
+    """
+    frequency = bessel_frequencies(
+        length=length,
+        linear_density=linear_density,
+        car_mass=car_mass,
+        gravity=gravity,
+        count=mode,
+    )[-1]
+    omega = 2.0 * np.pi * frequency
+    z_car = 2.0 * omega * np.sqrt(car_mass / linear_density / gravity)
+
+    def raw(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        stretch = car_mass / linear_density + length - np.asarray(x, dtype=float)  # s (m)
+        z = 2.0 * omega * np.sqrt(stretch / gravity)
+        shape = special.y0(z_car) * special.j0(z) - special.j0(z_car) * special.y0(z)
+        # d/dz J0 = -J1, d/dz Y0 = -Y1 and dz/dx = -omega / sqrt(g s)
+        shape_z = -special.y0(z_car) * special.j1(z) + special.j0(z_car) * special.y1(z)
+        return shape, shape_z * (-omega / np.sqrt(gravity * stretch))
+
+    samples, slopes = raw(np.linspace(0.0, length, 2001))
+    scale = np.max(np.abs(samples)) * np.sign(slopes[0])
+
+    def shape(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, slope = raw(x)
+        return values / scale, slope / scale
+
+    return shape
 
 
 def _finite_difference_omega_squared(

@@ -243,6 +243,7 @@ def solve_moving_string(
     excitation: ExcitationFunction,
     output_times: np.ndarray,
     initial_amplitude: float = 0.0,
+    initial_slope: Callable[[np.ndarray], np.ndarray] | None = None,
     sensor_distance: float = 0.5,
     breakpoints: Sequence[float] = (),
     points: int = 24,
@@ -259,6 +260,8 @@ def solve_moving_string(
         excitation: t -> (e (m), e' (m/s), e'' (m/s^2)) at the top; smooth between breakpoints.
         output_times: ascending times (s), the first one 0.
         initial_amplitude: A0 (m) of the initial shape A0 sin(pi x / l0).
+        initial_slope: x (m) -> y_x(x, 0) of another initial shape at rest, added to the above
+            (it must belong to a shape vanishing at both ends).
         sensor_distance: d (m), the sensor sits at x = l - d.
         breakpoints: times (s) of the kinks of motion or excitation; integration restarts there.
         points: number of Chebyshev-Lobatto nodes.
@@ -274,7 +277,7 @@ def solve_moving_string(
     operator = _Operator.make(
         _Grid.make(points), linear_density=linear_density, car_mass=car_mass, gravity=gravity
     )
-    state = _initial_state(operator.grid, motion, excitation, initial_amplitude)
+    state = _initial_state(operator.grid, motion, excitation, initial_amplitude, initial_slope)
     end_time = float(output_times[-1])
     edges = [0.0, *sorted(t for t in breakpoints if 0.0 < t < end_time), end_time]
     states = np.empty((output_times.size, state.size))
@@ -370,10 +373,13 @@ def _initial_state(
     motion: MotionFunction,
     excitation: ExcitationFunction,
     initial_amplitude: float,
+    initial_slope: Callable[[np.ndarray], np.ndarray] | None,
 ) -> np.ndarray:
     length, speed, _ = motion(0.0)
     top, top_velocity, _ = excitation(0.0)
     slope = initial_amplitude * np.pi / length * np.cos(np.pi * grid.xi) - top / length
+    if initial_slope is not None:
+        slope = slope + initial_slope(grid.xi * length)
     # dy/dt at fixed xi is e'(0) (1 - xi); V = y_t|_x + v y_x = y_t|_xi + v (1 - xi) y_x.
     velocity = (1.0 - grid.xi) * (top_velocity + speed * slope)
     return np.concatenate([velocity, slope])
