@@ -7,31 +7,39 @@ References (test/reference/):
 - `moving_string`: Chebyshev collocation (24 nodes in xi = x / l(t)) of the linear moving-string
   PDE in the characteristic variables V = Dy, S = y_x, DOP853 at rtol 1e-10.
 
-Figures measured when this file was written (relative to the reference's peak; Galerkin with
-`model.nonlinearity: none`, the fixed stepper at 1 kHz):
+Figures measured when this file was written (errors relative to the reference's peak; Galerkin
+with `model.nonlinearity: none`, the fixed stepper at 1 kHz; runs of 8.648 s + 1 s at rest):
 
-- Frequencies vs Bessel, first one: n = 1, 2, 4, 8, 16: 1.7e-7, 3.1e-9, 5.9e-10, 9.7e-11, 1.4e-11
-  at l = 0.8 m; 6.1e-6, 1.1e-7, 2.1e-8, 3.4e-9, 5.0e-10 at 4.8 m.
-- Free runs, A0 = 1 mm sin(pi x / l0), n = 4 / 8 / 16: displacement down 1.2e-4 / 1.8e-5 / 2.6e-6,
-  up 1.8e-4 / 3.6e-5 / 7.1e-6; acceleration down 5.2e-4 / 3.5e-4 / 1.4e-4, up 2.8e-3 / 1.9e-3 /
-  1.0e-3 (2.9e-3 / 2.3e-3 / 1.7e-3, n = 32: 8.4e-4, against a 96-node reference).
+- Frequencies vs Bessel, first one, n = 1, 2, 4, 8, 16: 1.7e-7, 3.1e-9, 5.9e-10, 9.7e-11, 1.4e-11
+  at l = 0.8 m; 6.1e-6, 1.1e-7, 2.1e-8, 3.4e-9, 5.0e-10 at 4.8 m (Bessel vs the finite-difference
+  eigenproblem: 1e-10; vs the Chebyshev spectrum: 2e-13).
+- Free runs from 1 mm sin(pi x / l0), n = 2 / 4 / 8 / 16 / 32, against 48 nodes:
+  displacement down 7.5e-4 / 9.4e-5 / 1.4e-5 / 2.4e-6 / 3.6e-7,
+  up 1.3e-3 / 1.6e-4 / 3.1e-5 / 6.3e-6 / 1.2e-6;
+  acceleration down 8.3e-4 / 5.0e-4 / 3.5e-4 / 1.4e-4 / 9.0e-5,
+  up 4.4e-3 / 2.8e-3 / 1.9e-3 / 9.3e-4 / 5.1e-4 (against 96 nodes: n = 8 2.3e-3, n = 32 1.1e-3).
   The up run's acceleration misses 1e-3 at n = 8 for a reason of the PDE, not of the model:
   sin(pi x / l) is not a mode of the variable-tension string, so at both corners the PDE gives
   y_tt = -(g + a) y_x while the boundary conditions need y_tt = 0. The exact solution carries
   that jump of the acceleration along the characteristics (0.4 % of the local amplitude at 4.8 m,
   about 1e-3 of the final peak after hoisting); every smooth discretisation converges slowly
-  there (the 48-node reference itself is off by 1.2e-3). Started from the exact first mode
-  (Bessel shape), the same up run agrees to 8.8e-5 at n = 8 (1.6e-4 at n = 4, 2.8e-5 at n = 16).
-- Forced run, paper amplitude 5e-4 m sin(2 pi f t) at f = f1(2.8 m) = 10.6 Hz, trapezoidal down
-  run: displacement n = 4 / 8 / 16: 1.3e-3 / 7.9e-5 / 1.9e-5; acceleration 2.1e-3 / 1.15e-3 /
-  3.6e-4 (against 48 nodes), the same with an S-curve: the slow part comes from switching the sine
-  on at t = 0 (e'''(0) breaks the compatibility of the initial data), not from the jumps of a(t).
+  there (the reference itself: 24 nodes 1.5e-3, 48 nodes 1.2e-3, 64 nodes 7.6e-4 from 96 nodes).
+  Started from the exact first mode (Bessel shape), the same up run agrees to 1.6e-4 / 8.8e-5 /
+  2.8e-5 at n = 4 / 8 / 16, and the reference to 9e-5 between 24 and 40 nodes.
+- Forced run, paper amplitude 5e-4 m sin(2 pi f t) at f = f1(2.8 m) = 10.59 Hz, trapezoidal
+  down run, n = 2 / 4 / 8 / 16 / 32, against 48 nodes: displacement 7.5e-3 / 1.4e-3 / 9.0e-5 /
+  2.0e-5 / 3.3e-6; acceleration 8.8e-3 / 2.1e-3 / 1.15e-3 / 3.6e-4 / 1.0e-4. It converges
+  slowly, but the same happens with an S-curve: the slow part comes from switching the sine on
+  at t = 0 (the third derivative of e breaks the compatibility of the initial data), not from
+  the jumps of a(t), whose fronts delta_a y_x(0) are tiny here (y_x(0) ~ e / l).
 - Forced run with the sine switched on smoothly (C3 ramp over 1 s), acceleration n = 2 / 4 / 8 /
-  16 / 32: trapezoidal 8.7e-3 / 1.6e-3 / 1.0e-4 / 3.1e-5 / 1.9e-5 (stalls: each jump of a(t)
-  launches a front of size delta_a y_x(0)), S-curve 8.7e-3 / 1.6e-3 / 1.0e-4 / 2.3e-5 / 3.8e-6.
-- Resonance crossing at f = f1(2.8 m): the first frequency crosses f at t = 4.32 s; the envelope
-  of the sensor displacement peaks 0.5-0.7 s later, as the Fresnel integral of a linear sweep
-  predicts (1.2 sqrt(pi / alpha), alpha = |d omega1 / dt|).
+  16 / 32 against 40 nodes: trapezoidal 8.7e-3 / 1.6e-3 / 1.0e-4 / 3.1e-5 / 1.9e-5 (stalls near
+  2e-5: each jump of a(t) launches a front), S-curve 8.7e-3 / 1.6e-3 / 1.0e-4 / 2.3e-5 / 3.8e-6.
+- Resonance crossing at f = f1(2.8 m): the first frequency crosses f at t = 4.324 s (l = 2.8 m,
+  sweep rate alpha = |d omega1/dt| = 13.05 rad/s^2, sqrt(pi / alpha) = 0.49 s); the envelope of
+  the sensor displacement peaks at 4.886 s in the model and in the reference, 0.56 s =
+  1.15 sqrt(pi / alpha) after the crossing (a linear sweep's Fresnel integral peaks at 1.2), and
+  12 times higher than before the passage.
 """
 
 from __future__ import annotations
