@@ -42,9 +42,7 @@ def test_a_sine_gives_the_second_order_gain_and_lag(cutoff: float) -> None:
     expected_velocity = gain * amplitude * w * np.cos(w * t - lag)
     expected_acceleration = -gain * amplitude * w**2 * np.sin(w * t - lag)
     # the input is linear between samples: within (w dt)^2 of the continuous response
-    np.testing.assert_allclose(
-        result[tail, 0], expected_velocity[tail], atol=2e-3 * amplitude * w
-    )
+    np.testing.assert_allclose(result[tail, 0], expected_velocity[tail], atol=2e-3 * amplitude * w)
     np.testing.assert_allclose(
         result[tail, 1], expected_acceleration[tail], atol=2e-3 * amplitude * w**2
     )

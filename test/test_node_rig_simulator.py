@@ -1,0 +1,360 @@
+"""rig_simulator in a real ROS graph: the installed executable, probed from a second process."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+import json
+import math
+from pathlib import Path
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+from ros_support import GraphProbe, NodeProcess
+
+from hoist_rig_sim.nodes.rig_simulator import REBUILD_NAMES
+
+NODE = 'rig_simulator'
+PERIOD_NS = 1_000_000  # accelerometer.rate 1 kHz
+
+
+def ros_arguments(parameters: dict[str, object]) -> list[str]:
+    args = ['--ros-args']
+    for name, value in parameters.items():
+        text = str(value).lower() if isinstance(value, bool) else repr(value)
+        args += ['-p', f'{name}:={text}']
+    return args
+
+
+def stamp_ns(message: Any) -> int:
+    return message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+
+
+class RigProbe(GraphProbe):
+    """The second process: collects the simulator's topics, publishes commands, calls it."""
+
+    def __init__(self) -> None:
+        super().__init__('rig_probe')
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, JointState
+        from std_msgs.msg import Float64, Float64MultiArray
+
+        self.imu: list[Any] = []
+        self.joints: list[Any] = []
+        self.rope: list[Any] = []
+        self.clock: list[int] = []
+        self.diagnostics: list[tuple[int, str, dict[str, str]]] = []
+        node = self.node
+        many = QoSProfile(depth=1000)
+        node.create_subscription(Imu, '/hoist/sensor/imu', self.imu.append, many)
+        node.create_subscription(JointState, '/hoist/drive/joint_states', self.joints.append, 100)
+        node.create_subscription(Float64MultiArray, '/hoist/rope/state', self.rope.append, 100)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        node.create_subscription(
+            Clock,
+            '/clock',
+            lambda m: self.clock.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
+        )
+        self._speed = node.create_publisher(Float64, '/hoist/motor/speed_command', 10)
+        self._exciter = node.create_publisher(Float64, '/hoist/exciter/command', 10)
+        self._float = Float64
+
+    def _on_diagnostics(self, message: Any) -> None:
+        for status in message.status:
+            if status.name == NODE:
+                values = {item.key: item.value for item in status.values}
+                self.diagnostics.append((status.level[0], status.message, values))
+
+    def command(self, *, speed: float | None = None, exciter: float | None = None) -> None:
+        if speed is not None:
+            self._speed.publish(self._float(data=speed))
+        if exciter is not None:
+            self._exciter.publish(self._float(data=exciter))
+
+    def spin_for(self, seconds: float, every: Callable[[], None] | None = None) -> None:
+        """Spin for `seconds`, calling `every` every 20 ms."""
+        now = time.monotonic()
+        end, due = now + seconds, now
+        while now < end:
+            if every is not None and now >= due:
+                every()
+                due = now + 0.02
+            self.executor.spin_once(timeout_sec=0.02)
+            now = time.monotonic()
+
+    def wait_for(self, condition: Callable[[], Any], timeout_s: float, **kw: Any) -> Any:
+        every = kw.get('every')
+        end = time.monotonic() + timeout_s
+        result = condition()
+        while not result and time.monotonic() < end:
+            self.spin_for(0.05, every)
+            result = condition()
+        return result
+
+    def diagnostics_after(
+        self, count: int, every: Callable[[], None] | None = None
+    ) -> dict[str, str]:
+        """Values of the first diagnostics status received after `count` statuses."""
+        received = self.wait_for(lambda: len(self.diagnostics) > count, 5.0, every=every)
+        assert received, 'no diagnostics'
+        return self.diagnostics[count][2]
+
+    def fresh_diagnostics(self) -> tuple[int, str, dict[str, str]]:
+        count = len(self.diagnostics)
+        self.diagnostics_after(count)
+        return self.diagnostics[count]
+
+    def trigger(self, name: str) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, f'/{NODE}/{name}')
+        assert self.wait_for(client.service_is_ready, 20.0), f'no service {name}'
+        future = client.call_async(Trigger.Request())
+        assert self.wait_for(future.done, 10.0), f'{name} did not answer'
+        self.node.destroy_client(client)
+        return future.result().success, future.result().message
+
+    def set_parameter(self, name: str, value: object) -> tuple[bool, str]:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f'/{NODE}/set_parameters')
+        assert self.wait_for(client.service_is_ready, 20.0), 'no set_parameters service'
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()]
+        )
+        future = client.call_async(request)
+        assert self.wait_for(future.done, 10.0), 'set_parameters did not answer'
+        self.node.destroy_client(client)
+        result = future.result().results[0]
+        return result.successful, result.reason
+
+
+def test_real_time_imu_stamps_joint_states_bad_input_and_watchdog(ros_env: dict[str, str]) -> None:
+    parameters = {'max_command_rate': 200.0}
+    with NodeProcess(NODE, ros_arguments(parameters), ros_env) as node, RigProbe() as probe:
+        assert probe.wait_for(lambda: probe.imu, 30.0), 'no IMU sample arrived'
+        drive = lambda: probe.command(speed=40.0, exciter=1e-4)  # noqa: E731
+        probe.spin_for(1.5, every=drive)
+
+        stamps = [stamp_ns(m) for m in probe.imu]
+        steps = Counter(np.diff(stamps).tolist())
+        assert steps.most_common(1)[0][0] == PERIOD_NS
+        assert all(step > 0 and step % PERIOD_NS == 0 for step in steps), steps
+        assert len(probe.imu) > 1000
+        covariance = probe.imu[-1].linear_acceleration_covariance
+        assert covariance[0] > 0.0 and covariance[4] == covariance[0]
+        assert probe.imu[-1].orientation_covariance[0] == -1.0
+        assert probe.imu[-1].header.frame_id == 'rope_sensor'
+        assert -10.5 < probe.imu[-1].linear_acceleration.x < -9.0  # f_x = a - g
+
+        # the sheave joint: theta = (l - travel.min_length) / r, r = 0.05 m; speed = motor / 10
+        last = probe.joints[-1]
+        assert last.name == ['sheave_joint']
+        assert abs(last.velocity[0] - 4.0) < 1e-6
+        labels = probe.rope[-1].layout.dim[0].label.split(',')
+        assert labels[:3] == ['stamp', 't', 'l'] and len(labels) == 15 + 3 * 4
+        rope_by_stamp = {round(m.data[0] * 1e9 / PERIOD_NS): m.data for m in probe.rope}
+        matched = 0
+        for joint in probe.joints:
+            data = rope_by_stamp.get(round(stamp_ns(joint) / PERIOD_NS))
+            if data is not None:
+                assert abs(joint.position[0] - (data[2] - 0.8) / 0.05) < 1e-9
+                matched += 1
+        assert matched > 5
+        assert last.position[0] > 1.0  # lowered by more than 5 cm
+
+        # bad input: refused, counted, never reaches the model
+        seen = len(probe.diagnostics)
+        for bad in (math.nan, math.inf, 1e6):
+            probe.command(speed=bad)
+            probe.spin_for(0.02, every=drive)
+        for bad in (math.nan, 1.0):
+            probe.command(exciter=bad)
+            probe.spin_for(0.02, every=drive)
+        for _ in range(30):  # a flood of 2000 commands/s, far above max_command_rate 200/s
+            for _ in range(10):
+                probe.command(exciter=1e-4)
+            probe.spin_for(0.005)
+        probe.spin_for(0.3, every=drive)
+        values = probe.diagnostics_after(seen + 1, every=drive)
+        assert int(values['refused_speed_non_finite']) == 2
+        assert int(values['refused_speed_out_of_range']) == 1
+        assert int(values['refused_exciter_non_finite']) == 1
+        assert int(values['refused_exciter_out_of_range']) == 1
+        assert int(values['refused_exciter_flood']) > 50
+        assert all(math.isfinite(m.linear_acceleration.y) for m in probe.imu)
+        assert probe.joints[-1].velocity[0] > 3.9  # still following 40 rad/s
+
+        # watchdog: no speed command for longer than drive.reference_timeout (0.5 s) stops it
+        probe.spin_for(2.5)
+        level, message, values = probe.fresh_diagnostics()
+        assert values['drive_state'] == 'stopping_no_reference'
+        assert level == 1 and 'no speed command' in message
+        assert float(values['speed_command_age_s']) > 0.5
+        assert probe.joints[-1].velocity[0] == 0.0
+
+        code, seconds = node.interrupt(timeout_s=10.0)
+        assert code == 0, node.output()
+        assert seconds < 2.0
+
+
+AFAP = {
+    'real_time_factor': 0.0,
+    'start_paused': True,
+    'accelerometer.noise_density': 0.0,
+    'accelerometer.precision': 0.0,
+    'drive.reference_timeout': 600.0,
+    'initial_length': 2.0,
+}
+SPEED, EXCITATION = 40.0, 2e-4
+
+
+OFFLINE_RIG = """
+import json, sys
+import numpy as np
+from hoist_rig_sim.rig import RigConfig, RigSimulation
+flat, count, speed, exciter, out = json.loads(sys.argv[1])
+rig = RigSimulation(RigConfig.from_flat(flat))
+samples = [
+    rig.step_sample(motor_setpoint=speed, exciter_command=exciter, command_age=0.0).measured
+    for _ in range(count)
+]
+np.save(out, np.array(samples))
+"""
+
+
+def installed_rig_samples(
+    flat: dict[str, object], count: int, env: dict[str, str], tmp_path: Path
+) -> np.ndarray:
+    """The ROS-free RigSimulation's sensor samples, from the same installed code as the node."""
+    out = tmp_path / 'offline.npy'
+    arguments = json.dumps([flat, count, SPEED, EXCITATION, str(out)])
+    subprocess.run(
+        [sys.executable, '-c', OFFLINE_RIG, arguments], env=env, cwd=tmp_path, check=True
+    )
+    return np.load(out)
+
+
+def test_as_fast_as_possible_equals_the_offline_rig_and_pauses_steps_refuses(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    flat = {name: value for name, value in AFAP.items() if name in REBUILD_NAMES}
+    with NodeProcess(NODE, ros_arguments(AFAP), ros_env), RigProbe() as probe:
+        hold = lambda: probe.command(speed=SPEED, exciter=EXCITATION)  # noqa: E731
+
+        def accepted() -> bool:
+            return bool(probe.diagnostics) and all(
+                int(probe.diagnostics[-1][2][f'{topic}_commands_accepted']) > 0
+                for topic in ('speed', 'exciter')
+            )
+
+        assert probe.wait_for(accepted, 30.0, every=hold), 'the commands never arrived'
+        assert not probe.imu, 'it ran while paused'
+        assert probe.trigger('step')[0]  # the first sample, with the held commands
+        assert probe.trigger('resume') == (True, 'running from t = 0.001000 s')
+        refused = probe.set_parameter('rope.youngs_modulus', 1e11)
+        probe.spin_for(0.4, every=hold)
+        success, message = probe.trigger('pause')
+        assert success and message.startswith('paused at t = ')
+        count = round(float(message.split()[-2]) * 1000)  # samples until the pause
+        assert count > 100
+
+        assert not refused[0] and 'paused' in refused[1]
+        probe.spin_for(0.5)  # the last samples arrive
+        steps = [probe.trigger('step')[0] for _ in range(3)]
+        assert steps == [True, True, True]
+        probe.spin_for(0.3)
+        received = {stamp_ns(m) // PERIOD_NS: m.linear_acceleration for m in probe.imu}
+        assert all(stamp_ns(m) % PERIOD_NS == 0 for m in probe.imu)
+        assert max(received) == count + 3
+        assert {count + 1, count + 2, count + 3} <= set(received)
+
+        expected = installed_rig_samples(flat, count + 3, ros_env, tmp_path)
+        numbers = sorted(received)
+        got = np.array([[received[j].x, received[j].y, received[j].z] for j in numbers])
+        want = expected[np.array(numbers) - 1]
+        assert np.max(np.abs(want[:, 1])) > 1e-4  # the rope vibrates
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12)
+
+        # /clock follows the samples in simulated time
+        assert probe.clock and probe.clock == sorted(probe.clock)
+        assert probe.clock[-1] == (count + 3) * PERIOD_NS
+
+        # parameters: validated, refused with the reason, or applied at a sample boundary
+        success, reason = probe.set_parameter('travel.max_length', 0.5)
+        assert not success and 'travel.max_length' in reason
+        assert not probe.set_parameter('model.nonlinearity', 'bogus')[0]
+        assert not probe.set_parameter('rope.linear_density', -1.0)[0]  # rcl's range check
+        success, reason = probe.set_parameter('real_time_factor', 1.0)
+        assert not success and 'restart' in reason
+        assert probe.set_parameter('rope_state_rate', 10.0) == (True, '')
+        assert probe.set_parameter('car.mass', 20.0) == (True, '')  # paused: rebuilt at rest
+        values = probe.fresh_diagnostics()[2]
+        assert float(values['sim_time_s']) == 0.0
+        assert int(values['refused_parameter_changes']) == 4  # all but the range check
+        assert probe.trigger('resume')[0]
+
+
+def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -> None:
+    parameters = {
+        'initial_length': 0.82,
+        'exciter.ideal': True,
+        'exciter.stroke_limit': 1.0,
+    }
+    with NodeProcess(NODE, ros_arguments(parameters), ros_env), RigProbe() as probe:
+        assert probe.wait_for(lambda: probe.joints, 30.0)
+        assert abs(probe.joints[-1].position[0] - 0.4) < 1e-6  # (0.82 - 0.8) / 0.05
+        raise_car = lambda: probe.command(speed=-100.0, exciter=0.0)  # noqa: E731
+        assert probe.wait_for(
+            lambda: probe.diagnostics and probe.diagnostics[-1][0] == 2, 10.0, every=raise_car
+        )
+        level, message, values = probe.diagnostics[-1]
+        assert 'upper limit switch' in message
+        assert values['drive_state'] == 'fault_limit_upper'
+        assert abs(probe.joints[-1].position[0] - (-1.0)) < 1e-9  # the switch at 0.75 m
+        assert probe.joints[-1].velocity[0] == 0.0
+
+        probe.spin_for(0.7)  # commands stop; the reset puts the car back at 0.82 m
+        assert probe.trigger('reset')[0]
+        probe.spin_for(0.3)
+        assert abs(probe.joints[-1].position[0] - 0.4) < 1e-6
+        level, message, values = probe.fresh_diagnostics()
+        assert level != 2 and values['drive_state'] != 'fault_limit_upper'
+
+        # an exciter displacement larger than the rope length makes the model diverge
+        probe.command(exciter=0.95)
+        assert probe.wait_for(
+            lambda: probe.diagnostics and 'diverged' in probe.diagnostics[-1][1], 5.0
+        )
+        assert probe.diagnostics[-1][0] == 2
+        assert 'diverged' in probe.diagnostics[-1][2]['fault']
+        stopped_at = len(probe.imu)
+        probe.spin_for(0.5)
+        assert len(probe.imu) == stopped_at, 'it published after the fault'
+        assert all(math.isfinite(m.linear_acceleration.y) for m in probe.imu)
+        success, message = probe.trigger('resume')
+        assert not success and 'FAULT' in message
+        probe.command(exciter=0.0)
+        probe.spin_for(0.2)
+        assert probe.trigger('reset')[0]
+        probe.spin_for(0.5)
+        assert len(probe.imu) > stopped_at + 200
+        assert probe.fresh_diagnostics()[2]['fault'] == 'none'
+
+
+def test_invalid_start_up_parameters_stop_the_node_with_an_error(
+    ros_env: dict[str, str],
+) -> None:
+    arguments = ros_arguments({'travel.max_length': 0.5})
+    with NodeProcess(NODE, arguments, ros_env) as node:
+        code = node.process.wait(timeout=60.0)
+        output = node.output()
+    assert code == 1
+    assert 'ERROR' in output and 'travel.max_length' in output
