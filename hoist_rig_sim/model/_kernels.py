@@ -6,7 +6,8 @@ and C-contiguous; the model's constants travel in a few packed arrays:
 - ``mats`` (3, n, n): A[j, i] = int (1-z) phi_i' phi_j, Bq[j, i] = int (1-z)^2 phi_i' phi_j',
   Kp[j, i] = int (1-z) phi_i' phi_j' over z in [0, 1];
 - ``vecs`` (2, n): i pi, b_j = int (1-z) phi_j; c_j = int phi_j is ``vecs[2]`` (3, n);
-- ``phi``, ``dphi`` (Nq, n): phi_i and phi_i' on the midpoint grid z_m = (m + 1/2) / Nq;
+- ``phi``, ``dphi`` (Nq, n): phi_i and phi_i' on the midpoint grid z_m = (m + 1/2) / Nq,
+  Nq = 2n + 1; ``grid`` is work space of Nq + n entries;
 - ``consts`` (5,): rho (kg/m), car mass (kg), g (m/s^2), EA (N), nonlinearity code.
 
 Inputs of a step are rows [l, v, a, e, e', e''] (m, m/s, m/s^2, m, m/s, m/s^2).
@@ -29,8 +30,12 @@ _KIRCHHOFF = 2
 # RK4 is stable for purely imaginary eigenvalues up to |lambda h| = 2 sqrt(2).
 _SQRT2 = math.sqrt(2.0)
 
+# Let LLVM reorder the sums of the dot products (SIMD); no assumptions about NaN or inf, so the
+# divergence checks stay valid.
+_FAST = {'reassoc', 'contract'}
 
-@njit(cache=True)
+
+@njit(cache=True, fastmath=_FAST)
 def rhs(
     q: Array,
     qd: Array,
@@ -82,20 +87,8 @@ def rhs(
         stiffness = s_a + c_conv * s_b + c_grav * s_k + c_car * ipi[j] * ipi[j] * q[j]
         out[j] = -bracket * b_vec[j] + c_grav * e * c_vec[j] - stiffness
     if code == _PAPER:
-        # S_j = -(3 EA / 2 l^4) int Y_z^2 W_zz phi_j, exact on the midpoint grid (Nq > 2 n)
-        nq = phi.shape[0]
-        for m in range(nq):
-            y_z = -e
-            w_zz = 0.0
-            for i in range(n):
-                y_z += dphi[m, i] * q[i]
-                w_zz -= phi[m, i] * ipi[i] * ipi[i] * q[i]
-            grid[m] = y_z * y_z * w_zz
-        coef = 1.5 * ea * inv_l**4 / (rho * nq)
-        for m in range(nq):
-            f = coef * grid[m]
-            for j in range(n):
-                out[j] += f * phi[m, j]
+        coef = 1.5 * ea * inv_l**4 / (rho * phi.shape[0])
+        _add_local_cubic(q, e, coef, ipi, phi, dphi, grid, out)
     elif code == _KIRCHHOFF:
         # S_j = (EA / 2 l^4) (int Y_z^2 dz) (j pi)^2 q_j
         integral = e * e
@@ -104,6 +97,33 @@ def rhs(
         coef = 0.5 * ea * inv_l**4 * integral / rho
         for j in range(n):
             out[j] -= coef * ipi[j] * ipi[j] * q[j]
+
+
+@njit(cache=True, fastmath=_FAST)
+def _add_local_cubic(
+    q: Array, e: float, coef: float, ipi: Array, phi: Array, dphi: Array, grid: Array, out: Array
+) -> None:
+    """out_j += coef sum_m Y_z(z_m)^2 W_zz(z_m) phi_j(z_m), Y_z = W_z - e on the midpoint grid.
+
+    With coef = 3 EA / (2 rho l^4 Nq) this is -S_j / rho of the 'paper' term; the midpoint rule
+    integrates cos(k pi z) exactly for 0 < k < 2 Nq, and the integrand has k <= 4n < 2 Nq.
+    """
+    n = q.shape[0]
+    nq = phi.shape[0]
+    curvature = grid[nq:]  # -(i pi)^2 q_i: W_zz = sum_i phi_i curvature_i
+    for i in range(n):
+        curvature[i] = -ipi[i] * ipi[i] * q[i]
+    for m in range(nq):
+        y_z = -e
+        w_zz = 0.0
+        for i in range(n):
+            y_z += dphi[m, i] * q[i]
+            w_zz += phi[m, i] * curvature[i]
+        grid[m] = coef * y_z * y_z * w_zz
+    for m in range(nq):
+        f = grid[m]
+        for j in range(n):
+            out[j] += f * phi[m, j]
 
 
 @njit(cache=True)
@@ -142,15 +162,18 @@ def substeps(
     end: Array,
     dt: float,
     vecs: Array,
+    dphi: Array,
     consts: Array,
     stability: float,
     accuracy: float,
+    accuracy_high: float,
 ) -> int:
     """Number of RK4 sub-steps for a step of dt (s) from the fastest wave speed.
 
     The highest Galerkin mode has omega_n ~ n pi (c + |v|) / l with c^2 = T / rho, T the top
-    tension including the dynamic part of the nonlinearity (bounded from the state); the
-    sub-step h keeps omega_n h <= stability and omega_1 h <= accuracy.
+    tension plus the dynamic tension of the nonlinearity at the current slopes ('paper': the
+    largest 3/2 EA y_x^2 on the quadrature grid; 'kirchhoff': the averaged one). The sub-step h
+    keeps omega_n h <= min(stability, accuracy_high) and omega_1 h <= accuracy.
     """
     n = q.shape[0]
     rho = consts[0]
@@ -161,11 +184,14 @@ def substeps(
     e_abs = max(abs(start[3]), abs(end[3]))
     tension = (consts[1] + rho * max(start[0], end[0])) * consts[2]
     if code == _PAPER:
-        slope_bound = e_abs
-        for i in range(n):
-            slope_bound += _SQRT2 * vecs[0, i] * abs(q[i])
-        slope_bound /= length
-        tension += 1.5 * ea * slope_bound * slope_bound
+        largest = 0.0
+        for m in range(dphi.shape[0]):
+            y_z = 0.0
+            for i in range(n):
+                y_z += dphi[m, i] * q[i]
+            largest = max(largest, abs(y_z) + e_abs)
+        slope = largest / length
+        tension += 1.5 * ea * slope * slope
     elif code == _KIRCHHOFF:
         integral = e_abs * e_abs
         for i in range(n):
@@ -173,7 +199,7 @@ def substeps(
         tension += 0.5 * ea * integral / (length * length)
     wave_speed = math.sqrt(tension / rho)
     omega_1 = math.pi * (wave_speed + speed) / length
-    h = min(stability / (n * omega_1), accuracy / omega_1)
+    h = min(min(stability, accuracy_high) / (n * omega_1), accuracy / omega_1)
     count: int = math.ceil(dt / h - 1e-9)
     return max(count, 1)
 
@@ -200,18 +226,18 @@ def advance(
     (value, first, second derivative) at both ends, so v and a stay consistent with l.
     """
     n = q.shape[0]
-    cl = work[0, :6]
-    ce = work[1, :6]
+    cl = np.empty(6)
+    ce = np.empty(6)
     _hermite5(start[0], start[1], start[2], end[0], end[1], end[2], dt, cl)
     _hermite5(start[3], start[4], start[5], end[3], end[4], end[5], dt, ce)
-    k1 = work[2]
-    k2 = work[3]
-    k3 = work[4]
-    k4 = work[5]
-    q_stage = work[6]
-    qd1 = work[8]
-    qd2 = work[9]
-    qd3 = work[10]
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    q_stage = work[4]
+    qd1 = work[5]
+    qd2 = work[6]
+    qd3 = work[7]
     h = dt / count
     for k in range(count):
         tau0 = k / count
@@ -269,6 +295,7 @@ def run(
     consts: Array,
     stability: float,
     accuracy: float,
+    accuracy_high: float,
     min_count: int,
     q_out: Array,
     qd_out: Array,
@@ -281,8 +308,8 @@ def run(
     initial state and are overwritten.
     """
     n = q.shape[0]
-    work = np.empty((11, max(n, 6)))
-    grid = np.empty(phi.shape[0])
+    work = np.empty((8, n))
+    grid = np.empty(phi.shape[0] + n)
     rows = inputs.shape[0]
     for k in range(rows):
         row = inputs[k]
@@ -310,6 +337,9 @@ def run(
         )
         if k + 1 < rows:
             nxt = inputs[k + 1]
-            count = max(substeps(q, row, nxt, dt, vecs, consts, stability, accuracy), min_count)
+            count = substeps(
+                q, row, nxt, dt, vecs, dphi, consts, stability, accuracy, accuracy_high
+            )
+            count = max(count, min_count)
             advance(q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, work, grid)
     return -1

@@ -221,6 +221,7 @@ class RopeModel:
         *,
         stability_factor: float = 2.0,
         accuracy_factor: float = 0.08,
+        high_mode_accuracy_factor: float = 0.25,
         max_substep: float | None = None,
     ) -> None:
         """Precompute every modal integral.
@@ -229,6 +230,8 @@ class RopeModel:
             params: rig parameters (model.modes and model.nonlinearity select the model).
             stability_factor: bound on omega_n h (RK4's limit is 2 sqrt(2)).
             accuracy_factor: bound on omega_1 h.
+            high_mode_accuracy_factor: bound on omega_n h (the phase accuracy of the highest
+                mode, which carries the acceleration jumps of a trapezoidal profile).
             max_substep: optional upper bound on the sub-step (s).
         """
         if not isinstance(params, RigParameters):
@@ -240,6 +243,9 @@ class RopeModel:
             )
         self._stability = stability
         self._accuracy = _require_positive('accuracy_factor', accuracy_factor)
+        self._accuracy_high = _require_positive(
+            'high_mode_accuracy_factor', high_mode_accuracy_factor
+        )
         self._max_substep = (
             None if max_substep is None else _require_positive('max_substep', max_substep)
         )
@@ -276,8 +282,8 @@ class RopeModel:
                 float(_kernels.NONLINEARITY_CODES[self.nonlinearity]),
             ]
         )
-        self._grid = np.empty(self.quadrature_points)
-        self._work = np.empty((11, max(n, 6)))
+        self._grid = np.empty(self.quadrature_points + n)
+        self._work = np.empty((8, n))
 
     # ------------------------------------------------------------------ states and stepping
     def initial_state(self, *, length: float, amplitude: float = 0.0) -> RopeState:
@@ -332,14 +338,37 @@ class RopeModel:
         return RopeState(q, qd)
 
     def _count(self, q: FloatArray, dt: float, row0: FloatArray, row1: FloatArray) -> int:
-        count = int(
-            _kernels.substeps(
-                q, row0, row1, dt, self._vecs, self._consts, self._stability, self._accuracy
-            )
+        count = _kernels.substeps(
+            q, row0, row1, dt, self._vecs, self._dphi, self._consts, *self._factors
         )
-        if self._max_substep is not None:
-            count = max(count, math.ceil(dt / self._max_substep - 1e-9))
-        return count
+        return max(int(count), self._min_count(dt))
+
+    @property
+    def _factors(self) -> tuple[float, float, float]:
+        return self._stability, self._accuracy, self._accuracy_high
+
+    def _min_count(self, dt: float) -> int:
+        if self._max_substep is None:
+            return 1
+        return math.ceil(dt / self._max_substep - 1e-9)
+
+    def _run(
+        self, q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray
+    ) -> tuple[int, FloatArray, FloatArray, FloatArray]:
+        """Run the stepper over the input rows spaced dt (s) in one compiled loop.
+
+        Returns (status, q, q', q'') with status -1, or the index of the first diverged row.
+        """
+        count, n = rows.shape[0], self.modes
+        q_out = np.empty((count, n))
+        qd_out = np.empty((count, n))
+        qdd_out = np.empty((count, n))
+        status = _kernels.run(
+            np.array(q0, dtype=float), np.array(qd0, dtype=float), dt,
+            np.ascontiguousarray(rows, dtype=float), self._mats, self._vecs, self._phi,
+            self._dphi, self._consts, *self._factors, self._min_count(dt), q_out, qd_out, qdd_out,
+        )  # fmt: skip
+        return int(status), q_out, qd_out, qdd_out
 
     def _check_step_arguments(
         self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs

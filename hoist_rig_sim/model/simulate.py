@@ -13,7 +13,6 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 import itertools
-import math
 from pathlib import Path
 from typing import Literal
 
@@ -21,7 +20,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from hoist_rig_sim.model import _kernels
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import RopeModel
@@ -172,16 +170,7 @@ def _check_travel(params: RigParameters, length: FloatArray) -> None:
 def _run_fixed(
     model: RopeModel, q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray, t: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    count, n = rows.shape[0], model.modes
-    q_out = np.empty((count, n))
-    qd_out = np.empty((count, n))
-    qdd_out = np.empty((count, n))
-    min_count = 1 if model._max_substep is None else math.ceil(dt / model._max_substep - 1e-9)
-    status = _kernels.run(
-        np.array(q0), np.array(qd0), dt, rows, model._mats, model._vecs, model._phi,
-        model._dphi, model._consts, model._stability, model._accuracy, min_count,
-        q_out, qd_out, qdd_out,
-    )  # fmt: skip
+    status, q_out, qd_out, qdd_out = model._run(q0, qd0, dt, rows)
     if status >= 0:
         raise ModelDivergenceError(
             f'rope model diverged before t = {t[status]:.6g} s (length {rows[status, 0]:.6g} m): '
