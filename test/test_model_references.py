@@ -56,6 +56,7 @@ from reference import (
     bessel_frequencies,
     bessel_mode_shape,
     finite_difference_frequencies,
+    projected_accelerations,
     semi_discrete_operator,
     solve_moving_string,
 )
@@ -402,6 +403,48 @@ def test_chebyshev_solver_is_converged_in_its_nodes() -> None:
     ]
     assert relative_error(runs[0].y_sensor, runs[1].y_sensor) < 1e-5
     assert relative_error(runs[0].accel_sensor, runs[1].accel_sensor) < 5e-4
+
+
+# -------------------------------------------------- the projection, nonlinear terms included
+@pytest.mark.parametrize('nonlinearity', ['none', 'kirchhoff', 'paper'])
+@pytest.mark.parametrize('modes', [4, 8])
+def test_accelerations_equal_the_projected_pde_residual(nonlinearity: str, modes: int) -> None:
+    """Every term of M, C, K, S and F, e-dependent ones included, against pointwise quadrature."""
+    params = PAPER.with_overrides({'model.modes': modes, 'model.nonlinearity': nonlinearity})
+    model = RopeModel(params)
+    generator = np.random.default_rng(modes)
+    for _ in range(5):
+        decay = 1.0 / np.arange(1, modes + 1) ** 2
+        state = RopeState(
+            1e-3 * decay * generator.standard_normal(modes),
+            0.2 * decay * generator.standard_normal(modes),
+        )
+        inputs = RopeInputs(
+            length=generator.uniform(0.8, 4.8),
+            speed=generator.uniform(-0.55, 0.55),
+            acceleration=generator.uniform(-0.4, 0.4),
+            jerk=0.0,
+            excitation=generator.uniform(-5e-4, 5e-4),
+            excitation_velocity=generator.uniform(-0.03, 0.03),
+            excitation_acceleration=generator.uniform(-2.0, 2.0),
+        )
+        expected = projected_accelerations(
+            state.q,
+            state.q_dot,
+            length=inputs.length,
+            speed=inputs.speed,
+            acceleration=inputs.acceleration,
+            excitation=inputs.excitation,
+            excitation_velocity=inputs.excitation_velocity,
+            excitation_acceleration=inputs.excitation_acceleration,
+            linear_density=RHO,
+            car_mass=MASS,
+            gravity=G,
+            axial_stiffness=params.rope.axial_stiffness,
+            nonlinearity=nonlinearity,
+        )
+        actual = model.accelerations(state, inputs)
+        assert np.max(np.abs(actual - expected)) < 1e-9 * np.max(np.abs(expected))
 
 
 # ------------------------------------------------------------------- natural frequencies
