@@ -133,29 +133,34 @@ class Rest:
 
 @dataclass(frozen=True)
 class SpeedCommander:
-    """Planned rope speed -> motor shaft speed setpoint (rad/s, positive lowers the car).
+    """Planned rope kinematics -> motor shaft speed setpoint (rad/s, positive lowers the car).
 
-    omega_motor = gear_ratio * (v_plan + position_gain * (l_plan - l_measured)) / sheave_radius,
-    the correction clipped to `max_correction` (m/s) so a bad measurement cannot run the car.
+    While the plan moves: pure feed-forward, omega = gear_ratio (v + lag_compensation a) / r,
+    where the a-term cancels the drive's first-order motor lag. At rest (v = a = 0) the measured
+    length error is corrected: omega = gear_ratio k (l_plan - l_measured) / r, the correction
+    clipped to `max_correction`. Feedback during the motion would fight the drive's ramp lag and
+    overshoot the end length (about 2 cm at k = 1/s on the paper's run).
 
     Attributes:
-        sheave_radius: traction sheave radius (m).
+        sheave_radius: traction sheave radius r (m).
         gear_ratio: motor turns per sheave turn (-).
-        position_gain: length error feedback (1/s); 0 = pure feed-forward.
+        lag_compensation: lead on the planned speed (s), the drive's motor time constant.
+        position_gain: length error feedback k at rest (1/s); 0 = no feedback.
         max_correction: bound of the feedback term (m/s).
     """
 
     sheave_radius: float
     gear_ratio: float
+    lag_compensation: float = 0.0
     position_gain: float = 1.0
     max_correction: float = 0.05
 
     def motor_speed(self, planned: MotionSample, measured_length: float | None) -> float:
         """Motor speed setpoint (rad/s) for the planned kinematics and the measured length (m)."""
-        correction = 0.0
-        if measured_length is not None and self.position_gain > 0.0:
+        rope_speed = planned.speed + self.lag_compensation * planned.acceleration
+        at_rest = planned.speed == 0.0 and planned.acceleration == 0.0
+        if at_rest and measured_length is not None and self.position_gain > 0.0:
             error = planned.length - measured_length
-            correction = max(
-                -self.max_correction, min(self.max_correction, self.position_gain * error)
-            )
-        return self.gear_ratio * (planned.speed + correction) / self.sheave_radius
+            bound = self.max_correction
+            rope_speed = max(-bound, min(bound, self.position_gain * error))
+        return self.gear_ratio * rope_speed / self.sheave_radius

@@ -65,8 +65,8 @@ def message_class(msgtype: str) -> type:
 class McapRecorder(Node):
     """Subscribes to the wanted topics as they appear and writes everything to one bag."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_options: object) -> None:
+        super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         path = self.get_parameter('bag_path').value or str(default_bag_path())
         self._wanted = list(self.get_parameter('topics').value)

@@ -48,8 +48,8 @@ DESCRIPTION = (
 class SignalGenerator(Node):
     """Publishes the exciter command on a timer; waveform changes apply at the next tick."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_options: object) -> None:
+        super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         self._waveform = self._build_waveform(self._current_values())
         self._start_ns: int | None = None

@@ -31,6 +31,7 @@ from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
 from hoist_rig_sim.nodes._plant_parameters import drive_geometry_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
+from hoist_rig_sim.plant import DriveParameters
 
 NODE_NAME = 'vfd_controller'
 COMMAND_TOPIC = '/hoist/motor/speed_command'
@@ -42,7 +43,14 @@ PLAN_PARAMETERS = (
     ParameterSpec('pause', 2.0, 'rest at the bottom and between cycles [s]', 0.0, 3600.0),
     ParameterSpec('cycles', 1, 'number of down-pause-up cycles', 1, 100000),
     ParameterSpec(
-        'position_gain', 1.0, 'length error feedback gain [1/s]; 0 = open loop', 0.0, 50.0
+        'position_gain', 1.0, 'length error feedback at rest [1/s]; 0 = open loop', 0.0, 50.0
+    ),
+    ParameterSpec(
+        'lag_compensation',
+        DriveParameters().motor_time_constant,
+        'lead on the planned speed, v + T a, for the drive motor lag [s]',
+        0.0,
+        1.0,
     ),
     ParameterSpec(
         'command_rate', 100.0, 'setpoint publication rate [Hz]', 1.0, 2000.0, read_only=True
@@ -64,8 +72,8 @@ DESCRIPTION = (
 class VfdController(Node):
     """Publishes the speed setpoint of the current plan on a timer."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_options: object) -> None:
+        super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         self._plan, self._commander = self._build(self._values())
         self._plan_start_ns: int | None = None
@@ -87,7 +95,8 @@ class VfdController(Node):
 
     def _build(self, values: dict[str, object]) -> tuple[CyclePlan, SpeedCommander]:
         """Validated plan and commander from parameter values; raises HoistRigSimError."""
-        travel = rig_parameters_from_node(self, TRAVEL_PARAMETERS, values).travel
+        travel_values = {spec.name: values[spec.name] for spec in TRAVEL_PARAMETERS}
+        travel = rig_parameters_from_node(self, TRAVEL_PARAMETERS, travel_values).travel
         plan = build_cycle_plan(
             travel,
             kind=str(values['profile']),  # type: ignore[arg-type]
@@ -99,6 +108,7 @@ class VfdController(Node):
             sheave_radius=float(values['drive.sheave_radius']),
             gear_ratio=float(values['drive.gear_ratio']),
             position_gain=float(values['position_gain']),
+            lag_compensation=float(values['lag_compensation']),
         )
         return plan, commander
 
