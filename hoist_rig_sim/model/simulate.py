@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from hoist_rig_sim.model import _kernels
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import RopeModel
@@ -121,6 +122,12 @@ def simulate(
     _check_travel(params, rows[:, 0])
     model = RopeModel(params, max_substep=max_step if method == 'fixed' else None)
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
+    if _kernels.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
+        raise ParameterError(
+            'initial_amplitude',
+            f'initial_amplitude {amplitude!r} m gives a mean-square slope above 1 at '
+            f'{rows[0, 0]!r} m, outside the small-slope string model',
+        )
     if method == 'fixed':
         q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
     else:
