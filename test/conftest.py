@@ -8,6 +8,7 @@ ROS_DOMAIN_ID of its own, held by a lock file so concurrent test runs never shar
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import contextmanager
 import fcntl
 import os
 from pathlib import Path
@@ -38,6 +39,20 @@ def _acquire_domain() -> tuple[int, int]:
     raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is taken by another test run')
 
 
+@contextmanager
+def acquire_domain_env() -> Iterator[dict[str, str]]:
+    """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends."""
+    domain_id, fd = _acquire_domain()
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        yield env
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
 @pytest.fixture
 def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     """Environment of a test that starts nodes: its own domain, DDS on this host.
@@ -45,15 +60,8 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     The variables are set in this process (for in-process rclpy contexts) and returned as a
     full environment for subprocesses.
     """
-    domain_id, fd = _acquire_domain()
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
-    monkeypatch.setenv(
-        'ROS_AUTOMATIC_DISCOVERY_RANGE',
-        os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
-    )
-    monkeypatch.setenv('PYTHONUNBUFFERED', '1')
-    try:
+    with acquire_domain_env() as env:
+        for name in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+            monkeypatch.setenv(name, env[name])
+        monkeypatch.setenv('PYTHONUNBUFFERED', '1')
         yield dict(os.environ)
-    finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)

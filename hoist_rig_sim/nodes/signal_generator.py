@@ -35,13 +35,17 @@ PARAMETERS = (
     ParameterSpec('frequency', 0.5, 'sine frequency F [Hz] (paper: pi t -> 0.5)', 0.0, 500.0),
     ParameterSpec('start_delay', 0.0, 'output stays 0 for this long after start [s]', 0.0, 3600.0),
     ParameterSpec(
+        'duration', 0.0, 'output returns to 0 this long after t0 [s]; 0 = forever', 0.0, 1e6
+    ),
+    ParameterSpec(
         'publish_rate', 1000.0, 'command publication rate [Hz]', 1.0, 10000.0, read_only=True
     ),
 )
 DESCRIPTION = (
     'Signal generator of the hoisting rig: publishes e(t) = A sin(2 pi F (t - t0)) [m] on\n'
     f'{COMMAND_TOPIC} (std_msgs/Float64) at publish_rate, where t0 is the first tick plus\n'
-    'start_delay on the node clock (sim time with use_sim_time:=true).'
+    'start_delay on the node clock (sim time with use_sim_time:=true), for duration seconds\n'
+    '(0 = forever); 0 m before and after.'
 )
 
 
@@ -101,7 +105,9 @@ class SignalGenerator(Node):
         if elapsed_s is None:
             return
         value = 0.0
-        if self._waveform is not None and elapsed_s >= 0.0:
+        duration_s = self.get_parameter('duration').value
+        ended = duration_s > 0.0 and elapsed_s >= duration_s
+        if self._waveform is not None and elapsed_s >= 0.0 and not ended:
             value = self._waveform.sample(elapsed_s).displacement
         self._publisher.publish(Float64(data=value))
         self._published += 1

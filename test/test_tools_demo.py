@@ -1,0 +1,73 @@
+"""`demo`: one whole run of the rig in one process, recorded, and the physics it shows."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import re
+import subprocess
+
+import numpy as np
+import pytest
+from ros_support import installed_executable
+
+from hoist_rig_sim.analysis import read_recording
+
+
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
+    """Run the installed demo once (about 45 s of real time)."""
+    from conftest import acquire_domain_env
+
+    bag = tmp_path_factory.mktemp('demo') / 'bag'
+    with acquire_domain_env() as env:
+        result = subprocess.run(
+            [str(installed_executable('demo')), '--bag', str(bag)],
+            env=env, capture_output=True, text=True, timeout=240, check=False,
+        )  # fmt: skip
+    assert result.returncode == 0, result.stdout + result.stderr
+    return result.stdout, bag
+
+
+def energy_change(output: str, kind: str, direction: str) -> float:
+    match = re.search(rf'^{kind}\s+{direction} .* \(([+-]\d+) %\)$', output, re.MULTILINE)
+    assert match, f'no {kind} {direction} line in:\n{output}'
+    return float(match.group(1))
+
+
+@pytest.mark.slow
+def test_free_cycle_loses_energy_going_down_and_gains_it_going_up(
+    demo_run: tuple[str, Path],
+) -> None:
+    output, _ = demo_run
+    assert energy_change(output, 'free', 'down') < -50
+    assert energy_change(output, 'free', 'up') > +100
+
+
+@pytest.mark.slow
+def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
+    demo_run: tuple[str, Path],
+) -> None:
+    output, _ = demo_run
+    pattern = r'crosses [\d.]+ Hz at t = ([\d.]+) s; .* grows fastest at t = ([\d.]+) s'
+    passages = [tuple(map(float, m)) for m in re.findall(pattern, output)]
+    assert len(passages) == 2, output
+    for crossing, growth in passages:
+        assert abs(growth - crossing) < 1.5, f'crossing {crossing} s, growth {growth} s'
+
+
+@pytest.mark.slow
+def test_bag_holds_every_imu_sample_one_period_apart(demo_run: tuple[str, Path]) -> None:
+    _, bag = demo_run
+    recording = read_recording(bag)
+    spacing_ns = np.diff(np.round(recording.imu_stamp * 1e9).astype(np.int64))
+    assert len(recording.imu_stamp) > 40_000
+    assert spacing_ns.min() == spacing_ns.max() == 1_000_000
+
+
+def test_faster_than_real_time_is_refused_with_the_reason() -> None:
+    result = subprocess.run(
+        [str(installed_executable('demo')), '--real-time-factor', '5'],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert '--real-time-factor must lie in (0, 1]' in result.stderr
