@@ -330,3 +330,8 @@ def test_rope_snapshot_reports_energy_tension_modes_and_frequencies() -> None:
     np.testing.assert_allclose(before.natural_frequencies, model.natural_frequencies(2.0))
     assert before.q[0] == pytest.approx(1e-3 / math.sqrt(2.0))
     assert len(before.q) == len(before.q_dot) == config.rig.model.modes
+    moved = run(rig, [80.0] * 300, [0.0] * 300)[-1]
+    after = rig.rope_snapshot()
+    assert moved.length > 2.05
+    np.testing.assert_allclose(after.natural_frequencies, model.natural_frequencies(moved.length))
+    assert after.natural_frequencies[0] < before.natural_frequencies[0]  # a longer rope

@@ -5,15 +5,16 @@ It subscribes to the motor speed setpoint and the exciter command, advances
 sample, the sheave joint, the rope's state, /diagnostics and, away from real time, /clock.
 msg_docs/rig_simulator.md lists every topic, service and parameter.
 
-Threads. A stepping thread advances the rig against absolute deadlines of the monotonic clock
-(sleeping until each sample is due, catching up late samples at once) and publishes; the
-executor (in `spin_node`) serves the subscriptions, services, parameter services and the
-diagnostics timer. The stepping thread owns the rig: services and parameter changes are handed
-to it as requests, which it runs between two samples (at a sample boundary) while the caller
-waits for the answer. The executor's callbacks never take a lock that the stepping thread
-holds for more than a few microseconds, so neither side can starve the other; the latest
-commands pass as immutable tuples (one atomic reference each). This keeps the pacing free of
-executor overhead (an rclpy wait-set cycle costs about 0.2 ms here, a sample about 0.03 ms).
+Threads. A stepping thread owns the rig. It advances it against absolute deadlines of the
+monotonic clock (sleeping until each sample is due, catching up late samples at once), takes the
+queued commands of both command topics before every sample (their subscriptions sit in a
+callback group that no executor runs, so the inputs are read at sample boundaries and a 1 kHz
+command stream costs no executor cycles), and publishes. The executor (in `spin_node`) serves
+only the services, the parameter services and the 1 Hz diagnostics timer; services and
+parameter changes reach the stepping thread as requests, which it runs between two samples while
+the caller waits for the answer. No lock is held across a sample, so neither thread can starve
+the other. This keeps the pacing free of executor overhead: an rclpy executor cycle costs about
+0.2 ms of Python here (0.3 ms per received message), a sample about 0.03 ms.
 """
 
 from __future__ import annotations
@@ -27,12 +28,15 @@ import math
 import sys
 import threading
 import time
+from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -73,6 +77,7 @@ MIN_ACCELERATION_VARIANCE = 1e-12
 REQUEST_TIMEOUT_S = 5.0
 WARNING_INTERVAL_NS = 2 * NS_PER_S
 SHORT_SLEEP_NS = 2_000_000  # below this the thread sleeps through; above, it waits on requests
+IDLE_POLL_S = 0.01  # paused or in FAULT: commands are still taken (and counted) this often
 
 RIG_OPTION_PARAMETERS = (
     ParameterSpec(
@@ -201,20 +206,66 @@ class OutputSettings:
         )
 
 
+class PolledCallbackGroup(CallbackGroup):
+    """A callback group that no executor runs: the stepping thread takes its messages itself.
+
+    rclpy's executors put an entity in their wait set only if its group `can_execute` it, so
+    the command subscriptions cost the executor nothing and never compete with the services.
+    """
+
+    def can_execute(self, entity: object) -> bool:
+        """Never: an executor does not wait on these entities."""
+        return False
+
+    def beginning_execution(self, entity: object) -> bool:
+        """Never starts an execution."""
+        return False
+
+    def ending_execution(self, entity: object) -> None:
+        """Nothing to end."""
+        return None
+
+
 class CommandGate:
-    """Admission of one command topic: flood limit, validation, counts, throttled warnings."""
+    """One command topic: polled subscription, flood limit, validation, counts, warnings."""
 
     REASONS = ('non_finite', 'out_of_range', 'flood')
 
     def __init__(self, topic: str, max_rate: float) -> None:
         self.topic = topic
+        self.subscription: Subscription | None = None
         self.limiter = RateLimiter(max_rate)
         self.accepted = 0
         self.refused = dict.fromkeys(self.REASONS, 0)
+        self.lost = 0  # gaps in the publishers' sequence numbers: reader queue overflow
         self.value = 0.0
         self.received_ns: int | None = None  # monotonic time of the last accepted command
+        self._sequences: dict[bytes, int] = {}
         self._unreported = 0
         self._last_warning_ns: int | None = None
+
+    def take(self) -> tuple[float, dict[str, Any]] | None:
+        """The next queued command (value, message info), or None."""
+        subscription = self.subscription
+        if subscription is None:
+            return None
+        with subscription.handle:
+            taken = subscription.handle.take_message(Float64, False)
+        if taken is None:
+            return None
+        message, info = taken
+        return message.data, dict(info)
+
+    def count_lost(self, info: dict[str, Any]) -> None:
+        """Count the commands a publisher sent that never reached this reader."""
+        sequence = info.get('publication_sequence_number') or 0
+        if sequence <= 0:  # the middleware does not number its samples
+            return
+        publisher = bytes(info['publisher_gid']['data'])
+        last = self._sequences.get(publisher)
+        if last is not None and sequence > last + 1:
+            self.lost += sequence - last - 1
+        self._sequences[publisher] = sequence
 
     def refuse(self, reason: str, detail: str, now_ns: int) -> str | None:
         """Count a refusal; return a warning text at most every WARNING_INTERVAL_NS."""
@@ -300,10 +351,11 @@ class RigSimulator(Node):
             clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
             self._clock_publisher = self.create_publisher(ClockMessage, CLOCK_TOPIC, clock_qos)
         self._diagnostics = diag.create_diagnostics_publisher(self)
-        self.create_subscription(Float64, SPEED_COMMAND_TOPIC, self._on_speed_command, commands)
-        self.create_subscription(
-            Float64, EXCITER_COMMAND_TOPIC, self._on_exciter_command, commands
-        )
+        polled = PolledCallbackGroup()
+        for gate in (self._speed, self._excitation):
+            gate.subscription = self.create_subscription(
+                Float64, gate.topic, _taken_by_the_stepping_thread, commands, callback_group=polled
+            )
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
@@ -338,8 +390,9 @@ class RigSimulator(Node):
         while not self._stopping.is_set():
             self._wake.clear()
             self._serve_requests()
+            self._poll_commands()
             if self._paused or self._rig.fault is not None:
-                self._wake.wait(0.1)
+                self._wake.wait(IDLE_POLL_S)
                 continue
             clock = self._pacer
             deadline = None
@@ -368,7 +421,8 @@ class RigSimulator(Node):
         now_ns = time.monotonic_ns()
         speed = self._speed
         received = speed.received_ns
-        age = math.inf if received is None else (now_ns - received) / NS_PER_S
+        # max(): a command may arrive between reading the clock and reading received_ns.
+        age = math.inf if received is None else max(0, now_ns - received) / NS_PER_S
         try:
             sample = self._rig.step_sample(
                 motor_setpoint=speed.value,
@@ -550,9 +604,6 @@ class RigSimulator(Node):
         successful, reason = self._request(lambda: self._apply(settings, new_rig, rebuild))
         if not successful:
             return self._refuse_parameters(reason)
-        if settings.max_command_rate != self._speed.limiter.rate:
-            self._speed.limiter = RateLimiter(settings.max_command_rate)
-            self._excitation.limiter = RateLimiter(settings.max_command_rate)
         return SetParametersResult(successful=True)
 
     def _refuse_parameters(self, reason: str) -> SetParametersResult:
@@ -573,6 +624,9 @@ class RigSimulator(Node):
             self._rig = new_rig
         old = self._settings
         self._settings = settings
+        if settings.max_command_rate != old.max_command_rate:
+            for gate in (self._speed, self._excitation):
+                gate.limiter = RateLimiter(settings.max_command_rate)
         rate = self._rig.config.accelerometer.rate
         if rate != self._pacer.rate or settings.real_time_factor != old.real_time_factor:
             stamp = self._pacer.stamp_ns(self._stamp_index)
@@ -585,7 +639,25 @@ class RigSimulator(Node):
 
     # -- commands ----------------------------------------------------------------------------
 
-    def _admit(self, gate: CommandGate, data: float, validate: Callable[[object], float]) -> None:
+    def _poll_commands(self) -> None:
+        """Take every queued command (stepping thread, before each sample)."""
+        for gate, validate in (
+            (self._speed, self._rig.validate_motor_setpoint),
+            (self._excitation, self._rig.validate_exciter_command),
+        ):
+            taken = gate.take()
+            while taken is not None:
+                self._admit(gate, taken, validate)
+                taken = gate.take()
+
+    def _admit(
+        self,
+        gate: CommandGate,
+        taken: tuple[float, dict[str, Any]],
+        validate: Callable[[object], float],
+    ) -> None:
+        data, info = taken
+        gate.count_lost(info)
         now_ns = time.monotonic_ns()
         sim_s = self._stamp_index * self._pacer.period_ns / NS_PER_S
         warning = None
@@ -602,12 +674,6 @@ class RigSimulator(Node):
                 warning = gate.refuse(reason, str(error), now_ns)
         if warning is not None:
             self.get_logger().warning(warning)
-
-    def _on_speed_command(self, message: Float64) -> None:
-        self._admit(self._speed, message.data, self._rig.validate_motor_setpoint)
-
-    def _on_exciter_command(self, message: Float64) -> None:
-        self._admit(self._excitation, message.data, self._rig.validate_exciter_command)
 
     # -- diagnostics -------------------------------------------------------------------------
 
@@ -626,7 +692,11 @@ class RigSimulator(Node):
             for name, gate in (('speed', self._speed), ('exciter', self._excitation))
             for reason, count in gate.refused.items()
         }
-        refused_total = sum(refused.values())
+        lost = {
+            'lost_speed_commands': self._speed.lost,
+            'lost_exciter_commands': self._excitation.lost,
+        }
+        refused_total = sum(refused.values()) + sum(lost.values())
         self._diagnostics_mark = (now_ns, self._stamp_index, refused_total)
         simulated_s = (self._stamp_index - mark_index) / self._pacer.rate
         achieved = simulated_s / max((now_ns - mark_ns) / NS_PER_S, 1e-9)
@@ -648,6 +718,7 @@ class RigSimulator(Node):
             'speed_commands_accepted': self._speed.accepted,
             'exciter_commands_accepted': self._excitation.accepted,
             **refused,
+            **lost,
             'late_samples_last_period': late,
             'late_samples_total': late_total,
             'lag_max_ms_last_period': lag_max_ns / 1e6,
@@ -675,6 +746,11 @@ class RigSimulator(Node):
         if state is DriveState.STOPPING_NO_REFERENCE:
             return diag.WARN, f'{running}: no speed command, drive stopping'
         return diag.OK, running
+
+
+def _taken_by_the_stepping_thread(message: Float64) -> None:
+    """The callback of the polled command subscriptions, which no executor calls."""
+    raise RuntimeError('command subscriptions are polled by the stepping thread')
 
 
 def _warm_up(config: RigConfig) -> None:

@@ -253,6 +253,7 @@ class RigSimulation:
         self._sensor = Accelerometer(config.accelerometer, seed=config.seed)
         self._row = np.zeros(6)
         self._next_row = np.zeros(6)
+        self._frequencies: tuple[float, tuple[float, ...]] | None = None  # (length, Hz)
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -460,13 +461,16 @@ class RigSimulation:
         state = self._stepper.state()
         inputs = self.rope_inputs()
         model = self._model
+        length = _clamped_length(inputs.length, model)
+        if self._frequencies is None or self._frequencies[0] != length:  # an eigenproblem
+            self._frequencies = (length, tuple(model.natural_frequencies(length).tolist()))
         return RopeSnapshot(
             self.time,
             model.top_tension_change(state, inputs),
             model.energy(state, inputs),
             tuple(state.q.tolist()),
             tuple(state.q_dot.tolist()),
-            tuple(model.natural_frequencies(_clamped_length(inputs.length, model)).tolist()),
+            self._frequencies[1],
         )
 
 

@@ -1,0 +1,348 @@
+"""Speed and timing of the rig_simulator node, measured side by side in one run.
+
+Run from a sourced checkout (the installed executables are used, as `ros2 run` finds them):
+
+    . ./env.sh && python bench/bench_rig_node.py [--duration 600] [--afap-duration 10]
+
+1. ROS-free cost of `RigSimulation.step_sample` in this process (n = 4 and n = 16).
+2. As fast as possible (real_time_factor 0), n = 4 and n = 16: the node's own measure of
+   simulated seconds per wall second (diagnostics `achieved_real_time_factor`, everything
+   published), without a subscriber and with an IMU subscriber in another process.
+3. Real time (real_time_factor 1, n = 4) for --duration seconds with signal_generator and
+   vfd_controller driving it: the lag from each IMU sample's stamp to its arrival in this
+   process (p50, p99, max), the drift of the stamps against the wall clock, the node's CPU use
+   (/proc/<pid>/stat), its late (caught-up) samples; and, for reference, the same lag for a
+   bare rclpy publisher on a 1 ms timer that stamps with now() (--reference-duration s).
+
+Every process started here runs in its own session and is ended by its pid. The ROS domain is
+locked like the test suite's (test/conftest.py), so a bench never shares a domain with a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+from array import array
+import fcntl
+import math
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+PACKAGE = 'hoist_rig_sim'
+LOCK_DIR = Path(tempfile.gettempdir()) / 'hoist_rig_sim_ros_domains'
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+
+
+# -- processes and domains -----------------------------------------------------------------
+
+
+def lock_domain() -> int:
+    """Lock a free ROS_DOMAIN_ID for this run (the lock holds until the process exits)."""
+    LOCK_DIR.mkdir(exist_ok=True)
+    ids = list(range(1, 101))
+    random.shuffle(ids)
+    for domain_id in ids:
+        fd = os.open(LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return domain_id
+    raise RuntimeError('every ROS_DOMAIN_ID is taken')
+
+
+def executable(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / name)
+
+
+class Process:
+    """A child in its own session, ended by its pid (SIGINT, then SIGKILL)."""
+
+    def __init__(self, command: list[str]) -> None:
+        self.popen = subprocess.Popen(
+            command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        )
+
+    def cpu_seconds(self) -> float:
+        """User + system CPU time of the process so far (s), all threads."""
+        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+    def stop(self) -> None:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signal.SIGINT)
+            try:
+                self.popen.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait(timeout=5.0)
+        if self.popen.stderr is not None:
+            self.popen.stderr.close()
+
+
+def node_command(name: str, parameters: dict[str, object]) -> list[str]:
+    command = [executable(name), '--ros-args']
+    for key, value in parameters.items():
+        text = str(value).lower() if isinstance(value, bool) else repr(value)
+        command += ['-p', f'{key}:={text}']
+    return command
+
+
+# -- the measuring participant -------------------------------------------------------------
+
+
+class Listener:
+    """A second process's subscriber: IMU arrival lags, stamps, and the simulator's diagnostics."""
+
+    def __init__(self, *, imu: bool, imu_topic: str = '/hoist/sensor/imu') -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_listener', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.recording = False
+        self.stamps = array('q')
+        self.arrivals = array('q')
+        self.count = 0
+        self.max_stamp_ns = 0
+        self.diagnostics: list[dict[str, str]] = []
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        if imu:
+            from sensor_msgs.msg import Imu
+
+            self.node.create_subscription(Imu, imu_topic, self._on_imu, 100)
+
+    def _on_imu(self, message: object) -> None:
+        arrival = time.time_ns()
+        stamp = message.header.stamp  # type: ignore[attr-defined]
+        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        self.count += 1
+        self.max_stamp_ns = max(self.max_stamp_ns, stamp_ns)
+        if self.recording:
+            self.stamps.append(stamp_ns)
+            self.arrivals.append(arrival)
+
+    def _on_diagnostics(self, message: object) -> None:
+        for status in message.status:  # type: ignore[attr-defined]
+            if status.name == 'rig_simulator':
+                self.diagnostics.append({item.key: item.value for item in status.values})
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for(self, condition: object, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        while not condition() and time.monotonic() < end:  # type: ignore[operator]
+            self.executor.spin_once(timeout_sec=0.05)
+        return bool(condition())  # type: ignore[operator]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+# -- measurements --------------------------------------------------------------------------
+
+
+def step_cost_us(modes: int, samples: int = 20_000) -> float:
+    """ROS-free cost of one RigSimulation sample (us), best of three loops."""
+    from hoist_rig_sim.rig import RigConfig, RigSimulation
+
+    rig = RigSimulation(RigConfig.from_flat({'model.modes': modes, 'initial_length': 2.8}))
+    best = math.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        for k in range(samples):
+            setpoint = 60.0 if (k // 2000) % 2 else -60.0
+            command = 5e-4 * math.sin(math.pi * k * 1e-3)
+            rig.step_sample(motor_setpoint=setpoint, exciter_command=command, command_age=0.0)
+        best = min(best, (time.perf_counter() - start) / samples)
+    return best * 1e6
+
+
+def as_fast_as_possible(modes: int, seconds: float, *, subscriber: bool) -> tuple[float, float]:
+    """Achieved real-time factor (node diagnostics, mean over the window), and us per sample."""
+    parameters = {'real_time_factor': 0.0, 'model.modes': modes, 'initial_length': 2.8}
+    node = Process(node_command('rig_simulator', parameters))
+    listener = Listener(imu=subscriber)
+    try:
+        if not listener.wait_for(lambda: len(listener.diagnostics) >= 2, 60.0):
+            raise RuntimeError('rig_simulator did not report')
+        first = len(listener.diagnostics)
+        listener.spin(seconds)
+        window = listener.diagnostics[first:]
+        factors = [float(values['achieved_real_time_factor']) for values in window]
+    finally:
+        listener.close()
+        node.stop()
+    factor = float(np.mean(factors))
+    return factor, 1e3 / factor  # 1 ms of simulated time per sample at 1 kHz
+
+
+def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
+    """Lag percentiles (ms), drift (ppm and ms over the run), losses."""
+    stamp = np.frombuffer(stamps, dtype=np.int64)
+    arrival = np.frombuffer(arrivals, dtype=np.int64)
+    lag_ms = (arrival - stamp) / 1e6
+    elapsed_s = (arrival - arrival[0]) / 1e9
+    slope = np.polyfit(elapsed_s, lag_ms, 1)[0]  # ms per second of run
+    tenth = max(1, len(lag_ms) // 10)
+    expected = (stamp.max() - stamp.min()) // 1_000_000 + 1
+    return {
+        'p50': float(np.percentile(lag_ms, 50)),
+        'p99': float(np.percentile(lag_ms, 99)),
+        'max': float(lag_ms.max()),
+        'drift_ppm': float(slope * 1e3),
+        'median_first_tenth': float(np.median(lag_ms[:tenth])),
+        'median_last_tenth': float(np.median(lag_ms[-tenth:])),
+        'received': float(len(lag_ms)),
+        'expected': float(expected),
+        'span_s': float(elapsed_s[-1]),
+    }
+
+
+def real_time(seconds: float) -> dict[str, float]:
+    """The rig in real time, driven by signal_generator and vfd_controller."""
+    node = Process(node_command('rig_simulator', {}))
+    signal_generator = Process(node_command('signal_generator', {}))
+    controller = Process(node_command('vfd_controller', {'cycles': 100000}))
+    listener = Listener(imu=True)
+    try:
+        if not listener.wait_for(lambda: listener.count > 1000, 60.0):
+            raise RuntimeError('no IMU samples from rig_simulator')
+        listener.spin(2.0)  # the controller starts, discovery settles
+        cpu_start, wall_start = node.cpu_seconds(), time.monotonic()
+        listener.recording = True
+        listener.spin(seconds)
+        listener.recording = False
+        cpu = (node.cpu_seconds() - cpu_start) / (time.monotonic() - wall_start)
+        last = listener.diagnostics[-1]
+    finally:
+        listener.close()
+        for process in (controller, signal_generator, node):
+            process.stop()
+    figures = lag_figures(listener.stamps, listener.arrivals)
+    figures['cpu_percent'] = 100.0 * cpu
+    figures['late_samples'] = float(last['late_samples_total'])
+    figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
+    figures['drive_moving'] = float(last['drive_state'] == 'running')
+    return figures
+
+
+BARE_PUBLISHER = """
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from sensor_msgs.msg import Imu
+rclpy.init()
+node = rclpy.create_node('bare_publisher')
+publisher = node.create_publisher(Imu, '/bench/bare_imu', 10)
+message = Imu()
+def tick():
+    message.header.stamp = node.get_clock().now().to_msg()
+    publisher.publish(message)
+node.create_timer(0.001, tick)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+finally:
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+def bare_publisher(seconds: float) -> dict[str, float]:
+    """The reference: a bare rclpy publisher on a 1 ms timer, stamped with now()."""
+    publisher = Process([sys.executable, '-c', BARE_PUBLISHER])
+    listener = Listener(imu=True, imu_topic='/bench/bare_imu')
+    try:
+        if not listener.wait_for(lambda: listener.count > 100, 60.0):
+            raise RuntimeError('no samples from the bare publisher')
+        listener.recording = True
+        listener.spin(seconds)
+    finally:
+        listener.close()
+        publisher.stop()
+    return lag_figures(listener.stamps, listener.arrivals)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=600.0, help='real-time run (s)')
+    parser.add_argument('--afap-duration', type=float, default=10.0, help='each AFAP run (s)')
+    parser.add_argument('--reference-duration', type=float, default=60.0, help='bare publisher')
+    options = parser.parse_args()
+    os.environ['ROS_DOMAIN_ID'] = str(lock_domain())
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+    rows: list[tuple[str, str]] = []
+    for modes in (4, 16):
+        rows.append(
+            (f'RigSimulation.step_sample, n = {modes}, no ROS', f'{step_cost_us(modes):.1f} us')
+        )
+    for modes in (4, 16):
+        for subscriber in (False, True):
+            factor, per_sample = as_fast_as_possible(
+                modes, options.afap_duration, subscriber=subscriber
+            )
+            who = 'IMU subscriber in another process' if subscriber else 'no subscriber'
+            rows.append(
+                (
+                    f'as fast as possible, n = {modes}, {who}',
+                    f'{factor:.1f}x real time ({per_sample:.0f} us per 1 kHz sample)',
+                )
+            )
+    reference = bare_publisher(options.reference_duration)
+    figures = real_time(options.duration)
+    rows += [
+        (
+            f'real time n = 4, lag stamp -> subscriber, p50 / p99 / max ({figures["span_s"]:.0f} s)',
+            f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
+        ),
+        (
+            f'bare rclpy 1 ms publisher, same lag ({reference["span_s"]:.0f} s)',
+            f'{reference["p50"]:.2f} / {reference["p99"]:.2f} / {reference["max"]:.1f} ms',
+        ),
+        (
+            'drift of stamps vs wall clock (fit of lag over the run)',
+            f'{figures["drift_ppm"]:+.2f} ppm; median lag first / last tenth '
+            f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
+        ),
+        ('node CPU at real time (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        (
+            'late samples caught up (node) / its max lateness',
+            f'{figures["late_samples"]:.0f} / {figures["node_lag_max_ms"]:.1f} ms',
+        ),
+        (
+            'IMU samples received / stamped in the window',
+            f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
+        ),
+    ]
+    width = max(len(name) for name, _ in rows)
+    print(f'| {"measurement":{width}} | value |')
+    print(f'| {"-" * width} | ----- |')
+    for name, value in rows:
+        print(f'| {name:{width}} | {value} |')
+
+
+if __name__ == '__main__':
+    main()
