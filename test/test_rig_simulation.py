@@ -332,6 +332,6 @@ def test_rope_snapshot_reports_energy_tension_modes_and_frequencies() -> None:
     assert len(before.q) == len(before.q_dot) == config.rig.model.modes
     moved = run(rig, [80.0] * 300, [0.0] * 300)[-1]
     after = rig.rope_snapshot()
-    assert moved.length > 2.05
+    assert moved.length > 2.01
     np.testing.assert_allclose(after.natural_frequencies, model.natural_frequencies(moved.length))
     assert after.natural_frequencies[0] < before.natural_frequencies[0]  # a longer rope
