@@ -421,12 +421,16 @@ def main() -> int:
             if target is None
             else ('>=' if duration / result.seconds >= target else '<') + (f'{target:g}')
         )
+        ticks = (
+            f'{result.tick_seconds:>9.3f} {duration / result.tick_seconds:>7.1f} '
+            f'{result.tick_error:>9.2e}'
+            if math.isfinite(result.tick_seconds)
+            else f'{"-":>9} {"-":>7} {"-":>9}'
+        )
         print(
             f'{n:>3} {result.seconds:>9.3f} {duration / result.seconds:>8.1f} {ok:>7} '
             f'{result.error:>9.2e} {result.substeps:>8d} '
-            f'{result.seconds / n**2 * 1e3:>8.3f}m {result.tick_seconds:>9.3f} '
-            f'{duration / result.tick_seconds:>7.1f} {result.tick_error:>9.2e} '
-            f'{result.reference_seconds:>9.1f}',
+            f'{result.seconds / n**2 * 1e3:>8.3f}m {ticks} {result.reference_seconds:>9.1f}',
             flush=True,
         )
     growth = [
