@@ -495,6 +495,17 @@ def test_material_acceleration_at_rest_is_the_modal_acceleration():
     np.testing.assert_allclose(model.material_acceleration(state, inputs, x), expected, rtol=1e-12)
 
 
+def test_material_acceleration_of_one_point_equals_the_vectorised_one():
+    model = RopeModel(_params(7, 'paper'))
+    state, inputs = _moving_forced_case(7)
+    x = np.array([0.0, 0.3, 1.2, 1.7])
+    many = model.material_acceleration(state, inputs, x)
+    for k, point in enumerate(x):
+        assert model.material_acceleration(state, inputs, float(point)) == pytest.approx(
+            many[k], rel=1e-12, abs=1e-12
+        )
+
+
 # ------------------------------------------------------------------------- stepper and errors
 @pytest.mark.parametrize('nonlinearity', ['kirchhoff', 'none'])
 def test_step_follows_the_reference_integration(nonlinearity):

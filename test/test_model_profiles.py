@@ -71,6 +71,21 @@ def test_length_is_the_integral_of_speed_and_speed_of_acceleration(profile):
     assert speed[-1] == 0.0
 
 
+@pytest.mark.parametrize(
+    'profile',
+    [TrapezoidalProfile(0.8, 4.8, 0.55, 0.4), SCurveProfile(4.8, 1.0, 0.55, 0.4, 0.5)],
+)
+def test_scalar_sample_equals_the_vectorised_one(profile):
+    times = np.concatenate([np.linspace(-1.0, profile.duration + 1.0, 997), profile.breakpoints])
+    length, speed, accel, jerk = profile.sample_many(times)
+    for k, t in enumerate(times):
+        sample = profile.sample(float(t))
+        assert sample.length == pytest.approx(length[k], rel=1e-15)
+        assert sample.speed == pytest.approx(speed[k], rel=1e-14, abs=1e-15)
+        assert sample.acceleration == pytest.approx(accel[k], rel=1e-14, abs=1e-15)
+        assert sample.jerk == jerk[k]
+
+
 def test_triangular_trapezoid_peaks_at_sqrt_distance_times_acceleration():
     profile = TrapezoidalProfile(1.0, 1.2, 0.55, 0.4)
     _, _, speed, _, _ = _dense(profile)

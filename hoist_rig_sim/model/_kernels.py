@@ -268,6 +268,28 @@ def advance(
 
 
 @njit(cache=True)
+def material_acceleration(q: Array, qd: Array, qdd: Array, row: Array, zeta: float) -> float:
+    """D^2 y (m/s^2) at one z from q, q', q'' and the inputs row (see galerkin for the formula)."""
+    length, speed, accel, e, e_dot, e_ddot = row[0], row[1], row[2], row[3], row[4], row[5]
+    one_minus = 1.0 - zeta
+    beta = speed / length * one_minus
+    gamma = one_minus * (accel / length - 2.0 * speed * speed / (length * length))
+    y_tt = e_ddot * one_minus
+    y_zt = -e_dot
+    y_zz = 0.0
+    y_z = -e
+    for i in range(q.shape[0]):
+        k = (i + 1) * math.pi
+        phi = _SQRT2 * math.sin(k * zeta)
+        dphi = _SQRT2 * k * math.cos(k * zeta)
+        y_tt += phi * qdd[i]
+        y_zt += dphi * qd[i]
+        y_zz -= k * k * phi * q[i]
+        y_z += dphi * q[i]
+    return y_tt + 2.0 * beta * y_zt + beta * beta * y_zz + gamma * y_z
+
+
+@njit(cache=True)
 def diverged(q: Array, qd: Array, length: float, e: float, vecs: Array) -> bool:
     """True if the state is not finite or its mean-square slope exceeds 1 (runaway energy).
 

@@ -129,6 +129,15 @@ class RopeState:
                 f'state.q_dot has shape {self.q_dot.shape}, state.q has {self.q.shape}',
             )
 
+    @classmethod
+    def _adopt(cls, q: FloatArray, q_dot: FloatArray) -> RopeState:
+        """Wrap fresh, finite arrays of the stepper without copying or checking them again."""
+        state = object.__new__(cls)
+        for name, array in (('q', q), ('q_dot', q_dot)):
+            array.setflags(write=False)
+            object.__setattr__(state, name, array)
+        return state
+
 
 def _cos_moment(power: int, k: NDArray[np.int64]) -> FloatArray:
     """Integral over [0, 1] of z^power cos(k pi z) for integer k (closed form)."""
@@ -335,7 +344,7 @@ class RopeModel:
                 f'rope model diverged in a step of {dt} s ending at length {end.length} m '
                 f'({count} sub-steps): non-finite state or runaway energy'
             )
-        return RopeState(q, qd)
+        return RopeState._adopt(q, qd)
 
     def _count(self, q: FloatArray, dt: float, row0: FloatArray, row1: FloatArray) -> int:
         count = _kernels.substeps(
@@ -425,17 +434,15 @@ class RopeModel:
         self._check_state(state)
         row = inputs.as_row()
         qdd = self._accelerations(state.q, state.q_dot, row)
-        zeta = self._zeta_of(x, inputs.length)
-        zeta_rows = np.atleast_1d(zeta)
-        rows = np.repeat(row[np.newaxis, :], zeta_rows.size, axis=0)
-        many = self._material_acceleration_many(
-            np.repeat(state.q[np.newaxis], zeta_rows.size, axis=0),
-            np.repeat(state.q_dot[np.newaxis], zeta_rows.size, axis=0),
-            np.repeat(qdd[np.newaxis], zeta_rows.size, axis=0),
-            rows,
-            zeta_rows,
+        if isinstance(x, float | int) and 0.0 <= x <= inputs.length:  # the per-tick fast path
+            return float(
+                _kernels.material_acceleration(state.q, state.q_dot, qdd, row, x / inputs.length)
+            )
+        zeta = np.atleast_1d(self._zeta_of(x, inputs.length))
+        values = self._material_acceleration_many(
+            state.q[np.newaxis], state.q_dot[np.newaxis], qdd[np.newaxis], row[np.newaxis], zeta
         )
-        return _scalar_or_array(many.reshape(np.shape(zeta)), x)
+        return _scalar_or_array(values.reshape(np.shape(x)), x)
 
     def top_tension_change(self, state: RopeState, inputs: RopeInputs) -> float:
         """Dynamic tension change at the top x = 0 (N).
@@ -497,17 +504,20 @@ class RopeModel:
     def _material_acceleration_many(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, rows: FloatArray, zeta: FloatArray
     ) -> FloatArray:
-        """Material acceleration (m/s^2) per sample k at z[k] from q, q', q'' (N, n)."""
+        """Material acceleration (m/s^2) per sample k at z[k] from q, q', q'' (N, n).
+
+        Rows of q, q', q'' and inputs broadcast against z: one state may be evaluated at many z.
+        """
         ell, v, a, e, ed, edd = rows.T
         phi = self._basis(zeta)
         dphi = self._basis_slope(zeta)
         one_minus = 1.0 - zeta
         beta = v / ell * one_minus
         gamma = one_minus * (a / ell - 2.0 * v**2 / ell**2)
-        y_tt = np.einsum('ki,ki->k', phi, qdd) + edd * one_minus
-        y_zt = np.einsum('ki,ki->k', dphi, qd) - ed
-        y_zz = -np.einsum('ki,ki->k', phi * self._ipi**2, q)
-        y_z = np.einsum('ki,ki->k', dphi, q) - e
+        y_tt = np.sum(phi * qdd, axis=-1) + edd * one_minus
+        y_zt = np.sum(dphi * qd, axis=-1) - ed
+        y_zz = -np.sum(phi * (self._ipi**2 * q), axis=-1)
+        y_z = np.sum(dphi * q, axis=-1) - e
         return y_tt + 2.0 * beta * y_zt + beta**2 * y_zz + gamma * y_z
 
     def _top_tension_many(self, q: FloatArray, rows: FloatArray) -> FloatArray:

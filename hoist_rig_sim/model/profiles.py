@@ -12,6 +12,7 @@ from the limits rather than forced.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING, Protocol
@@ -120,6 +121,8 @@ class _PiecewiseMotion:
         self._speeds = np.array(speeds, dtype=float)
         self._accels = np.array(accels, dtype=float)
         self._jerks = np.array(jerks, dtype=float)
+        self._segments = list(zip(starts, lengths, speeds, accels, jerks, strict=True))
+        self._starts_list = [float(start) for start in starts]
 
     @property
     def duration(self) -> float:
@@ -142,10 +145,20 @@ class _PiecewiseMotion:
         return self._end_length
 
     def sample(self, t: float) -> MotionSample:
-        """Kinematics at time t (s)."""
-        length, speed, acceleration, jerk = self.sample_many(np.array([float(t)]))
+        """Kinematics at time t (s); the same arithmetic as sample_many, in plain floats."""
+        time = _require_real('t', t)
+        if time < 0.0 or not self._segments:
+            return MotionSample(self._start_length, 0.0, 0.0, 0.0)
+        if time >= self._duration:
+            return MotionSample(self._end_length, 0.0, 0.0, 0.0)
+        k = bisect.bisect_right(self._starts_list, time) - 1
+        start, l0, v0, a0, j = self._segments[k]
+        tau = time - start
         return MotionSample(
-            float(length[0]), float(speed[0]), float(acceleration[0]), float(jerk[0])
+            l0 + v0 * tau + a0 * tau**2 / 2.0 + j * tau**3 / 6.0,
+            v0 + a0 * tau + j * tau**2 / 2.0,
+            a0 + j * tau,
+            j,
         )
 
     def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
