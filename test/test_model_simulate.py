@@ -50,6 +50,20 @@ def test_samples_at_the_rate_carry_the_prescribed_inputs():
     assert np.abs(result.y_sensor).max() > 0.1 * 5e-4 * 0.5 / 0.8
 
 
+def test_low_rates_keep_the_rigs_1_ms_step():
+    params = _params(6)
+    profile = paper_down(params)
+    runs = {
+        rate: simulate(
+            params, profile, SineExcitation(), duration=2.0, rate=rate, initial_amplitude=1e-3
+        )
+        for rate in (100.0, 1000.0)
+    }
+    assert runs[100.0].t.size == 201
+    np.testing.assert_array_equal(runs[100.0].q, runs[1000.0].q[::10])
+    np.testing.assert_array_equal(runs[100.0].accel_sensor, runs[1000.0].accel_sensor[::10])
+
+
 def test_a_rope_at_rest_without_excitation_stays_straight():
     params = _params(4, 'paper')
     result = simulate(params, paper_down(params), NoExcitation(), duration=2.0, rate=100.0)

@@ -3,7 +3,8 @@
 Two methods integrate the same right-hand side:
 
 - 'fixed': the real-time stepper (`RopeModel.step`, RK4 with automatic sub-steps), run for all
-  samples in one compiled loop; the arithmetic is that of calling `step` sample after sample.
+  samples in one compiled loop; the arithmetic is that of calling `step` sample after sample
+  (steps of at most 1 ms: below 1 kHz a sample interval is split into equal steps).
 - 'reference': scipy's DOP853 at rtol 1e-10, fed with the exact profile and excitation at every
   stage, and restarted at the profile's breakpoints (the jumps of the acceleration).
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 import itertools
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -33,6 +35,7 @@ FloatArray = NDArray[np.float64]
 
 CSV_COLUMNS = ('t', 'l', 'v', 'a', 'e', 'y_sensor', 'accel_sensor', 'energy')
 
+MAX_FIXED_STEP = 1e-3  # s, the rig's tick
 REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-14
 
@@ -97,7 +100,9 @@ def simulate(
         profile: prescribed motion l(t); its lengths must stay within the travel limits.
         excitation: top displacement e(t).
         duration: end time T (s), > 0; samples at t = k / rate, k = 0 .. round(T rate).
-        rate: sample rate R (Hz), > 0; the step of the 'fixed' method is 1 / R.
+        rate: sample rate R (Hz), > 0; the 'fixed' method steps 1 / R, split into equal steps of
+            at most 1 ms (the rig's tick) when R is below 1 kHz, so that the inputs it
+            interpolates inside a step stay as close to the profile as on the rig.
         initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
         method: 'fixed' (the real-time stepper) or 'reference' (DOP853, rtol 1e-10).
         max_step: upper bound of the sub-step ('fixed') or of the solver step ('reference') (s).
@@ -129,7 +134,14 @@ def simulate(
             f'{rows[0, 0]!r} m, outside the small-slope string model',
         )
     if method == 'fixed':
-        q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
+        split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9))
+        if split == 1:
+            q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
+        else:
+            fine_t = np.arange((count - 1) * split + 1) / (rate * split)
+            fine_rows = _input_rows(profile, excitation, fine_t)
+            fine = _run_fixed(model, state.q, state.q_dot, fine_t[1], fine_rows, fine_t)
+            q, qd, qdd = (np.ascontiguousarray(part[::split]) for part in fine)
     else:
         q, qd, qdd = _run_reference(
             model, state.q, state.q_dot, profile, excitation, t, rows, max_step
