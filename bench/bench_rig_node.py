@@ -204,14 +204,19 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
     arrival = np.frombuffer(arrivals, dtype=np.int64)
     lag_ms = (arrival - stamp) / 1e6
     elapsed_s = (arrival - arrival[0]) / 1e9
-    slope = np.polyfit(elapsed_s, lag_ms, 1)[0]  # ms per second of run
+    # Drift: the fastest arrival of each second follows the stamps' clock; fit it over the run.
+    seconds = elapsed_s.astype(int)
+    floor = np.full(seconds[-1] + 1, np.inf)
+    np.minimum.at(floor, seconds, lag_ms)
+    seen = np.isfinite(floor)
+    slope = np.polyfit(np.flatnonzero(seen), floor[seen], 1)[0] if seen.sum() > 1 else 0.0
     tenth = max(1, len(lag_ms) // 10)
     expected = (stamp.max() - stamp.min()) // 1_000_000 + 1
     return {
         'p50': float(np.percentile(lag_ms, 50)),
         'p99': float(np.percentile(lag_ms, 99)),
         'max': float(lag_ms.max()),
-        'drift_ppm': float(slope * 1e3),
+        'drift_ppm': float(slope * 1e3),  # ms per s -> 1e-3 -> ppm
         'median_first_tenth': float(np.median(lag_ms[:tenth])),
         'median_last_tenth': float(np.median(lag_ms[-tenth:])),
         'received': float(len(lag_ms)),
@@ -290,16 +295,19 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=600.0, help='real-time run (s)')
     parser.add_argument('--afap-duration', type=float, default=10.0, help='each AFAP run (s)')
     parser.add_argument('--reference-duration', type=float, default=60.0, help='bare publisher')
+    parser.add_argument(
+        '--parts', nargs='+', choices=('afap', 'realtime'), default=['afap', 'realtime']
+    )
     options = parser.parse_args()
     os.environ['ROS_DOMAIN_ID'] = str(lock_domain())
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
     rows: list[tuple[str, str]] = []
-    for modes in (4, 16):
-        rows.append(
-            (f'RigSimulation.step_sample, n = {modes}, no ROS', f'{step_cost_us(modes):.1f} us')
-        )
-    for modes in (4, 16):
+    parts = options.parts
+    for modes in (4, 16) if 'afap' in parts else ():
+        cost = f'{step_cost_us(modes):.1f} us per sample'
+        rows.append((f'RigSimulation.step_sample, n = {modes}, no ROS', cost))
+    for modes in (4, 16) if 'afap' in parts else ():
         for subscriber in (False, True):
             factor, per_sample = as_fast_as_possible(
                 modes, options.afap_duration, subscriber=subscriber
@@ -311,11 +319,22 @@ def main() -> None:
                     f'{factor:.1f}x real time ({per_sample:.0f} us per 1 kHz sample)',
                 )
             )
+    if 'realtime' in parts:
+        rows += real_time_rows(options)
+    width = max(len(name) for name, _ in rows)
+    print(f'| {"measurement":{width}} | value |')
+    print(f'| {"-" * width} | ----- |')
+    for name, value in rows:
+        print(f'| {name:{width}} | {value} |')
+
+
+def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
     reference = bare_publisher(options.reference_duration)
     figures = real_time(options.duration)
-    rows += [
+    span = f'{figures["span_s"]:.0f} s'
+    return [
         (
-            f'real time n = 4, lag stamp -> subscriber, p50 / p99 / max ({figures["span_s"]:.0f} s)',
+            f'real time n = 4, lag stamp -> subscriber, p50 / p99 / max ({span})',
             f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
         ),
         (
@@ -337,11 +356,6 @@ def main() -> None:
             f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
         ),
     ]
-    width = max(len(name) for name, _ in rows)
-    print(f'| {"measurement":{width}} | value |')
-    print(f'| {"-" * width} | ----- |')
-    for name, value in rows:
-        print(f'| {name:{width}} | {value} |')
 
 
 if __name__ == '__main__':

@@ -124,17 +124,18 @@ def test_rope_path_equals_simulate_fixed_for_the_recorded_inputs() -> None:
         rtol=0,
         atol=1e-12 * scale,
     )
-    np.testing.assert_allclose(
-        [s.sensor_displacement for s in samples], result.y_sensor[1:], rtol=0, atol=1e-15
-    )
     snapshot = rig.rope_snapshot()
+    assert snapshot.sensor_displacement == pytest.approx(result.y_sensor[-1], abs=1e-15)
     np.testing.assert_array_equal(snapshot.q, result.q[-1])
     np.testing.assert_array_equal(snapshot.q_dot, result.q_dot[-1])
     assert snapshot.energy == pytest.approx(result.energy[-1], rel=1e-12)
 
 
 def test_rope_path_equals_rope_model_step_and_material_acceleration() -> None:
-    """The in-place stepper and sensor kernel give what the public RopeModel API gives."""
+    """Each sample is one RopeModel.step from the previous inputs to the new ones.
+
+    The sensor reads the material acceleration at l - sensor.distance_above_car at its end.
+    """
     config = RigConfig(
         rig=RigParameters.from_flat({'model.modes': 6}),
         accelerometer=NOISE_FREE,
@@ -147,7 +148,6 @@ def test_rope_path_equals_rope_model_step_and_material_acceleration() -> None:
     rows = input_rows(config, samples)
     inputs = [RopeInputs(**dict(zip(FIELDS, row, strict=True))) for row in rows]
     for k, sample in enumerate(samples):
-        assert sample.substeps == model.substeps(state, 1e-3, inputs[k], inputs[k + 1])
         state = model.step(state, 1e-3, inputs[k], inputs[k + 1])
         x_sensor = model.sensor_position(sample.length)
         expected = model.material_acceleration(state, inputs[k + 1], x_sensor)

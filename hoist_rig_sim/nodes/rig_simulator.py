@@ -25,6 +25,7 @@ from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass
 import math
+import os
 import sys
 import threading
 import time
@@ -116,6 +117,15 @@ OUTPUT_PARAMETERS = (
     ),
     ParameterSpec(
         'start_paused', False, 'start paused (~/resume or ~/step to go on)', read_only=True
+    ),
+    ParameterSpec(
+        'thread_priority',
+        0,
+        'SCHED_FIFO priority of the stepping thread while paced (real_time_factor > 0), if the '
+        'process may (CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling',
+        0,
+        99,
+        read_only=True,
     ),
     ParameterSpec(
         'joint_states_rate', 100.0, f'{JOINT_STATES_TOPIC} rate [Hz] (simulated)', 0.1, 1e5
@@ -287,6 +297,10 @@ class RigSimulator(Node):
         Raises:
             ParameterError: the start-up parameters do not make a valid rig.
         """
+        # Before Node.__init__: rclpy destroys a node whose construction failed, at shutdown.
+        self._thread: threading.Thread | None = None
+        self._wake = threading.Event()
+        self._stopping = threading.Event()
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         values = self._values()
@@ -300,11 +314,10 @@ class RigSimulator(Node):
         self._stamp_index = 0  # samples since start, across resets: the stamp's count
         self._last_clock_ns = -1
         self._requests: deque[tuple[Callable[[], tuple[bool, str]], Future]] = deque()
-        self._wake = threading.Event()
-        self._stopping = threading.Event()
         self._stats_lock = threading.Lock()
         self._lag = LagStatistics()
         self._thread_error: str | None = None
+        self._scheduling = 'normal'
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
         self._speed = CommandGate(SPEED_COMMAND_TOPIC, self._settings.max_command_rate)
@@ -367,7 +380,7 @@ class RigSimulator(Node):
         """Stop the stepping thread at a sample boundary, then destroy the node."""
         self._stopping.set()
         self._wake.set()
-        if self._thread.is_alive():
+        if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=2.0)
         super().destroy_node()
 
@@ -375,6 +388,7 @@ class RigSimulator(Node):
 
     def _run(self) -> None:
         try:
+            self._apply_scheduling()
             self._anchor()
             self._loop()
         except Exception as error:
@@ -386,22 +400,42 @@ class RigSimulator(Node):
         finally:
             self._fail_requests('the simulator is shutting down')
 
+    def _apply_scheduling(self) -> None:
+        """Stepping thread: SCHED_FIFO while paced if thread_priority asks for it, else normal.
+
+        Never as fast as possible: a real-time thread that never sleeps would starve its core.
+        """
+        priority = int(self.get_parameter('thread_priority').value)
+        wanted = priority if priority > 0 and self._pacer.paced else 0
+        policy = os.SCHED_FIFO if wanted else os.SCHED_OTHER
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(wanted))  # 0: the calling thread
+        except OSError as error:
+            self._scheduling = f'normal (SCHED_FIFO {wanted} refused: {error.strerror})'
+            self.get_logger().warning(
+                f'thread_priority {wanted}: {error.strerror}; running normal'
+            )
+            return
+        self._scheduling = f'SCHED_FIFO {wanted}' if wanted else 'normal'
+        if priority and not wanted:
+            self._scheduling += ' (thread_priority applies only while paced)'
+
     def _loop(self) -> None:
         while not self._stopping.is_set():
             self._wake.clear()
             self._serve_requests()
-            self._poll_commands()
             if self._paused or self._rig.fault is not None:
+                self._poll_commands()  # still counted and held while idle
                 self._wake.wait(IDLE_POLL_S)
                 continue
-            clock = self._pacer
             deadline = None
-            if clock.paced:
-                deadline = clock.deadline_ns(self._stamp_index + 1)
+            if self._pacer.paced:
+                deadline = self._pacer.deadline_ns(self._stamp_index + 1)
                 wait_ns = deadline - time.monotonic_ns()
                 if wait_ns > 0:
                     self._sleep(wait_ns)
                     continue
+            self._poll_commands()  # the inputs of this sample
             self._advance(deadline)
 
     def _sleep(self, wait_ns: int) -> None:
@@ -485,7 +519,7 @@ class RigSimulator(Node):
             sample.excitation_acceleration,
             sample.motor_setpoint,
             sample.exciter_command,
-            sample.sensor_displacement,
+            rope.sensor_displacement,
             sample.transverse_acceleration,
             rope.top_tension_change,
             rope.energy,
@@ -499,7 +533,7 @@ class RigSimulator(Node):
 
     def _request(self, action: Callable[[], tuple[bool, str]]) -> tuple[bool, str]:
         """Run `action` on the stepping thread at the next sample boundary; wait for it."""
-        if not self._thread.is_alive():
+        if self._thread is None or not self._thread.is_alive():
             return False, f'the stepping thread is not running ({self._thread_error})'
         future: Future = Future()
         self._requests.append((action, future))
@@ -634,6 +668,7 @@ class RigSimulator(Node):
             self._pacer.anchor(index=self._stamp_index, monotonic_ns=0, stamp_ns=stamp)
             if not self._paused:
                 self._anchor()
+            self._apply_scheduling()
         self._create_messages()
         return True, ''
 
@@ -724,9 +759,9 @@ class RigSimulator(Node):
             'lag_max_ms_last_period': lag_max_ns / 1e6,
             'lag_mean_ms_last_period': lag_mean_ns / 1e6,
             'lag_max_ms_total': lag_max_total_ns / 1e6,
-            'rope_substeps': sample.substeps if sample else 0,
             'exciter_stroke_limit_hits': rig.exciter_stroke_limit_hits,
             'refused_parameter_changes': self._refused_parameters,
+            'stepping_thread_scheduling': self._scheduling,
         }
         status = diag.diagnostic_status(self, level, message, values)
         diag.publish_status(self, self._diagnostics, status)

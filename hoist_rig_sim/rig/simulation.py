@@ -7,9 +7,10 @@ period dt = 1 / accelerometer.rate, from t_k to t_{k+1} = (k + 1) dt:
    t_{k+1};
 2. the exciter follows its command (held over the sample; in ideal mode e = u and e', e''
    come from `CommandDerivativeEstimator`) -> e, e', e'' at t_{k+1};
-3. the rope model advances from t_k to t_{k+1} with the inputs [l, v, a, e, e', e''] at both
-   ends (its RK4 sub-steps inside the sample follow quintic interpolants of l and e through
-   both ends; the number of sub-steps is chosen by the model from the fastest wave);
+3. the rope model (`RopeModel.step`) advances from t_k to t_{k+1} with the inputs
+   [l, v, a, e, e', e''] at both ends (its sub-steps inside the sample follow quintic
+   interpolants of l and e through both ends; the model chooses their number from the fastest
+   wave);
 4. at t_{k+1}: the transverse material acceleration at the sensor point
    x_s = l - sensor.distance_above_car, the axial specific force a - g, and the
    accelerometer's sample of that specific force.
@@ -25,12 +26,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
-from typing import NamedTuple
-
-import numpy as np
+from typing import NamedTuple, cast
 
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
-from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel
+from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
 from hoist_rig_sim.plant import (
     Accelerometer,
@@ -41,7 +40,6 @@ from hoist_rig_sim.plant import (
     Exciter,
     ExciterParameters,
 )
-from hoist_rig_sim.rig._rope_stepper import RopeStepper
 from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
 
 __all__ = ['RigConfig', 'RigSample', 'RigSimulation', 'RopeSnapshot']
@@ -119,18 +117,19 @@ class RigConfig:
                 options[name] = value
             else:
                 raise ParameterError(name, f'unknown rig_simulator parameter {name!r}')
-        initial_length = options.get('initial_length', 0.0)
-        seed = options.get('seed', 0)
+        # The values' types are checked by RigConfig.__post_init__ (ParameterError).
+        initial_length = cast(float, options.get('initial_length', 0.0))
+        seed = cast(int, options.get('seed', 0))
         return cls(
             rig=RigParameters.from_flat(rig),
             drive=DriveParameters().with_overrides(groups['drive']),
             exciter=ExciterParameters().with_overrides(groups['exciter']),
             accelerometer=AccelerometerParameters().with_overrides(groups['accelerometer']),
-            initial_length=None if initial_length == 0.0 else initial_length,  # type: ignore[arg-type]
-            initial_amplitude=options.get('initial_amplitude', 0.0),  # type: ignore[arg-type]
-            seed=None if seed == -1 else seed,  # type: ignore[arg-type]
-            derivative_cutoff=options.get(  # type: ignore[arg-type]
-                'ideal_exciter.derivative_cutoff', DEFAULT_DERIVATIVE_CUTOFF
+            initial_length=None if initial_length == 0.0 else initial_length,
+            initial_amplitude=cast(float, options.get('initial_amplitude', 0.0)),
+            seed=None if seed == -1 else seed,
+            derivative_cutoff=cast(
+                float, options.get('ideal_exciter.derivative_cutoff', DEFAULT_DERIVATIVE_CUTOFF)
             ),
         )
 
@@ -153,7 +152,6 @@ class RigSample(NamedTuple):
         specific_force: the true specific force (f_x, f_y, f_z) (m/s^2) it measured.
         transverse_acceleration: noise-free transverse material acceleration at the sensor
             (m/s^2), = specific_force[1].
-        sensor_displacement: transverse displacement y at the sensor (m).
         length: rope length l (m).
         speed: v = dl/dt (m/s), positive lowering.
         acceleration: a = dv/dt (m/s^2).
@@ -168,7 +166,6 @@ class RigSample(NamedTuple):
         drive_state: status of the drive.
         setpoint_refused: the setpoint pointed into a latched limit and was replaced by 0.
         at_stroke_limit: the exciter is at a hard stop.
-        substeps: RK4 sub-steps of the rope model in this sample.
         motor_setpoint: the setpoint held over the sample (rad/s).
         exciter_command: the exciter command held over the sample (m).
     """
@@ -178,7 +175,6 @@ class RigSample(NamedTuple):
     measured: tuple[float, float, float]
     specific_force: tuple[float, float, float]
     transverse_acceleration: float
-    sensor_displacement: float
     length: float
     speed: float
     acceleration: float
@@ -193,7 +189,6 @@ class RigSample(NamedTuple):
     drive_state: DriveState
     setpoint_refused: bool
     at_stroke_limit: bool
-    substeps: int
     motor_setpoint: float
     exciter_command: float
 
@@ -203,6 +198,7 @@ class RopeSnapshot(NamedTuple):
 
     Attributes:
         time: t since the last reset (s).
+        sensor_displacement: transverse displacement y at the sensor (m).
         top_tension_change: dynamic tension change at the top (N), `RopeModel.top_tension_change`.
         energy: transverse vibration energy of Eq. 17 (J).
         q: modal coordinates q_1 .. q_n (m).
@@ -211,6 +207,7 @@ class RopeSnapshot(NamedTuple):
     """
 
     time: float
+    sensor_displacement: float
     top_tension_change: float
     energy: float
     q: tuple[float, ...]
@@ -244,15 +241,12 @@ class RigSimulation:
         self._initial_state = self._model.initial_state(
             length=config.start_length, amplitude=config.initial_amplitude
         )
-        self._stepper = RopeStepper(self._model, self._initial_state)
         self._drive = Drive(config.drive, rig, initial_length=config.start_length)
         self._exciter = Exciter(config.exciter)
         self._estimator = (
             CommandDerivativeEstimator(config.derivative_cutoff) if config.exciter.ideal else None
         )
         self._sensor = Accelerometer(config.accelerometer, seed=config.seed)
-        self._row = np.zeros(6)
-        self._next_row = np.zeros(6)
         self._frequencies: tuple[float, tuple[float, ...]] | None = None  # (length, Hz)
         self.reset()
 
@@ -320,8 +314,8 @@ class RigSimulation:
         if self._estimator is not None:
             self._estimator.reset()
         self._sensor.reset()
-        self._stepper.set_state(self._initial_state)
-        self._row[:] = (start, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._state = self._initial_state
+        self._inputs = RopeInputs(length=start)
         self._index = 0
         self._fault: str | None = None
         self._last_sample: RigSample | None = None
@@ -389,24 +383,28 @@ class RigSimulation:
                 command_velocity=command_velocity,
                 command_acceleration=command_acceleration,
             )
-        row = self._next_row
-        row[0] = length = drive.length
-        row[1] = drive.speed
-        row[2] = drive.acceleration
-        row[3] = excitation.displacement
-        row[4] = excitation.velocity
-        row[5] = excitation.acceleration
+        length = drive.length
+        inputs = RopeInputs(
+            length=length,
+            speed=drive.speed,
+            acceleration=drive.acceleration,
+            jerk=drive.jerk,
+            excitation=excitation.displacement,
+            excitation_velocity=excitation.velocity,
+            excitation_acceleration=excitation.acceleration,
+        )
+        model = self._model
         try:
-            substeps = self._stepper.advance(dt, self._row, row)
+            self._state = model.step(self._state, dt, self._inputs, inputs)
         except ModelDivergenceError as error:
             self._fault = f'{error} (t = {(self._index + 1) * dt:.6f} s)'
             self._drive.reset(length=length)  # the brake: at rest where it stands
             raise ModelDivergenceError(self._fault) from error
-        self._row, self._next_row = row, self._row
+        self._inputs = inputs
         self._index += 1
         time = self._index * dt
-        zeta = 1.0 - self._sensor_distance / length
-        transverse, displacement, _ = self._stepper.sensor(row, zeta)
+        sensor = length - self._sensor_distance
+        transverse = float(model.material_acceleration(self._state, inputs, sensor))
         force = (drive.acceleration - self._gravity, transverse, 0.0)
         measured = self._sensor.measure(time, force)
         sample = RigSample(
@@ -415,7 +413,6 @@ class RigSimulation:
             measured,
             force,
             transverse,
-            displacement,
             length,
             drive.speed,
             drive.acceleration,
@@ -430,7 +427,6 @@ class RigSimulation:
             drive.state,
             drive.setpoint_refused,
             excitation.at_stroke_limit,
-            substeps,
             motor_setpoint,
             exciter_command,
         )
@@ -441,15 +437,11 @@ class RigSimulation:
 
     def rope_inputs(self) -> RopeInputs:
         """The rope model's inputs at the current time."""
-        l, v, a, e, e_dot, e_ddot = (float(x) for x in self._row)  # noqa: E741
-        return RopeInputs(
-            length=l,
-            speed=v,
-            acceleration=a,
-            excitation=e,
-            excitation_velocity=e_dot,
-            excitation_acceleration=e_ddot,
-        )
+        return self._inputs
+
+    def rope_state(self) -> RopeState:
+        """The rope model's state at the current time."""
+        return self._state
 
     def rope_snapshot(self) -> RopeSnapshot:
         """Energy, top tension change, modal coordinates and natural frequencies, now.
@@ -458,14 +450,14 @@ class RigSimulation:
         `RopeModel.natural_frequencies` refuses lengths beyond them, and the limit switches sit
         drive.limit_overtravel beyond.
         """
-        state = self._stepper.state()
-        inputs = self.rope_inputs()
-        model = self._model
+        state, inputs, model = self._state, self._inputs, self._model
         length = _clamped_length(inputs.length, model)
         if self._frequencies is None or self._frequencies[0] != length:  # an eigenproblem
             self._frequencies = (length, tuple(model.natural_frequencies(length).tolist()))
+        sensor = inputs.length - self._sensor_distance
         return RopeSnapshot(
             self.time,
+            float(model.displacement(state, inputs, sensor)),
             model.top_tension_change(state, inputs),
             model.energy(state, inputs),
             tuple(state.q.tolist()),
