@@ -295,6 +295,26 @@ def test_energy_is_conserved_at_fixed_length(nonlinearity):
     assert result.energy[0] > 1e-5
 
 
+@pytest.mark.parametrize(
+    ('nonlinearity', 'amplitude'), [('none', 1e-3), ('kirchhoff', 1e-3), ('paper', 1e-4)]
+)
+@pytest.mark.parametrize('integrator', ['dop853', 'rk4'])
+def test_fixed_stepper_conserves_energy_at_fixed_length(nonlinearity, amplitude, integrator):
+    # 'paper' at 0.1 mm: the shock time grows as 1 / A0^2, to ~27 s, beyond this run
+    params = _params(8, nonlinearity)
+    result = simulate(
+        params,
+        ConstantLength(0.8),
+        NoExcitation(),
+        duration=10.0,
+        rate=1000.0,
+        initial_amplitude=amplitude,
+        integrator=integrator,
+    )
+    drift = np.abs(result.energy - result.energy[0]).max() / result.energy[0]
+    assert drift < (1e-6 if integrator == 'dop853' else 1e-4)
+
+
 def _five_point_derivative(values, step):
     derivative = np.full_like(values, np.nan)
     derivative[2:-2] = (values[:-4] - 8 * values[1:-3] + 8 * values[3:-1] - values[4:]) / (
@@ -539,16 +559,18 @@ def test_substeps_follow_the_highest_mode():
         inputs = RopeInputs(length=length)
         return model.substeps(state, 1e-3, inputs, inputs)
 
-    assert count(64, 0.8) > 3 * count(16, 0.8)
-    assert count(64, 0.8) > 4 * count(64, 4.8)
-    assert count(4, 4.8) >= 1
+    assert count(64, 0.8) >= 3 * count(16, 0.8)
+    assert count(64, 0.8) >= 3 * count(64, 4.8)
+    assert count(4, 4.8) == 1
 
 
 def test_runaway_raises_and_keeps_the_previous_state():
     model = RopeModel(_params(16))
     state = model.initial_state(length=0.8, amplitude=1e-3)
     inputs = RopeInputs(length=0.8)
-    model._count = lambda q, dt, row0, row1: 1  # defeat the sub-step rule: RK4 goes unstable
+    model._count = lambda q, dt, row0, row1: (
+        1
+    )  # defeat the sub-step rule: the scheme goes unstable
     with pytest.raises(ModelDivergenceError):
         for _ in range(200):
             state = model.step(state, 1e-2, inputs, inputs)
@@ -582,7 +604,12 @@ def test_a_rope_beyond_small_slopes_is_a_divergence():
         (lambda m, s, i: RopeInputs(length=0.8, excitation=float('inf')), 'inputs.excitation'),
         (lambda m, s, i: RopeState(np.array([np.nan]), np.zeros(1)), 'state.q'),
         (lambda m, s, i: RopeState(np.zeros(2), np.zeros(3)), 'state.q_dot'),
-        (lambda m, s, i: RopeModel(_params(4), stability_factor=3.0), 'stability_factor'),
+        (lambda m, s, i: RopeModel(_params(4), stability_factor=6.0), 'stability_factor'),
+        (
+            lambda m, s, i: RopeModel(_params(4), integrator='rk4', stability_factor=3.0),
+            'stability_factor',
+        ),
+        (lambda m, s, i: RopeModel(_params(4), integrator='euler'), 'integrator'),  # type: ignore[arg-type]
     ],
 )
 def test_bad_inputs_raise_parameter_error_naming_them(call, name):

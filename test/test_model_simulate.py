@@ -102,12 +102,19 @@ def test_fixed_stepper_agrees_with_the_reference_path(nonlinearity, amplitude, d
     assert _relative(fixed.energy, reference.energy) < 1e-4
 
 
-def test_forced_run_agrees_with_the_reference_path():
+@pytest.mark.parametrize('integrator', ['dop853', 'rk4'])
+def test_forced_run_agrees_with_the_reference_path(integrator):
     params = _params(6)
     profile = SCurveProfile(0.8, 4.8, 0.55, 0.4, 2.0)
     runs = {
         method: simulate(
-            params, profile, SineExcitation(), duration=2.5, rate=1000.0, method=method
+            params,
+            profile,
+            SineExcitation(),
+            duration=2.5,
+            rate=1000.0,
+            method=method,
+            integrator=integrator,
         )
         for method in ('fixed', 'reference')
     }
@@ -214,16 +221,16 @@ def test_profile_outside_the_travel_limits_is_refused():
 
 
 def test_divergence_raises_with_the_time(monkeypatch):
-    # defeat the sub-step rule (one RK4 step per 10 ms sample at n = 16): the scheme goes
-    # unstable, and the compiled loop must stop and report instead of returning NaN
+    # defeat the sub-step rule (one Runge-Kutta step per 1 ms at n = 64, omega_n h ~ 15): the
+    # scheme goes unstable, and the compiled loop must stop and report instead of returning NaN
     monkeypatch.setattr(RopeModel, '_factors', property(lambda self: (50.0, 50.0, 50.0)))
     with pytest.raises(ModelDivergenceError, match=r'diverged before t = '):
         simulate(
-            _params(16),
+            _params(64),
             ConstantLength(0.8),
             NoExcitation(),
-            duration=5.0,
-            rate=100.0,
+            duration=1.0,
+            rate=1000.0,
             initial_amplitude=1e-3,
         )
 

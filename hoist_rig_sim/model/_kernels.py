@@ -27,7 +27,6 @@ NONLINEARITY_CODES = {'none': 0, 'paper': 1, 'kirchhoff': 2}
 _PAPER = 1
 _KIRCHHOFF = 2
 
-# RK4 is stable for purely imaginary eigenvalues up to |lambda h| = 2 sqrt(2).
 _SQRT2 = math.sqrt(2.0)
 
 # Let LLVM reorder the sums of the dot products (SIMD); no assumptions about NaN or inf, so the
@@ -168,7 +167,7 @@ def substeps(
     accuracy: float,
     accuracy_high: float,
 ) -> int:
-    """Number of RK4 sub-steps for a step of dt (s) from the fastest wave speed.
+    """Number of Runge-Kutta sub-steps for a step of dt (s) from the fastest wave speed.
 
     The highest Galerkin mode has omega_n ~ n pi (c + |v|) / l with c^2 = T / rho, T the top
     tension plus the dynamic tension of the nonlinearity at the current slopes ('paper': the
@@ -217,54 +216,55 @@ def advance(
     phi: Array,
     dphi: Array,
     consts: Array,
+    tableau: Array,
     work: Array,
     grid: Array,
 ) -> None:
-    """Advance (q, q') in place over dt (s) with `count` RK4 sub-steps.
+    """Advance (q, q') in place over dt (s) with `count` sub-steps of an explicit RK scheme.
 
-    The inputs inside the step follow quintic Hermite interpolants of l(t) and e(t) through
-    (value, first, second derivative) at both ends, so v and a stay consistent with l.
+    ``tableau`` (s + 2, s) holds the Butcher matrix A in its first s rows, then the weights b and
+    the nodes c; ``work`` is (2 s + 2, n). The first-order form (q, q')' = (q', q'') needs no stage
+    slopes of q: they are the stage velocities. The inputs inside the step follow quintic Hermite
+    interpolants of l(t) and e(t) through (value, first, second derivative) at both ends, so v and
+    a stay consistent with l.
     """
     n = q.shape[0]
+    stages = tableau.shape[1]
     cl = np.empty(6)
     ce = np.empty(6)
     _hermite5(start[0], start[1], start[2], end[0], end[1], end[2], dt, cl)
     _hermite5(start[3], start[4], start[5], end[3], end[4], end[5], dt, ce)
-    k1 = work[0]
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    q_stage = work[4]
-    qd1 = work[5]
-    qd2 = work[6]
-    qd3 = work[7]
+    stage_v = work[:stages]
+    stage_a = work[stages : 2 * stages]
+    q_stage = work[2 * stages]
+    v_stage = work[2 * stages + 1]
     h = dt / count
     for k in range(count):
-        tau0 = k / count
-        tau_mid = (k + 0.5) / count
-        tau1 = (k + 1.0) / count
-        l0, v0, a0 = _eval5(cl, tau0, dt)
-        e0, ed0, edd0 = _eval5(ce, tau0, dt)
-        lm, vm, am = _eval5(cl, tau_mid, dt)
-        em, edm, eddm = _eval5(ce, tau_mid, dt)
-        l1, v1, a1 = _eval5(cl, tau1, dt)
-        e1, ed1, edd1 = _eval5(ce, tau1, dt)
-        rhs(q, qd, l0, v0, a0, e0, ed0, edd0, mats, vecs, phi, dphi, consts, grid, k1)
-        for i in range(n):
-            q_stage[i] = q[i] + 0.5 * h * qd[i]
-            qd1[i] = qd[i] + 0.5 * h * k1[i]
-        rhs(q_stage, qd1, lm, vm, am, em, edm, eddm, mats, vecs, phi, dphi, consts, grid, k2)
-        for i in range(n):
-            q_stage[i] = q[i] + 0.5 * h * qd1[i]
-            qd2[i] = qd[i] + 0.5 * h * k2[i]
-        rhs(q_stage, qd2, lm, vm, am, em, edm, eddm, mats, vecs, phi, dphi, consts, grid, k3)
-        for i in range(n):
-            q_stage[i] = q[i] + h * qd2[i]
-            qd3[i] = qd[i] + h * k3[i]
-        rhs(q_stage, qd3, l1, v1, a1, e1, ed1, edd1, mats, vecs, phi, dphi, consts, grid, k4)
-        for i in range(n):
-            q[i] += h / 6.0 * (qd[i] + 2.0 * qd1[i] + 2.0 * qd2[i] + qd3[i])
-            qd[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(stages):
+            for m in range(n):
+                q_stage[m] = q[m]
+                v_stage[m] = qd[m]
+            for j in range(i):
+                weight = h * tableau[i, j]
+                if weight != 0.0:
+                    for m in range(n):
+                        q_stage[m] += weight * stage_v[j, m]
+                        v_stage[m] += weight * stage_a[j, m]
+            for m in range(n):
+                stage_v[i, m] = v_stage[m]
+            tau = (k + tableau[stages + 1, i]) / count
+            length, speed, accel = _eval5(cl, tau, dt)
+            e, e_dot, e_ddot = _eval5(ce, tau, dt)
+            rhs(
+                q_stage, v_stage, length, speed, accel, e, e_dot, e_ddot, mats, vecs, phi, dphi,
+                consts, grid, stage_a[i],
+            )  # fmt: skip
+        for i in range(stages):
+            weight = h * tableau[stages, i]
+            if weight != 0.0:
+                for m in range(n):
+                    q[m] += weight * stage_v[i, m]
+                    qd[m] += weight * stage_a[i, m]
 
 
 @njit(cache=True)
@@ -319,18 +319,19 @@ def run(
     accuracy: float,
     accuracy_high: float,
     min_count: int,
+    tableau: Array,
     q_out: Array,
     qd_out: Array,
     qdd_out: Array,
 ) -> int:
     """Fixed-step run over the rows of inputs, spaced dt (s); fills q, q', q'' at every row.
 
-    Each step takes max(substeps(...), min_count) RK4 sub-steps. Returns -1 on success, or the
-    index of the first row whose state diverged (rows before it are valid). q and qd are the
-    initial state and are overwritten.
+    Each step takes max(substeps(...), min_count) sub-steps of the tableau's scheme. Returns -1
+    on success, or the index of the first row whose state diverged (rows before it are valid).
+    q and qd are the initial state and are overwritten.
     """
     n = q.shape[0]
-    work = np.empty((8, n))
+    work = np.empty((2 * tableau.shape[1] + 2, n))
     grid = np.empty(phi.shape[0] + n)
     rows = inputs.shape[0]
     for k in range(rows):
@@ -363,5 +364,5 @@ def run(
                 q, row, nxt, dt, vecs, dphi, consts, stability, accuracy, accuracy_high
             )
             count = max(count, min_count)
-            advance(q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, work, grid)
+            advance(q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, tableau, work, grid)
     return -1

@@ -22,18 +22,19 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 import math
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
-from hoist_rig_sim.model import _kernels
+from hoist_rig_sim.model import _kernels, _tableaux
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import ExcitationSample
 from hoist_rig_sim.model.parameters import RigParameters, _require_positive, _require_real
 from hoist_rig_sim.model.profiles import MotionSample
 
-__all__ = ['RopeInputs', 'RopeModel', 'RopeState']
+__all__ = ['Integrator', 'RopeInputs', 'RopeModel', 'RopeState']
 
 FloatArray = NDArray[np.float64]
 
@@ -214,46 +215,89 @@ def modal_integrals(modes: int) -> dict[str, FloatArray]:
     }
 
 
+Integrator = Literal['dop853', 'rk4']
+
+
+@dataclass(frozen=True)
+class _Scheme:
+    """An explicit Runge-Kutta scheme and its sub-step rule (bounds on omega h)."""
+
+    tableau: FloatArray
+    stability_limit: float  # |lambda h| on the imaginary axis
+    stability: float  # omega_n h
+    accuracy: float  # omega_1 h
+    accuracy_high: float  # omega_n h
+
+
+# Phase error per radian at these bounds, highest mode: DOP853 1.3e-5 (omega h = 2), RK4 3.2e-5
+# (0.25); first mode: DOP853 6e-8 (1.0), RK4 3.4e-7 (0.08).
+SCHEMES = {
+    'dop853': _Scheme(_tableaux.DOP853, 5.96, 4.0, 1.0, 2.0),
+    'rk4': _Scheme(_tableaux.RK4, 2.0 * math.sqrt(2.0), 2.0, 0.08, 0.25),
+}
+
+
 class RopeModel:
     """The Galerkin rope model: accelerations, a real-time stepper and outputs of a state.
 
-    The stepper is the classical fourth-order Runge-Kutta scheme with sub-steps chosen per
-    step from the fastest wave: the highest mode has omega_n ~ n pi (c + |v|) / l, where
-    c^2 = T / rho includes the dynamic tension of the nonlinearity, and RK4 is stable for
-    omega h < 2.83. A sub-step h satisfies omega_n h <= stability_factor and
-    omega_1 h <= accuracy_factor (the accuracy of the first mode, which carries the energy).
+    The stepper is an explicit Runge-Kutta scheme (default: the 12-stage, eighth-order DOP853
+    tableau at fixed steps; or the classical RK4) with sub-steps chosen per step from the fastest
+    wave: the highest mode has omega_n ~ n pi (c + |v|) / l, where c^2 = T / rho includes the
+    dynamic tension of the nonlinearity. A sub-step h satisfies omega_n h <= stability_factor
+    (below the scheme's limit on the imaginary axis: 5.96 for DOP853, 2.83 for RK4),
+    omega_n h <= high_mode_accuracy_factor (phase accuracy of the highest mode, which every jump
+    of a(t) excites) and omega_1 h <= accuracy_factor (the fundamental, which carries the energy).
     """
 
     def __init__(
         self,
         params: RigParameters,
         *,
-        stability_factor: float = 2.0,
-        accuracy_factor: float = 0.08,
-        high_mode_accuracy_factor: float = 0.25,
+        integrator: Integrator = 'dop853',
+        stability_factor: float | None = None,
+        accuracy_factor: float | None = None,
+        high_mode_accuracy_factor: float | None = None,
         max_substep: float | None = None,
     ) -> None:
         """Precompute every modal integral.
 
         Args:
             params: rig parameters (model.modes and model.nonlinearity select the model).
-            stability_factor: bound on omega_n h (RK4's limit is 2 sqrt(2)).
-            accuracy_factor: bound on omega_1 h.
-            high_mode_accuracy_factor: bound on omega_n h (the phase accuracy of the highest
-                mode, which carries the acceleration jumps of a trapezoidal profile).
+            integrator: 'dop853' or 'rk4'.
+            stability_factor: bound on omega_n h, below the scheme's stability limit
+                (default 4.0 for DOP853, 2.0 for RK4).
+            accuracy_factor: bound on omega_1 h (default 1.0 for DOP853, 0.08 for RK4).
+            high_mode_accuracy_factor: bound on omega_n h for the phase accuracy of the highest
+                mode (default 2.0 for DOP853, 0.25 for RK4).
             max_substep: optional upper bound on the sub-step (s).
         """
         if not isinstance(params, RigParameters):
             raise ParameterError('params', f'params must be RigParameters, got {type(params)}')
-        stability = _require_positive('stability_factor', stability_factor)
-        if stability >= 2.0 * math.sqrt(2.0):
+        if integrator not in SCHEMES:
             raise ParameterError(
-                'stability_factor', f'stability_factor must be < 2 sqrt(2), got {stability!r}'
+                'integrator', f"integrator must be 'dop853' or 'rk4', got {integrator!r}"
+            )
+        scheme = SCHEMES[integrator]
+        self.integrator = integrator
+        self._tableau = np.ascontiguousarray(scheme.tableau)
+        stability = _require_positive(
+            'stability_factor', scheme.stability if stability_factor is None else stability_factor
+        )
+        if stability >= scheme.stability_limit:
+            raise ParameterError(
+                'stability_factor',
+                f'stability_factor must be < {scheme.stability_limit:.3g} for {integrator}, '
+                f'got {stability!r}',
             )
         self._stability = stability
-        self._accuracy = _require_positive('accuracy_factor', accuracy_factor)
+        self._accuracy = _require_positive(
+            'accuracy_factor', scheme.accuracy if accuracy_factor is None else accuracy_factor
+        )
         self._accuracy_high = _require_positive(
-            'high_mode_accuracy_factor', high_mode_accuracy_factor
+            'high_mode_accuracy_factor',
+            scheme.accuracy_high
+            if high_mode_accuracy_factor is None
+            else high_mode_accuracy_factor,
         )
         self._max_substep = (
             None if max_substep is None else _require_positive('max_substep', max_substep)
@@ -292,7 +336,7 @@ class RopeModel:
             ]
         )
         self._grid = np.empty(self.quadrature_points + n)
-        self._work = np.empty((8, n))
+        self._work = np.empty((2 * self._tableau.shape[1] + 2, n))
 
     # ------------------------------------------------------------------ states and stepping
     def initial_state(self, *, length: float, amplitude: float = 0.0) -> RopeState:
@@ -308,7 +352,7 @@ class RopeModel:
         return RopeState(q, np.zeros(self.modes))
 
     def substeps(self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs) -> int:
-        """Number of RK4 sub-steps `step` uses for this step."""
+        """Number of Runge-Kutta sub-steps `step` uses for this step."""
         dt = self._check_step_arguments(state, dt, start, end)
         return self._count(state.q, dt, start.as_row(), end.as_row())
 
@@ -337,7 +381,7 @@ class RopeModel:
         count = self._count(q, dt, row0, row1)
         _kernels.advance(
             q, qd, dt, count, row0, row1, self._mats, self._vecs, self._phi, self._dphi,
-            self._consts, self._work, self._grid,
+            self._consts, self._tableau, self._work, self._grid,
         )  # fmt: skip
         if _kernels.diverged(q, qd, end.length, end.excitation, self._vecs):
             raise ModelDivergenceError(
@@ -375,7 +419,8 @@ class RopeModel:
         status = _kernels.run(
             np.array(q0, dtype=float), np.array(qd0, dtype=float), dt,
             np.ascontiguousarray(rows, dtype=float), self._mats, self._vecs, self._phi,
-            self._dphi, self._consts, *self._factors, self._min_count(dt), q_out, qd_out, qdd_out,
+            self._dphi, self._consts, *self._factors, self._min_count(dt), self._tableau, q_out,
+            qd_out, qdd_out,
         )  # fmt: skip
         return int(status), q_out, qd_out, qdd_out
 

@@ -2,7 +2,8 @@
 
 Two methods integrate the same right-hand side:
 
-- 'fixed': the real-time stepper (`RopeModel.step`, RK4 with automatic sub-steps), run for all
+- 'fixed': the real-time stepper (`RopeModel.step`, fixed-step DOP853 or RK4 with automatic
+  sub-steps), run for all
   samples in one compiled loop; the arithmetic is that of calling `step` sample after sample
   (steps of at most 1 ms: below 1 kHz a sample interval is split into equal steps).
 - 'reference': scipy's DOP853 at rtol 1e-10, fed with the exact profile and excitation at every
@@ -25,7 +26,7 @@ from scipy.integrate import solve_ivp
 from hoist_rig_sim.model import _kernels
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
-from hoist_rig_sim.model.galerkin import RopeModel
+from hoist_rig_sim.model.galerkin import Integrator, RopeModel
 from hoist_rig_sim.model.parameters import RigParameters, _require_positive, _require_real
 from hoist_rig_sim.model.profiles import MotionProfile
 
@@ -92,6 +93,7 @@ def simulate(
     initial_amplitude: float = 0.0,
     method: Literal['fixed', 'reference'] = 'fixed',
     max_step: float | None = None,
+    integrator: Integrator = 'dop853',
 ) -> SimulationResult:
     """Run the rope model from t = 0 to duration, sampled at rate.
 
@@ -106,6 +108,7 @@ def simulate(
         initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
         method: 'fixed' (the real-time stepper) or 'reference' (DOP853, rtol 1e-10).
         max_step: upper bound of the sub-step ('fixed') or of the solver step ('reference') (s).
+        integrator: Runge-Kutta scheme of the 'fixed' stepper, 'dop853' or 'rk4'.
 
     Returns:
         The sampled run.
@@ -125,7 +128,9 @@ def simulate(
     t = np.arange(count) / rate
     rows = _input_rows(profile, excitation, t)
     _check_travel(params, rows[:, 0])
-    model = RopeModel(params, max_substep=max_step if method == 'fixed' else None)
+    model = RopeModel(
+        params, integrator=integrator, max_substep=max_step if method == 'fixed' else None
+    )
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
     if _kernels.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
         raise ParameterError(
