@@ -225,9 +225,9 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
     }
 
 
-def real_time(seconds: float) -> dict[str, float]:
+def real_time(seconds: float, thread_priority: int) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller."""
-    node = Process(node_command('rig_simulator', {}))
+    node = Process(node_command('rig_simulator', {'thread_priority': thread_priority}))
     signal_generator = Process(node_command('signal_generator', {}))
     controller = Process(node_command('vfd_controller', {'cycles': 100000}))
     listener = Listener(imu=True)
@@ -250,6 +250,7 @@ def real_time(seconds: float) -> dict[str, float]:
     figures['late_samples'] = float(last['late_samples_total'])
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
     figures['drive_moving'] = float(last['drive_state'] == 'running')
+    figures['scheduling'] = last['stepping_thread_scheduling']  # type: ignore[assignment]
     return figures
 
 
@@ -298,6 +299,9 @@ def main() -> None:
     parser.add_argument(
         '--parts', nargs='+', choices=('afap', 'realtime'), default=['afap', 'realtime']
     )
+    parser.add_argument(
+        '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
+    )
     options = parser.parse_args()
     os.environ['ROS_DOMAIN_ID'] = str(lock_domain())
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -330,11 +334,12 @@ def main() -> None:
 
 def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
     reference = bare_publisher(options.reference_duration)
-    figures = real_time(options.duration)
+    figures = real_time(options.duration, options.thread_priority)
     span = f'{figures["span_s"]:.0f} s'
     return [
         (
-            f'real time n = 4, lag stamp -> subscriber, p50 / p99 / max ({span})',
+            f'real time n = 4 ({figures["scheduling"]}), lag stamp -> subscriber, '
+            f'p50 / p99 / max ({span})',
             f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
         ),
         (

@@ -54,6 +54,7 @@ from hoist_rig_sim.nodes._params import (
 )
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
+from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.plant import DriveState
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
@@ -75,10 +76,20 @@ ROPE_STATE_HEAD = (
 # A noise-free sensor has variance 0, which sensor_msgs/Imu reads as "covariance unknown":
 # the published diagonal is never below this ((m/s^2)^2, a standard deviation of 1 um/s^2).
 MIN_ACCELERATION_VARIANCE = 1e-12
+# Published as serialized bytes with these fields written per sample (see _serialized.py).
+IMU_FIELDS = (
+    ('header.stamp.sec', 'i'),
+    ('header.stamp.nanosec', 'I'),
+    ('linear_acceleration.x', 'd'),
+    ('linear_acceleration.y', 'd'),
+    ('linear_acceleration.z', 'd'),
+)
+CLOCK_FIELDS = (('clock.sec', 'i'), ('clock.nanosec', 'I'))
 REQUEST_TIMEOUT_S = 5.0
 WARNING_INTERVAL_NS = 2 * NS_PER_S
 SHORT_SLEEP_NS = 2_000_000  # below this the thread sleeps through; above, it waits on requests
 IDLE_POLL_S = 0.01  # paused or in FAULT: commands are still taken (and counted) this often
+AFAP_POLL_NS = 200_000  # as fast as possible: commands are taken every 0.2 ms of wall time
 
 RIG_OPTION_PARAMETERS = (
     ParameterSpec(
@@ -120,9 +131,10 @@ OUTPUT_PARAMETERS = (
     ),
     ParameterSpec(
         'thread_priority',
-        0,
-        'SCHED_FIFO priority of the stepping thread while paced (real_time_factor > 0), if the '
-        'process may (CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling',
+        50,
+        'SCHED_FIFO priority of the stepping thread while paced (real_time_factor > 0), as '
+        "ros2_control's controller manager; without the right (CAP_SYS_NICE or an rtprio "
+        'limit) it warns and runs normally; 0 = normal scheduling',
         0,
         99,
         read_only=True,
@@ -313,6 +325,7 @@ class RigSimulator(Node):
         self._paused = bool(self.get_parameter('start_paused').value)
         self._stamp_index = 0  # samples since start, across resets: the stamp's count
         self._last_clock_ns = -1
+        self._next_poll_ns = 0
         self._requests: deque[tuple[Callable[[], tuple[bool, str]], Future]] = deque()
         self._stats_lock = threading.Lock()
         self._lag = LagStatistics()
@@ -349,7 +362,9 @@ class RigSimulator(Node):
         self._rope_layout = [
             MultiArrayDimension(label=','.join(labels), size=len(labels), stride=len(labels))
         ]
+        self._imu_bytes = _template(self._imu, IMU_FIELDS)
         self._clock_message = ClockMessage()
+        self._clock_bytes = _template(self._clock_message, CLOCK_FIELDS)
 
     def _create_interfaces(self) -> None:
         reliable = QoSProfile(depth=10)
@@ -429,13 +444,16 @@ class RigSimulator(Node):
                 self._wake.wait(IDLE_POLL_S)
                 continue
             deadline = None
+            now_ns = time.monotonic_ns()
             if self._pacer.paced:
                 deadline = self._pacer.deadline_ns(self._stamp_index + 1)
-                wait_ns = deadline - time.monotonic_ns()
-                if wait_ns > 0:
-                    self._sleep(wait_ns)
+                if deadline > now_ns:
+                    self._sleep(deadline - now_ns)
                     continue
-            self._poll_commands()  # the inputs of this sample
+                self._poll_commands()  # the inputs of this sample
+            elif now_ns >= self._next_poll_ns:  # as fast as possible: every AFAP_POLL_NS
+                self._poll_commands()
+                self._next_poll_ns = now_ns + AFAP_POLL_NS
             self._advance(deadline)
 
     def _sleep(self, wait_ns: int) -> None:
@@ -480,12 +498,15 @@ class RigSimulator(Node):
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         if self._clock_publisher is not None and index % settings.clock_every == 0:
             self._publish_clock(stamp_ns)
-        imu = self._imu
-        imu.header.stamp.sec = sec
-        imu.header.stamp.nanosec = nanosec
-        acceleration = imu.linear_acceleration
-        acceleration.x, acceleration.y, acceleration.z = sample.measured
-        self._imu_publisher.publish(imu)
+        a_x, a_y, a_z = sample.measured
+        if self._imu_bytes is not None:
+            self._imu_publisher.publish(self._imu_bytes.render((sec, nanosec, a_x, a_y, a_z)))
+        else:
+            imu = self._imu
+            imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nanosec
+            acceleration = imu.linear_acceleration
+            acceleration.x, acceleration.y, acceleration.z = a_x, a_y, a_z
+            self._imu_publisher.publish(imu)
         if index % settings.joint_states_every == 0:
             joint = self._joint
             joint.header.stamp.sec = sec
@@ -500,9 +521,13 @@ class RigSimulator(Node):
     def _publish_clock(self, stamp_ns: int) -> None:
         if self._clock_publisher is None or stamp_ns <= self._last_clock_ns:
             return
-        message = self._clock_message
-        message.clock.sec, message.clock.nanosec = divmod(stamp_ns, NS_PER_S)
-        self._clock_publisher.publish(message)
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        if self._clock_bytes is not None:
+            self._clock_publisher.publish(self._clock_bytes.render((sec, nanosec)))
+        else:
+            message = self._clock_message
+            message.clock.sec, message.clock.nanosec = sec, nanosec
+            self._clock_publisher.publish(message)
         self._last_clock_ns = stamp_ns
 
     def _publish_rope_state(self, sample: RigSample, stamp_ns: int) -> None:
@@ -781,6 +806,14 @@ class RigSimulator(Node):
         if state is DriveState.STOPPING_NO_REFERENCE:
             return diag.WARN, f'{running}: no speed command, drive stopping'
         return diag.OK, running
+
+
+def _template(message: Any, fields: tuple[tuple[str, str], ...]) -> SerializedTemplate | None:
+    """A serialized template of `message`, or None where the encoding is not CDR LE."""
+    try:
+        return SerializedTemplate(message, fields)
+    except ValueError:
+        return None
 
 
 def _taken_by_the_stepping_thread(message: Float64) -> None:

@@ -1,0 +1,90 @@
+"""Publish a message type at high rate as serialized bytes, patching only what changes.
+
+rclpy converts a Python message to its C struct and serializes it on every publish; for a
+1 kHz IMU that is several microseconds of Python per sample. A `SerializedTemplate` serializes
+the message once and, per publish, writes the few fixed-size fields that change (stamp,
+acceleration) at their byte offsets in the CDR buffer; rclpy publishes bytes as they are
+(`Publisher.publish(bytes)`). The offsets are found by serializing sentinel values, so they
+follow the message definition and the frame_id; a buffer whose CDR encapsulation is not
+little-endian is refused at construction (the caller then publishes messages as usual).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import copy
+import struct
+from typing import Any
+
+from rclpy.serialization import serialize_message
+
+__all__ = ['SerializedTemplate']
+
+_CDR_LITTLE_ENDIAN = (b'\x00\x01', b'\x00\x03')  # CDR_LE, PL_CDR_LE (XCDR1)
+_SENTINELS = {
+    'i': (0x5A3C_1F2E, 0x1A2B_3C4D),
+    'I': (0xA5C3_E1F2, 0xB1C2_D3E4),
+    'd': (-1.234_567_890_123_456_7e-77, 9.876_543_210_987_654e-66),
+}
+
+
+def _set(message: Any, path: str, value: object) -> None:
+    *parents, name = path.split('.')
+    target = message
+    for parent in parents:
+        target = getattr(target, parent)
+    setattr(target, name, value)
+
+
+class SerializedTemplate:
+    """A message serialized once, with fixed-size fields written in place for each publish."""
+
+    def __init__(self, message: Any, fields: Sequence[tuple[str, str]]) -> None:
+        """Serialize `message` and find the byte offset of each field.
+
+        Args:
+            message: the template; its other fields are published as they are now.
+            fields: (dotted field path, struct code 'i' int32 | 'I' uint32 | 'd' float64).
+
+        Raises:
+            ValueError: a field cannot be located uniquely, or the encoding is not CDR LE.
+        """
+        self._fields = tuple(fields)
+        message = copy.deepcopy(message)  # the sentinels never touch the caller's message
+        offsets = [
+            self._locate(message, index, path, code)
+            for index, (path, code) in enumerate(self._fields)
+        ]
+        self._buffer = bytearray(serialize_message(message))
+        if bytes(self._buffer[:2]) not in _CDR_LITTLE_ENDIAN:
+            raise ValueError(f'not little-endian CDR: {bytes(self._buffer[:4])!r}')
+        self._packers = tuple(
+            (struct.Struct('<' + code).pack_into, offset)
+            for (_, code), offset in zip(self._fields, offsets, strict=True)
+        )
+
+    def _locate(self, message: Any, index: int, path: str, code: str) -> int:
+        """Byte offset of one field: where two different sentinels show up."""
+        found = []
+        for sentinel in _SENTINELS[code]:
+            value = sentinel if code == 'd' else int(sentinel)
+            for other_index, (other, other_code) in enumerate(self._fields):
+                if other_index != index:
+                    _set(message, other, 0.0 if other_code == 'd' else 0)
+            _set(message, path, value)
+            data = serialize_message(message)
+            packed = struct.pack('<' + code, value)
+            offset = data.find(packed)
+            if offset < 0 or data.find(packed, offset + 1) >= 0:
+                raise ValueError(f'cannot locate {path} in the serialized message')
+            found.append(offset)
+        if found[0] != found[1]:
+            raise ValueError(f'{path} moves with its value: not a fixed-size field')
+        return found[0]
+
+    def render(self, values: Sequence[float | int]) -> bytes:
+        """The serialized message with `values` in the fields, in their order."""
+        buffer = self._buffer
+        for (pack_into, offset), value in zip(self._packers, values, strict=True):
+            pack_into(buffer, offset, value)
+        return bytes(buffer)
