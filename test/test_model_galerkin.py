@@ -388,7 +388,6 @@ def _difference(runs, a, b, start, end):
     return np.abs(runs[a].y_sensor[window] - runs[b].y_sensor[window]).max() / peak
 
 
-@pytest.mark.slow
 def test_paper_nonlinearity_depends_on_n_after_the_shock():
     runs = _sensor_runs('paper', (16, 32))
     early = _difference(runs, 16, 32, 0.0, 0.05)

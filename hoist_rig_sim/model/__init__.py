@@ -12,7 +12,7 @@ from hoist_rig_sim.model.excitation import (
     NoExcitation,
     SineExcitation,
 )
-from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
+from hoist_rig_sim.model.galerkin import Integrator, RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import (
     PARAMETER_NAMES,
     CarParameters,
@@ -43,6 +43,7 @@ __all__ = [
     'Excitation',
     'ExcitationSample',
     'HoistRigSimError',
+    'Integrator',
     'ModelDivergenceError',
     'ModelOptions',
     'MotionProfile',

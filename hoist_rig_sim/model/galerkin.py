@@ -364,7 +364,8 @@ class RopeModel:
             dt: step (s), > 0.
             start: inputs at the start of the step.
             end: inputs at the end of the step; inside the step l(t) and e(t) follow quintic
-                Hermite interpolants of the values and two derivatives at both ends.
+                Hermite interpolants of the values and two derivatives at both ends. Any positive
+                length is accepted: keeping the car within its travel is the drive's business.
 
         Returns:
             The state at the end of the step.
