@@ -13,8 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.model.checks import require_real
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.parameters import _require_real
 
 __all__ = ['Excitation', 'ExcitationSample', 'NoExcitation', 'SineExcitation']
 
@@ -68,10 +68,8 @@ class SineExcitation:
     frequency: float = 0.5
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, 'amplitude', _require_real('excitation.amplitude', self.amplitude)
-        )
-        frequency = _require_real('excitation.frequency', self.frequency)
+        object.__setattr__(self, 'amplitude', require_real('excitation.amplitude', self.amplitude))
+        frequency = require_real('excitation.frequency', self.frequency)
         if frequency < 0.0:
             raise ParameterError(
                 'excitation.frequency', f'excitation.frequency must be >= 0, got {frequency!r}'
@@ -81,7 +79,7 @@ class SineExcitation:
     def sample(self, t: float) -> ExcitationSample:
         """Return e and its derivatives at time t (s)."""
         omega = 2.0 * math.pi * self.frequency
-        phase = omega * _require_real('t', t)
+        phase = omega * require_real('t', t)
         return ExcitationSample(
             self.amplitude * math.sin(phase),
             self.amplitude * omega * math.cos(phase),
@@ -106,7 +104,7 @@ class NoExcitation:
 
     def sample(self, t: float) -> ExcitationSample:
         """Zero displacement, velocity and acceleration at time t (s)."""
-        _require_real('t', t)
+        require_real('t', t)
         return ExcitationSample(0.0, 0.0, 0.0)
 
     def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -29,9 +29,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
 from hoist_rig_sim.model import _kernels, _tableaux
+from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import ExcitationSample
-from hoist_rig_sim.model.parameters import RigParameters, _require_positive, _require_real
+from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionSample
 
 __all__ = ['Integrator', 'RopeInputs', 'RopeModel', 'RopeState']
@@ -73,8 +74,8 @@ class RopeInputs:
 
     def __post_init__(self) -> None:
         for name in _INPUT_FIELDS:
-            object.__setattr__(self, name, _require_real(f'inputs.{name}', getattr(self, name)))
-        _require_positive('inputs.length', self.length)
+            object.__setattr__(self, name, require_real(f'inputs.{name}', getattr(self, name)))
+        require_positive('inputs.length', self.length)
 
     @classmethod
     def from_samples(cls, motion: MotionSample, exc: ExcitationSample) -> RopeInputs:
@@ -280,7 +281,7 @@ class RopeModel:
         scheme = SCHEMES[integrator]
         self.integrator = integrator
         self._tableau = np.ascontiguousarray(scheme.tableau)
-        stability = _require_positive(
+        stability = require_positive(
             'stability_factor', scheme.stability if stability_factor is None else stability_factor
         )
         if stability >= scheme.stability_limit:
@@ -290,17 +291,17 @@ class RopeModel:
                 f'got {stability!r}',
             )
         self._stability = stability
-        self._accuracy = _require_positive(
+        self._accuracy = require_positive(
             'accuracy_factor', scheme.accuracy if accuracy_factor is None else accuracy_factor
         )
-        self._accuracy_high = _require_positive(
+        self._accuracy_high = require_positive(
             'high_mode_accuracy_factor',
             scheme.accuracy_high
             if high_mode_accuracy_factor is None
             else high_mode_accuracy_factor,
         )
         self._max_substep = (
-            None if max_substep is None else _require_positive('max_substep', max_substep)
+            None if max_substep is None else require_positive('max_substep', max_substep)
         )
         self.params = params
         self.modes = params.model.modes
@@ -348,7 +349,7 @@ class RopeModel:
         """
         self.params.travel.check_length(length, name='length')
         q = np.zeros(self.modes)
-        q[0] = _require_real('amplitude', amplitude) / math.sqrt(2.0)
+        q[0] = require_real('amplitude', amplitude) / math.sqrt(2.0)
         return RopeState(q, np.zeros(self.modes))
 
     def substeps(self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs) -> int:
@@ -428,7 +429,7 @@ class RopeModel:
     def _check_step_arguments(
         self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs
     ) -> float:
-        value = _require_positive('dt', dt)
+        value = require_positive('dt', dt)
         self._check_state(state)
         for name, inputs in (('start', start), ('end', end)):
             if not isinstance(inputs, RopeInputs):

@@ -18,6 +18,7 @@ import math
 from pathlib import Path
 from typing import Literal, cast, get_args
 
+from hoist_rig_sim.model.checks import require_positive, require_real, set_field
 from hoist_rig_sim.model.errors import ParameterError, ParameterFileError
 
 __all__ = [
@@ -36,28 +37,6 @@ Nonlinearity = Literal['paper', 'kirchhoff', 'none']
 NONLINEARITIES: tuple[str, ...] = get_args(Nonlinearity)
 
 
-def _require_real(name: str, value: object) -> float:
-    """Return value as a finite float, or raise ParameterError naming the parameter."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(name, f'{name} must be a real number, got {value!r}')
-    number = float(value)
-    if not math.isfinite(number):
-        raise ParameterError(name, f'{name} must be finite, got {number!r}')
-    return number
-
-
-def _require_positive(name: str, value: object) -> float:
-    number = _require_real(name, value)
-    if number <= 0.0:
-        raise ParameterError(name, f'{name} must be > 0, got {number!r}')
-    return number
-
-
-def _set(instance: object, attribute: str, value: object) -> None:
-    """Store a normalised value on a frozen dataclass during __post_init__."""
-    object.__setattr__(instance, attribute, value)
-
-
 @dataclass(frozen=True, kw_only=True)
 class RopeParameters:
     """The hoisting rope.
@@ -74,8 +53,8 @@ class RopeParameters:
 
     def __post_init__(self) -> None:
         for attribute in ('linear_density', 'youngs_modulus', 'diameter'):
-            value = _require_positive(f'rope.{attribute}', getattr(self, attribute))
-            _set(self, attribute, value)
+            value = require_positive(f'rope.{attribute}', getattr(self, attribute))
+            set_field(self, attribute, value)
 
     @property
     def area(self) -> float:
@@ -99,7 +78,7 @@ class CarParameters:
     mass: float = 15.0
 
     def __post_init__(self) -> None:
-        _set(self, 'mass', _require_positive('car.mass', self.mass))
+        set_field(self, 'mass', require_positive('car.mass', self.mass))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,8 +101,8 @@ class TravelParameters:
 
     def __post_init__(self) -> None:
         for attribute in ('min_length', 'max_length', 'max_speed', 'max_acceleration', 'max_jerk'):
-            value = _require_positive(f'travel.{attribute}', getattr(self, attribute))
-            _set(self, attribute, value)
+            value = require_positive(f'travel.{attribute}', getattr(self, attribute))
+            set_field(self, attribute, value)
         if self.max_length <= self.min_length:
             raise ParameterError(
                 'travel.max_length',
@@ -133,7 +112,7 @@ class TravelParameters:
 
     def check_length(self, length: float, *, name: str = 'length') -> float:
         """Return length (m) if it lies within [min_length, max_length], else raise."""
-        value = _require_real(name, length)
+        value = require_real(name, length)
         if not self.min_length <= value <= self.max_length:
             raise ParameterError(
                 name,
@@ -182,13 +161,13 @@ class SensorPlacement:
     distance_above_car: float = 0.5
 
     def __post_init__(self) -> None:
-        value = _require_real('sensor.distance_above_car', self.distance_above_car)
+        value = require_real('sensor.distance_above_car', self.distance_above_car)
         if value < 0.0:
             raise ParameterError(
                 'sensor.distance_above_car',
                 f'sensor.distance_above_car must be >= 0, got {value!r}',
             )
-        _set(self, 'distance_above_car', value)
+        set_field(self, 'distance_above_car', value)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -212,7 +191,7 @@ class RigParameters:
     travel: TravelParameters = field(default_factory=TravelParameters)
 
     def __post_init__(self) -> None:
-        _set(self, 'gravity', _require_positive('gravity', self.gravity))
+        set_field(self, 'gravity', require_positive('gravity', self.gravity))
         if self.sensor.distance_above_car >= self.travel.min_length:
             raise ParameterError(
                 'sensor.distance_above_car',
@@ -285,7 +264,7 @@ def _coerce(name: str, value: object) -> object:
             value = float(value.strip())
         except ValueError:
             raise ParameterError(name, f'{name} must be a number, got {value!r}') from None
-    number = _require_real(name, value)
+    number = require_real(name, value)
     if kind is int:
         if not number.is_integer():
             raise ParameterError(name, f'{name} must be an integer, got {value!r}')

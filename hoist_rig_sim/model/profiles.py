@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.parameters import _require_positive, _require_real
 
 if TYPE_CHECKING:
     from hoist_rig_sim.model.parameters import RigParameters
@@ -146,7 +146,7 @@ class _PiecewiseMotion:
 
     def sample(self, t: float) -> MotionSample:
         """Kinematics at time t (s); the same arithmetic as sample_many, in plain floats."""
-        time = _require_real('t', t)
+        time = require_real('t', t)
         if time < 0.0 or not self._segments:
             return MotionSample(self._start_length, 0.0, 0.0, 0.0)
         if time >= self._duration:
@@ -186,8 +186,8 @@ class _PiecewiseMotion:
 
 def _check_lengths(start_length: float, end_length: float) -> tuple[float, float]:
     return (
-        _require_positive('start_length', start_length),
-        _require_positive('end_length', end_length),
+        require_positive('start_length', start_length),
+        require_positive('end_length', end_length),
     )
 
 
@@ -214,8 +214,8 @@ class TrapezoidalProfile(_PiecewiseMotion):
             max_acceleration: acceleration limit (m/s^2).
         """
         start_length, end_length = _check_lengths(start_length, end_length)
-        speed_limit = _require_positive('max_speed', max_speed)
-        accel_limit = _require_positive('max_acceleration', max_acceleration)
+        speed_limit = require_positive('max_speed', max_speed)
+        accel_limit = require_positive('max_acceleration', max_acceleration)
         distance = abs(end_length - start_length)
         peak_speed = min(speed_limit, math.sqrt(distance * accel_limit))
         accel_time = peak_speed / accel_limit
@@ -259,9 +259,9 @@ class SCurveProfile(_PiecewiseMotion):
             max_jerk: jerk limit (m/s^3).
         """
         start_length, end_length = _check_lengths(start_length, end_length)
-        speed_limit = _require_positive('max_speed', max_speed)
-        accel_limit = _require_positive('max_acceleration', max_acceleration)
-        jerk_limit = _require_positive('max_jerk', max_jerk)
+        speed_limit = require_positive('max_speed', max_speed)
+        accel_limit = require_positive('max_acceleration', max_acceleration)
+        jerk_limit = require_positive('max_jerk', max_jerk)
         distance = abs(end_length - start_length)
         peak_speed = _s_curve_peak_speed(distance, speed_limit, accel_limit, jerk_limit)
         if peak_speed >= accel_limit**2 / jerk_limit:
@@ -314,7 +314,7 @@ class ConstantLength:
 
     def __init__(self, length: float) -> None:
         """Hold the rope at length (m)."""
-        self.length = _require_positive('length', length)
+        self.length = require_positive('length', length)
 
     @property
     def duration(self) -> float:
@@ -333,7 +333,7 @@ class ConstantLength:
 
     def sample(self, t: float) -> MotionSample:
         """Kinematics at time t (s): at rest."""
-        _require_real('t', t)
+        require_real('t', t)
         return MotionSample(self.length, 0.0, 0.0, 0.0)
 
     def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

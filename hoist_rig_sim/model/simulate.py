@@ -24,10 +24,11 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from hoist_rig_sim.model import _kernels
+from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import Integrator, RopeModel
-from hoist_rig_sim.model.parameters import RigParameters, _require_positive, _require_real
+from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
 
 __all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate']
@@ -117,13 +118,13 @@ def simulate(
         ParameterError: a bad argument or a profile leaving the travel limits.
         ModelDivergenceError: the integration diverged; the message gives the time.
     """
-    duration = _require_positive('duration', duration)
-    rate = _require_positive('rate', rate)
-    amplitude = _require_real('initial_amplitude', initial_amplitude)
+    duration = require_positive('duration', duration)
+    rate = require_positive('rate', rate)
+    amplitude = require_real('initial_amplitude', initial_amplitude)
     if method not in ('fixed', 'reference'):
         raise ParameterError('method', f"method must be 'fixed' or 'reference', got {method!r}")
     if max_step is not None:
-        max_step = _require_positive('max_step', max_step)
+        max_step = require_positive('max_step', max_step)
     count = round(duration * rate) + 1
     t = np.arange(count) / rate
     rows = _input_rows(profile, excitation, t)

@@ -4,40 +4,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import dataclasses
-import math
 
+from hoist_rig_sim.model.checks import require_non_negative as non_negative
+from hoist_rig_sim.model.checks import require_positive as positive
+from hoist_rig_sim.model.checks import require_real as real
+from hoist_rig_sim.model.checks import set_field
 from hoist_rig_sim.model.errors import ParameterError
 
-
-def real(name: str, value: object) -> float:
-    """Return value as a finite float, or raise ParameterError naming it."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(name, f'{name} must be a real number, got {value!r}')
-    number = float(value)
-    if not math.isfinite(number):
-        raise ParameterError(name, f'{name} must be finite, got {number!r}')
-    return number
-
-
-def positive(name: str, value: object) -> float:
-    """Return value as a finite float > 0, or raise ParameterError naming it."""
-    number = real(name, value)
-    if number <= 0.0:
-        raise ParameterError(name, f'{name} must be > 0, got {number!r}')
-    return number
-
-
-def non_negative(name: str, value: object) -> float:
-    """Return value as a finite float >= 0, or raise ParameterError naming it."""
-    number = real(name, value)
-    if number < 0.0:
-        raise ParameterError(name, f'{name} must be >= 0, got {number!r}')
-    return number
-
-
-def set_field(instance: object, attribute: str, value: object) -> None:
-    """Store a normalised value on a frozen dataclass during __post_init__."""
-    object.__setattr__(instance, attribute, value)
+__all__ = [
+    'flat_parameters',
+    'non_negative',
+    'overrides',
+    'parameter_descriptions',
+    'positive',
+    'real',
+    'set_field',
+]
 
 
 def flat_parameters(instance: object, prefix: str) -> dict[str, float | int | str | bool]:
