@@ -112,6 +112,7 @@ def test_plot_writes_a_png(tmp_path: Path) -> None:
     ]
     assert offline.main(args) == 0
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert png.stat().st_mode & 0o044 == 0o044, 'readable by others, as any file the user writes'
 
 
 @pytest.mark.parametrize(
