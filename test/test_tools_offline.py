@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 import subprocess
 
@@ -98,8 +99,9 @@ def test_default_duration_is_the_motion_plus_one_second(tmp_path: Path) -> None:
     assert data[-1, 1] == pytest.approx(travel.max_length)
 
 
-def test_plot_writes_a_png(tmp_path: Path) -> None:
+def test_plot_writes_a_png_with_the_mode_the_umask_gives(tmp_path: Path) -> None:
     png = tmp_path / 'run.png'
+    previous_umask = os.umask(0o022)
     args = [
         '--profile',
         'constant',
@@ -110,9 +112,12 @@ def test_plot_writes_a_png(tmp_path: Path) -> None:
         '--plot',
         str(png),
     ]
-    assert offline.main(args) == 0
+    try:
+        assert offline.main(args) == 0
+    finally:
+        os.umask(previous_umask)
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    assert png.stat().st_mode & 0o044 == 0o044, 'readable by others, as any file the user writes'
+    assert png.stat().st_mode & 0o777 == 0o644, 'not the 0600 of a temporary file'
 
 
 @pytest.mark.parametrize(
