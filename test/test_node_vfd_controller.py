@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
 from ros_support import GraphProbe, NodeProcess
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64

@@ -48,19 +48,28 @@ def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
     demo_run: tuple[str, Path],
 ) -> None:
     output, _ = demo_run
-    pattern = r'crosses [\d.]+ Hz at t = ([\d.]+) s; .* grows fastest at t = ([\d.]+) s'
-    passages = [tuple(map(float, m)) for m in re.findall(pattern, output)]
-    assert len(passages) == 2, output
-    for crossing, growth in passages:
-        assert abs(growth - crossing) < 1.5, f'crossing {crossing} s, growth {growth} s'
+    pattern = (
+        r'^forced (down|up) .*\n\s+f_1 crosses [\d.]+ Hz at t = ([\d.]+) s; '
+        r'.* grows fastest at t = ([\d.]+) s, ([\d.]+) -> ([\d.]+) mm'
+    )
+    passages = {m[0]: tuple(map(float, m[1:])) for m in re.findall(pattern, output, re.MULTILINE)}
+    assert set(passages) == {'down', 'up'}, output
+    crossing, growth, before, after = passages['down']
+    assert abs(growth - crossing) < 1.0, f'down: crossing {crossing} s, growth {growth} s'
+    assert after > 3.0 * before
+    # Going up the rope also gains energy from the hoisting itself, which grows the amplitude
+    # most where the rope is short: the resonance only guarantees growth from the crossing on.
+    crossing, growth, before, after = passages['up']
+    assert growth > crossing - 0.5, f'up: crossing {crossing} s, growth {growth} s'
+    assert after > 1.5 * before
 
 
 @pytest.mark.slow
 def test_bag_holds_every_imu_sample_one_period_apart(demo_run: tuple[str, Path]) -> None:
     _, bag = demo_run
     recording = read_recording(bag)
-    spacing_ns = np.diff(np.round(recording.imu_stamp * 1e9).astype(np.int64))
-    assert len(recording.imu_stamp) > 40_000
+    spacing_ns = np.diff(recording.imu_stamp_ns)
+    assert len(recording.imu_stamp_ns) > 40_000
     assert spacing_ns.min() == spacing_ns.max() == 1_000_000
 
 

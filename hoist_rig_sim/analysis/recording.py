@@ -27,13 +27,13 @@ class Recording:
     """The arrays of one bag.
 
     Attributes:
-        imu_stamp: IMU header stamps (s).
+        imu_stamp_ns: IMU header stamps (ns since the epoch of the clock), exact.
         imu: IMU linear acceleration (N x 3) (m/s^2), axes of the contract.
         rope: rope-state entry label -> values (per message), e.g. 'energy' (J), 'l' (m).
         counts: topic -> number of messages in the bag.
     """
 
-    imu_stamp: FloatArray
+    imu_stamp_ns: NDArray[np.int64]
     imu: FloatArray
     rope: dict[str, FloatArray] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
@@ -46,7 +46,7 @@ def read_recording(path: str | Path) -> Recording:
         RecordingError: the bag cannot be read; the message names it.
     """
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    stamps: list[float] = []
+    stamps: list[int] = []
     accelerations: list[tuple[float, float, float]] = []
     rope_rows: list[list[float]] = []
     labels: list[str] = []
@@ -57,7 +57,7 @@ def read_recording(path: str | Path) -> Recording:
                 counts[connection.topic] += 1
                 if connection.topic == IMU_TOPIC:
                     imu = typestore.deserialize_cdr(raw, connection.msgtype)
-                    stamps.append(imu.header.stamp.sec + imu.header.stamp.nanosec * 1e-9)
+                    stamps.append(imu.header.stamp.sec * 1_000_000_000 + imu.header.stamp.nanosec)
                     a = imu.linear_acceleration
                     accelerations.append((a.x, a.y, a.z))
                 elif connection.topic == ROPE_STATE_TOPIC:
@@ -68,7 +68,7 @@ def read_recording(path: str | Path) -> Recording:
         raise RecordingError(f'bag {path}: cannot read: {err}') from err
     rope = np.array(rope_rows, dtype=float).reshape(len(rope_rows), len(labels))
     return Recording(
-        imu_stamp=np.array(stamps, dtype=float),
+        imu_stamp_ns=np.array(stamps, dtype=np.int64),
         imu=np.array(accelerations, dtype=float).reshape(-1, 3),
         rope={label: rope[:, k] for k, label in enumerate(labels)},
         counts=dict(counts),

@@ -34,7 +34,7 @@ RIG_TOPICS = [
     '/clock',
 ]
 DISCOVERY_PERIOD_S = 0.2
-QUEUE_DEPTH = 1000  # 1 s of the 1 kHz IMU stream
+QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream: rides out a busy executor
 
 PARAMETERS = (
     ParameterSpec(

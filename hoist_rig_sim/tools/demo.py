@@ -154,11 +154,11 @@ def summarise(recording: Recording, scenario: Scenario) -> list[str]:
     """What the bag holds: counts, sample spacing, energy per run, resonance passages."""
     lines = ['messages recorded:']
     lines += [f'  {topic:32s} {count:7d}' for topic, count in sorted(recording.counts.items())]
-    spacing = np.diff(np.round(recording.imu_stamp * 1e9).astype(np.int64))
+    spacing = np.diff(recording.imu_stamp_ns)
     if len(spacing):
         lines.append(
-            f'IMU: {len(recording.imu_stamp)} samples, stamp spacing {spacing.min() / 1e6:.3f} .. '
-            f'{spacing.max() / 1e6:.3f} ms'
+            f'IMU: {len(recording.imu_stamp_ns)} samples, stamp spacing '
+            f'{spacing.min() / 1e6:.3f} .. {spacing.max() / 1e6:.3f} ms'
         )
     rope = recording.rope
     t, energy, speed = rope['t'], rope['energy'], rope['v']
