@@ -120,6 +120,17 @@ class RigProbe(GraphProbe):
         self.node.destroy_client(client)
         return future.result().success, future.result().message
 
+    def get_parameter(self, name: str) -> object:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self.node.create_client(GetParameters, f'/{NODE}/get_parameters')
+        assert self.wait_for(client.service_is_ready, 20.0), 'no get_parameters service'
+        future = client.call_async(GetParameters.Request(names=[name]))
+        assert self.wait_for(future.done, 10.0), 'get_parameters did not answer'
+        self.node.destroy_client(client)
+        return parameter_value_to_python(future.result().values[0])
+
     def set_parameter(self, name: str, value: object) -> tuple[bool, str]:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
@@ -303,13 +314,19 @@ def test_as_fast_as_possible_equals_the_offline_rig_and_pauses_steps_refuses(
 
 
 def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -> None:
+    from ament_index_python.packages import get_package_share_directory
+
     parameters = {
         'initial_length': 0.82,
         'exciter.ideal': True,
         'exciter.stroke_limit': 1.0,
     }
-    with NodeProcess(NODE, ros_arguments(parameters), ros_env), RigProbe() as probe:
+    steel = Path(get_package_share_directory('hoist_rig_sim')) / 'config' / 'steel_rope.yaml'
+    arguments = [*ros_arguments(parameters), '--params-file', str(steel)]
+    with NodeProcess(NODE, arguments, ros_env), RigProbe() as probe:
         assert probe.wait_for(lambda: probe.joints, 30.0)
+        assert probe.get_parameter('rope.youngs_modulus') == 1e11  # from the file
+        assert probe.get_parameter('initial_length') == 0.82
         assert abs(probe.joints[-1].position[0] - 0.4) < 1e-6  # (0.82 - 0.8) / 0.05
         raise_car = lambda: probe.command(speed=-100.0, exciter=0.0)  # noqa: E731
         assert probe.wait_for(

@@ -152,6 +152,8 @@ def test_rope_path_equals_rope_model_step_and_material_acceleration() -> None:
         x_sensor = model.sensor_position(sample.length)
         expected = model.material_acceleration(state, inputs[k + 1], x_sensor)
         assert sample.transverse_acceleration == pytest.approx(expected, rel=1e-12, abs=1e-14)
+    y_sensor = model.displacement(state, inputs[-1], model.sensor_position(samples[-1].length))
+    assert rig.rope_snapshot().sensor_displacement == pytest.approx(y_sensor, rel=1e-12)
     np.testing.assert_array_equal(rig.rope_snapshot().q, state.q)
 
 

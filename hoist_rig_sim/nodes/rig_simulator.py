@@ -368,10 +368,12 @@ class RigSimulator(Node):
 
     def _create_interfaces(self) -> None:
         reliable = QoSProfile(depth=10)
+        # A late sample is caught up in a burst: the history holds 0.1 s of samples for it.
+        samples = QoSProfile(depth=max(10, round(self._rig.config.accelerometer.rate / 10)))
         commands = QoSProfile(
             depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST
         )
-        self._imu_publisher = self.create_publisher(Imu, IMU_TOPIC, reliable)
+        self._imu_publisher = self.create_publisher(Imu, IMU_TOPIC, samples)
         self._joint_publisher = self.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
         self._rope_publisher = self.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
         self._clock_publisher = None

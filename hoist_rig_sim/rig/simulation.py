@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 import math
 from typing import NamedTuple, cast
 
+import numpy as np
+
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
@@ -248,6 +250,7 @@ class RigSimulation:
         )
         self._sensor = Accelerometer(config.accelerometer, seed=config.seed)
         self._frequencies: tuple[float, tuple[float, ...]] | None = None  # (length, Hz)
+        self._mode_numbers = math.pi * np.arange(1, self._model.modes + 1)  # i pi
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -454,16 +457,25 @@ class RigSimulation:
         length = _clamped_length(inputs.length, model)
         if self._frequencies is None or self._frequencies[0] != length:  # an eigenproblem
             self._frequencies = (length, tuple(model.natural_frequencies(length).tolist()))
-        sensor = inputs.length - self._sensor_distance
         return RopeSnapshot(
             self.time,
-            float(model.displacement(state, inputs, sensor)),
+            self._sensor_displacement(),
             model.top_tension_change(state, inputs),
             model.energy(state, inputs),
             tuple(state.q.tolist()),
             tuple(state.q_dot.tolist()),
             self._frequencies[1],
         )
+
+    def _sensor_displacement(self) -> float:
+        """Transverse displacement at the sensor (m): y = sum phi_i(z) q_i + e (1 - z) (Eq. 26).
+
+        `RopeModel.displacement` evaluates the same expansion for any x at ten times the cost.
+        """
+        inputs = self._inputs
+        zeta = 1.0 - self._sensor_distance / inputs.length
+        phi = math.sqrt(2.0) * np.sin(self._mode_numbers * zeta)
+        return float(phi @ self._state.q) + inputs.excitation * (1.0 - zeta)
 
 
 def _clamped_length(length: float, model: RopeModel) -> float:
