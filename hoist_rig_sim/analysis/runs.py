@@ -27,16 +27,30 @@ class Run:
     stop: int
 
 
-def find_runs(speed: FloatArray, *, threshold: float = 0.02) -> list[Run]:
-    """Split a speed record (m/s) into runs where |v| > threshold (m/s)."""
+def find_runs(
+    speed: FloatArray,
+    *,
+    threshold: float = 0.02,
+    length: FloatArray | None = None,
+    min_distance: float = 0.0,
+) -> list[Run]:
+    """Split a speed record (m/s) into runs where |v| > threshold (m/s).
+
+    With `length` (m, same samples), runs covering less than `min_distance` (m) are left out:
+    the small moves of a controller settling on its end length are no runs.
+    """
     moving = np.abs(speed) > threshold
     edges = np.flatnonzero(np.diff(moving.astype(np.int8)))
     bounds = [0, *(edges + 1), len(speed)]
     runs = []
     for begin, end in itertools.pairwise(bounds):
-        if end > begin and moving[begin]:
-            direction: Literal['down', 'up'] = 'down' if speed[begin] > 0 else 'up'
-            runs.append(Run(direction, int(begin), int(min(end, len(speed) - 1))))
+        stop = int(min(end, len(speed) - 1))
+        if end <= begin or not moving[begin]:
+            continue
+        if length is not None and abs(length[stop] - length[begin]) < min_distance:
+            continue
+        direction: Literal['down', 'up'] = 'down' if speed[begin] > 0 else 'up'
+        runs.append(Run(direction, int(begin), stop))
     return runs
 
 

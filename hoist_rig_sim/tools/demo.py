@@ -164,7 +164,8 @@ def summarise(recording: Recording, scenario: Scenario) -> list[str]:
     t, energy, speed = rope['t'], rope['energy'], rope['v']
     displacement = rope['y_sensor']
     first_frequency = rope['f_1']
-    for run in find_runs(speed):
+    travel = float(np.ptp(rope['l']))
+    for run in find_runs(speed, length=rope['l'], min_distance=0.5 * travel):
         forced = t[run.start] < scenario.excitation_end
         e0, e1 = energy[run.start], energy[run.stop]
         lines.append(
