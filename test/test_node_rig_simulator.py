@@ -346,23 +346,28 @@ def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -
         assert level != 2 and values['drive_state'] != 'fault_limit_upper'
 
         # an exciter displacement larger than the rope length makes the model diverge
-        probe.command(exciter=0.95)
+        diverge = lambda: probe.command(exciter=0.95)  # noqa: E731
         assert probe.wait_for(
-            lambda: probe.diagnostics and 'diverged' in probe.diagnostics[-1][1], 5.0
+            lambda: probe.diagnostics and 'diverged' in probe.diagnostics[-1][2]['fault'],
+            5.0,
+            every=diverge,
         )
-        assert probe.diagnostics[-1][0] == 2
-        assert 'diverged' in probe.diagnostics[-1][2]['fault']
+        level, message, _ = probe.diagnostics[-1]
+        assert level == 2 and 'diverged' in message
+        probe.spin_for(0.3)  # samples still in flight arrive
         stopped_at = len(probe.imu)
         probe.spin_for(0.5)
         assert len(probe.imu) == stopped_at, 'it published after the fault'
         assert all(math.isfinite(m.linear_acceleration.y) for m in probe.imu)
         success, message = probe.trigger('resume')
         assert not success and 'FAULT' in message
-        probe.command(exciter=0.0)
-        probe.spin_for(0.2)
+        probe.spin_for(0.2, every=lambda: probe.command(exciter=0.0))
         assert probe.trigger('reset')[0]
         probe.spin_for(0.5)
         assert len(probe.imu) > stopped_at + 200
+        # the time spent in FAULT (over 1 s) is not caught up after the reset
+        assert len(probe.imu) < stopped_at + 1000
+        assert abs(time.time_ns() - stamp_ns(probe.imu[-1])) < 200_000_000
         assert probe.fresh_diagnostics()[2]['fault'] == 'none'
 
 

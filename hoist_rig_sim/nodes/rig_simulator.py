@@ -34,8 +34,10 @@ from typing import Any
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
@@ -58,6 +60,8 @@ from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.plant import DriveState
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
+
+RCLError = rclpy_implementation.RCLError
 
 NODE_NAME = 'rig_simulator'
 SPEED_COMMAND_TOPIC = '/hoist/motor/speed_command'
@@ -330,6 +334,8 @@ class RigSimulator(Node):
         self._stats_lock = threading.Lock()
         self._lag = LagStatistics()
         self._thread_error: str | None = None
+        self._publish_failures = 0
+        self._publish_warning_ns = -WARNING_INTERVAL_NS
         self._scheduling = 'normal'
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
@@ -502,13 +508,13 @@ class RigSimulator(Node):
             self._publish_clock(stamp_ns)
         a_x, a_y, a_z = sample.measured
         if self._imu_bytes is not None:
-            self._imu_publisher.publish(self._imu_bytes.render((sec, nanosec, a_x, a_y, a_z)))
+            self._send(self._imu_publisher, self._imu_bytes.render((sec, nanosec, a_x, a_y, a_z)))
         else:
             imu = self._imu
             imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nanosec
             acceleration = imu.linear_acceleration
             acceleration.x, acceleration.y, acceleration.z = a_x, a_y, a_z
-            self._imu_publisher.publish(imu)
+            self._send(self._imu_publisher, imu)
         if index % settings.joint_states_every == 0:
             joint = self._joint
             joint.header.stamp.sec = sec
@@ -516,20 +522,38 @@ class RigSimulator(Node):
             joint.position = [sample.sheave_angle]
             joint.velocity = [sample.sheave_speed]
             joint.effort = [sample.sheave_torque]
-            self._joint_publisher.publish(joint)
+            self._send(self._joint_publisher, joint)
         if index % settings.rope_state_every == 0:
             self._publish_rope_state(sample, stamp_ns)
+
+    def _send(self, publisher: Publisher, message: object) -> None:
+        """Publish; a middleware failure loses that one message and never stops the rig.
+
+        (E.g. a reliable writer whose history is held by a stalled reader.) Failures are
+        counted in diagnostics and warned about at most every WARNING_INTERVAL_NS.
+        """
+        try:
+            publisher.publish(message)
+        except RCLError as error:
+            self._publish_failures += 1
+            now_ns = time.monotonic_ns()
+            if now_ns - self._publish_warning_ns >= WARNING_INTERVAL_NS:
+                self._publish_warning_ns = now_ns
+                self.get_logger().warning(
+                    f'publishing on {publisher.topic_name} failed ({self._publish_failures} '
+                    f'failures so far): {error}'
+                )
 
     def _publish_clock(self, stamp_ns: int) -> None:
         if self._clock_publisher is None or stamp_ns <= self._last_clock_ns:
             return
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         if self._clock_bytes is not None:
-            self._clock_publisher.publish(self._clock_bytes.render((sec, nanosec)))
+            self._send(self._clock_publisher, self._clock_bytes.render((sec, nanosec)))
         else:
             message = self._clock_message
             message.clock.sec, message.clock.nanosec = sec, nanosec
-            self._clock_publisher.publish(message)
+            self._send(self._clock_publisher, message)
         self._last_clock_ns = stamp_ns
 
     def _publish_rope_state(self, sample: RigSample, stamp_ns: int) -> None:
@@ -554,7 +578,7 @@ class RigSimulator(Node):
         message = Float64MultiArray()
         message.layout.dim = self._rope_layout
         message.data = head + list(rope.q) + list(rope.q_dot) + list(rope.natural_frequencies)
-        self._rope_publisher.publish(message)
+        self._send(self._rope_publisher, message)
 
     # -- requests: run by the stepping thread between two samples ------------------------------
 
@@ -584,7 +608,10 @@ class RigSimulator(Node):
             future.set_result((False, reason))
 
     def _do_reset(self) -> tuple[bool, str]:
+        faulted = self._rig.fault is not None
         self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
+        if faulted and not self._paused:
+            self._anchor()  # the time in FAULT is not caught up, as after a pause
         length = self._rig.config.start_length
         return True, f'reset: drive at rest at l = {length:g} m, faults cleared'
 
@@ -758,14 +785,14 @@ class RigSimulator(Node):
             'lost_speed_commands': self._speed.lost,
             'lost_exciter_commands': self._excitation.lost,
         }
-        refused_total = sum(refused.values()) + sum(lost.values())
+        refused_total = sum(refused.values()) + sum(lost.values()) + self._publish_failures
         self._diagnostics_mark = (now_ns, self._stamp_index, refused_total)
         simulated_s = (self._stamp_index - mark_index) / self._pacer.rate
         achieved = simulated_s / max((now_ns - mark_ns) / NS_PER_S, 1e-9)
         level, message = self._health()
         if level == diag.OK and (late or refused_total > mark_refused):
             level = diag.WARN
-            message += ': late samples caught up' if late else ': commands refused'
+            message += ': late samples caught up' if late else ': commands refused or lost'
         values: dict[str, object] = {
             'drive_state': rig.drive_state.value,
             'fault': rig.fault or self._thread_error or 'none',
@@ -788,6 +815,7 @@ class RigSimulator(Node):
             'lag_max_ms_total': lag_max_total_ns / 1e6,
             'exciter_stroke_limit_hits': rig.exciter_stroke_limit_hits,
             'refused_parameter_changes': self._refused_parameters,
+            'publish_failures': self._publish_failures,
             'stepping_thread_scheduling': self._scheduling,
         }
         status = diag.diagnostic_status(self, level, message, values)
