@@ -219,7 +219,6 @@ def test_gazebo_numbers_carry_over():
         ('dynamic_bias_correlation_time', -1.0),
         ('measurement_range', 0.0),
         ('precision', 1e6),
-        ('sensor_mass', -0.004),
     ],
 )
 def test_parameters_are_validated_by_name(field, value):
@@ -242,10 +241,9 @@ def test_bad_samples_are_refused_by_name():
     assert caught.value.name == 't'
 
 
-def test_flat_parameters_and_the_sensor_mass_default():
+def test_flat_parameters_round_trip():
     params = AccelerometerParameters()
-    assert params.sensor_mass == 0.0
     flat = params.to_flat()
     assert flat['accelerometer.rate'] == RATE
     assert set(flat) == set(AccelerometerParameters.descriptions())
-    assert params.with_overrides({'accelerometer.sensor_mass': 0.004}).sensor_mass == 0.004
+    assert params.with_overrides({'accelerometer.rate': 2000.0}).rate == 2000.0

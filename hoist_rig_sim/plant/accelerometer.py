@@ -92,8 +92,6 @@ class AccelerometerParameters:
         dynamic_bias_correlation_time: gz ``dynamic_bias_correlation_time`` tau (s).
         measurement_range: full scale, saturation at +/- this (m/s^2).
         precision: gz ``precision``: quantisation step, one LSB (m/s^2); 0 disables it.
-        sensor_mass: point mass of the sensor on the rope (kg), the paper's is 4 g; the rope
-            model has no point mass yet, so this is carried for the node but not simulated.
     """
 
     rate: float = field(default=1000.0, metadata=_meta('Hz', 'output sample rate'))
@@ -120,9 +118,6 @@ class AccelerometerParameters:
         default=2.0 * _ADXL355_RANGE / 2**_ADXL355_BITS,
         metadata=_meta('m/s^2', 'quantisation step (LSB), 0 disables'),
     )
-    sensor_mass: float = field(
-        default=0.0, metadata=_meta('kg', 'sensor point mass on the rope (not simulated)')
-    )
 
     def __post_init__(self) -> None:
         _checks.set_field(self, 'rate', _checks.positive('accelerometer.rate', self.rate))
@@ -133,7 +128,6 @@ class AccelerometerParameters:
             'dynamic_bias_stddev',
             'dynamic_bias_correlation_time',
             'precision',
-            'sensor_mass',
         ):
             value = _checks.non_negative(f'accelerometer.{name}', getattr(self, name))
             _checks.set_field(self, name, value)
