@@ -22,47 +22,23 @@ from __future__ import annotations
 
 import argparse
 from array import array
-import fcntl
 import math
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
 
-PACKAGE = 'hoist_rig_sim'
-LOCK_DIR = Path(tempfile.gettempdir()) / 'hoist_rig_sim_ros_domains'
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_support import acquire_domain, installed_executable
+
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
 # -- processes and domains -----------------------------------------------------------------
-
-
-def lock_domain() -> int:
-    """Lock a free ROS_DOMAIN_ID for this run (the lock holds until the process exits)."""
-    LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(range(1, 101))
-    random.shuffle(ids)
-    for domain_id in ids:
-        fd = os.open(LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return domain_id
-    raise RuntimeError('every ROS_DOMAIN_ID is taken')
-
-
-def executable(name: str) -> str:
-    from ament_index_python.packages import get_package_prefix
-
-    return str(Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / name)
 
 
 class Process:
@@ -91,7 +67,7 @@ class Process:
 
 
 def node_command(name: str, parameters: dict[str, object]) -> list[str]:
-    command = [executable(name), '--ros-args']
+    command = [str(installed_executable(name)), '--ros-args']
     for key, value in parameters.items():
         text = str(value).lower() if isinstance(value, bool) else repr(value)
         command += ['-p', f'{key}:={text}']
@@ -303,7 +279,7 @@ def main() -> None:
         '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
     )
     options = parser.parse_args()
-    os.environ['ROS_DOMAIN_ID'] = str(lock_domain())
+    os.environ['ROS_DOMAIN_ID'] = str(acquire_domain()[0])  # held until the bench exits
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
     rows: list[tuple[str, str]] = []

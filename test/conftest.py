@@ -11,38 +11,17 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 import fcntl
 import os
-from pathlib import Path
-import random
-import tempfile
 
 import pytest
-
-DOMAIN_IDS = range(1, 101)  # the range ROS 2 recommends on Linux
-LOCK_DIR = Path(tempfile.gettempdir()) / 'hoist_rig_sim_ros_domains'
+from ros_support import acquire_domain
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-
-def _acquire_domain() -> tuple[int, int]:
-    """Lock a free domain id; returns it with the open lock file descriptor."""
-    LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(DOMAIN_IDS)
-    random.shuffle(ids)
-    for domain_id in ids:
-        fd = os.open(LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return domain_id, fd
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is taken by another test run')
 
 
 @contextmanager
 def acquire_domain_env() -> Iterator[dict[str, str]]:
     """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends."""
-    domain_id, fd = _acquire_domain()
+    domain_id, fd = acquire_domain()
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
