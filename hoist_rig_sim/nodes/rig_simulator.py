@@ -285,9 +285,10 @@ class CommandGate:
     def count_lost(self, info: dict[str, Any]) -> None:
         """Count the commands a publisher sent that never reached this reader."""
         sequence = info.get('publication_sequence_number') or 0
-        if sequence <= 0:  # the middleware does not number its samples
+        gid = info.get('publisher_gid')  # Kilted's rclpy has it, Jazzy's does not
+        if sequence <= 0 or gid is None:  # unnumbered samples, or publishers not told apart
             return
-        publisher = bytes(info['publisher_gid']['data'])
+        publisher = bytes(gid['data'])
         last = self._sequences.get(publisher)
         if last is not None and sequence > last + 1:
             self.lost += sequence - last - 1
