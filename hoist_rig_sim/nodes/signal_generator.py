@@ -56,6 +56,7 @@ class SignalGenerator(Node):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         self._waveform = self._build_waveform(self._current_values())
+        self._duration_s = float(self.get_parameter('duration').value)
         self._start_ns: int | None = None
         self._published = 0
         self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
@@ -86,6 +87,7 @@ class SignalGenerator(Node):
             values[parameter.name] = parameter.value
         try:
             self._waveform = self._build_waveform(values)
+            self._duration_s = float(values['duration'])
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
@@ -105,8 +107,7 @@ class SignalGenerator(Node):
         if elapsed_s is None:
             return
         value = 0.0
-        duration_s = self.get_parameter('duration').value
-        ended = duration_s > 0.0 and elapsed_s >= duration_s
+        ended = 0.0 < self._duration_s <= elapsed_s
         if self._waveform is not None and elapsed_s >= 0.0 and not ended:
             value = self._waveform.sample(elapsed_s).displacement
         self._publisher.publish(Float64(data=value))
