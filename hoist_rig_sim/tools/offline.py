@@ -7,11 +7,9 @@ e(t) = A sin(2 pi F t), exactly as CONTRACT.md specifies; see `--help`.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
-import os
+from collections.abc import Sequence
 from pathlib import Path
 import sys
-import tempfile
 
 from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
@@ -24,6 +22,7 @@ from hoist_rig_sim.model.profiles import (
 )
 from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
 from hoist_rig_sim.tools._arguments import add_parameter_arguments, parameters_from_arguments
+from hoist_rig_sim.tools._files import write_atomically
 
 REST_AFTER_MOTION_S = 1.0
 
@@ -143,26 +142,6 @@ def run(options: argparse.Namespace) -> SimulationResult:
         initial_amplitude=options.initial_amplitude,
         method=options.method,
     )
-
-
-def write_atomically(path: Path, write: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder: a failure leaves `path` untouched."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.tmp')
-    os.close(handle)
-    try:
-        write(Path(temporary))
-        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -27,7 +27,7 @@ from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import paper_down, paper_up
 from hoist_rig_sim.model.simulate import SimulationResult, simulate
 from hoist_rig_sim.tools._arguments import add_parameter_arguments, parameters_from_arguments
-from hoist_rig_sim.tools.offline import write_atomically
+from hoist_rig_sim.tools._files import write_atomically
 
 PAPER_EXCITATION_AMPLITUDE = 5e-4  # m, Table 1
 
