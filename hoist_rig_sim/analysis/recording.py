@@ -15,11 +15,12 @@ from numpy.typing import NDArray
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_typestore
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.recording import RecordingError
 
 FloatArray = NDArray[np.float64]
-IMU_TOPIC = '/hoist/sensor/imu'
-ROPE_STATE_TOPIC = '/hoist/rope/state'
+IMU_TOPIC = topics.IMU
+ROPE_STATE_TOPIC = topics.ROPE_STATE
 
 
 @dataclass

@@ -8,7 +8,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-DIAGNOSTICS_TOPIC = '/diagnostics'
+from hoist_rig_sim import topics
+
+DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS
 DIAGNOSTICS_PERIOD_S = 1.0
 HARDWARE_ID = 'hoist_rig'
 OK = DiagnosticStatus.OK

@@ -18,21 +18,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
 from hoist_rig_sim.recording import BagWriter, RecordingError
 
 NODE_NAME = 'mcap_recorder'
-RIG_TOPICS = [
-    '/hoist/motor/speed_command',
-    '/hoist/exciter/command',
-    '/hoist/sensor/imu',
-    '/hoist/drive/joint_states',
-    '/hoist/rope/state',
-    '/diagnostics',
-    '/clock',
-]
+RIG_TOPICS = list(topics.RIG_TOPICS)
 DISCOVERY_PERIOD_S = 0.2
 QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream: rides out a busy executor
 

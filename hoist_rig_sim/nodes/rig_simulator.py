@@ -45,6 +45,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -64,12 +65,12 @@ from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, Sampl
 RCLError = rclpy_implementation.RCLError
 
 NODE_NAME = 'rig_simulator'
-SPEED_COMMAND_TOPIC = '/hoist/motor/speed_command'
-EXCITER_COMMAND_TOPIC = '/hoist/exciter/command'
-IMU_TOPIC = '/hoist/sensor/imu'
-JOINT_STATES_TOPIC = '/hoist/drive/joint_states'
-ROPE_STATE_TOPIC = '/hoist/rope/state'
-CLOCK_TOPIC = '/clock'
+SPEED_COMMAND_TOPIC = topics.SPEED_COMMAND
+EXCITER_COMMAND_TOPIC = topics.EXCITER_COMMAND
+IMU_TOPIC = topics.IMU
+JOINT_STATES_TOPIC = topics.JOINT_STATES
+ROPE_STATE_TOPIC = topics.ROPE_STATE
+CLOCK_TOPIC = topics.CLOCK
 
 # The rope-state array: these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
 ROPE_STATE_HEAD = (

@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.model.excitation import SineExcitation
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -26,7 +27,7 @@ from hoist_rig_sim.nodes._params import (
 )
 
 NODE_NAME = 'signal_generator'
-COMMAND_TOPIC = '/hoist/exciter/command'
+COMMAND_TOPIC = topics.EXCITER_COMMAND
 WAVEFORMS = ('sine', 'off')
 
 PARAMETERS = (

@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.control.motion_plan import (
     PROFILE_KINDS,
     CyclePlan,
@@ -34,8 +35,8 @@ from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_paramet
 from hoist_rig_sim.plant import DriveParameters
 
 NODE_NAME = 'vfd_controller'
-COMMAND_TOPIC = '/hoist/motor/speed_command'
-FEEDBACK_TOPIC = '/hoist/drive/joint_states'
+COMMAND_TOPIC = topics.SPEED_COMMAND
+FEEDBACK_TOPIC = topics.JOINT_STATES
 
 PLAN_PARAMETERS = (
     ParameterSpec('profile', 'trapezoidal', 'speed profile of each run', choices=PROFILE_KINDS),

@@ -1,0 +1,33 @@
+"""The rig's topic names and message types, once for every module (ROS-free).
+
+CONTRACT.md fixes the contract topics; the others are this package's own. Every node, recorder,
+reader and tool takes the names from here, and msg_docs/ documents each.
+"""
+
+from __future__ import annotations
+
+SPEED_COMMAND = '/hoist/motor/speed_command'
+EXCITER_COMMAND = '/hoist/exciter/command'
+IMU = '/hoist/sensor/imu'
+JOINT_STATES = '/hoist/drive/joint_states'
+ROPE_STATE = '/hoist/rope/state'
+# What the simulator actually applied over each sample (written by `record.bag_path` only):
+# std_msgs/Float64MultiArray, data = APPLIED_INPUTS_LAYOUT, log time = the sample's end stamp.
+APPLIED_INPUTS = '/hoist/rig/applied_inputs'
+APPLIED_INPUTS_LAYOUT = ('stamp', 'motor_setpoint', 'exciter_command', 'command_age')
+DIAGNOSTICS = '/diagnostics'
+CLOCK = '/clock'
+
+MESSAGE_TYPES = {
+    SPEED_COMMAND: 'std_msgs/msg/Float64',
+    EXCITER_COMMAND: 'std_msgs/msg/Float64',
+    IMU: 'sensor_msgs/msg/Imu',
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    ROPE_STATE: 'std_msgs/msg/Float64MultiArray',
+    APPLIED_INPUTS: 'std_msgs/msg/Float64MultiArray',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    CLOCK: 'rosgraph_msgs/msg/Clock',
+}
+
+# The topics `mcap_recorder` records by default: the rig's graph as a user sees it.
+RIG_TOPICS = (SPEED_COMMAND, EXCITER_COMMAND, IMU, JOINT_STATES, ROPE_STATE, DIAGNOSTICS, CLOCK)
