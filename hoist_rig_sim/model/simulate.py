@@ -31,7 +31,7 @@ from hoist_rig_sim.model.galerkin import Integrator, RopeModel
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
 
-__all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate']
+__all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate', 'simulate_inputs']
 
 FloatArray = NDArray[np.float64]
 
@@ -152,6 +152,63 @@ def simulate(
         q, qd, qdd = _run_reference(
             model, state.q, state.q_dot, profile, excitation, t, rows, max_step
         )
+    return _result(model, t, rows, q, qd, qdd, method)
+
+
+def simulate_inputs(
+    params: RigParameters,
+    rows: FloatArray,
+    *,
+    rate: float,
+    initial_amplitude: float = 0.0,
+    integrator: Integrator = 'dop853',
+) -> SimulationResult:
+    """Run the real-time stepper over given inputs sampled at t = k / rate, k = 0 .. N - 1.
+
+    The fast path of `simulate(method='fixed')` at 1 kHz (one compiled loop), for inputs that
+    come from a recording instead of a profile: the drive's l, v, a and the exciter's e, e', e''.
+
+    Args:
+        params: rig parameters.
+        rows: (N x 6) inputs [l (m), v (m/s), a (m/s^2), e (m), e' (m/s), e'' (m/s^2)] per
+            sample, N >= 2; the rope is at rest in its initial shape at row 0.
+        rate: sample rate (Hz), > 0; steps of 1 / rate (sub-stepped by the model as needed).
+        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
+        integrator: Runge-Kutta scheme of the stepper, 'dop853' or 'rk4'.
+
+    Raises:
+        ParameterError: bad inputs (shape, non-finite values, lengths short of the sensor).
+        ModelDivergenceError: the integration diverged; the message gives the time.
+    """
+    rate = require_positive('rate', rate)
+    amplitude = require_real('initial_amplitude', initial_amplitude)
+    rows = np.ascontiguousarray(rows, dtype=float)
+    if rows.ndim != 2 or rows.shape[1] != 6 or rows.shape[0] < 2:
+        raise ParameterError('rows', f'rows must be N x 6 with N >= 2, got shape {rows.shape}')
+    if not np.all(np.isfinite(rows)):
+        raise ParameterError('rows', 'the inputs hold non-finite values')
+    # No travel check: a drive stops a little beyond the travel limits (its limit switches).
+    shortest = float(rows[:, 0].min())
+    if shortest <= params.sensor.distance_above_car:
+        raise ParameterError(
+            'rows', f'rope length {shortest!r} m does not reach the sensor point (model inputs)'
+        )
+    t = np.arange(rows.shape[0]) / rate
+    model = RopeModel(params, integrator=integrator)
+    state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
+    q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
+    return _result(model, t, rows, q, qd, qdd, 'fixed')
+
+
+def _result(
+    model: RopeModel,
+    t: FloatArray,
+    rows: FloatArray,
+    q: FloatArray,
+    qd: FloatArray,
+    qdd: FloatArray,
+    method: str,
+) -> SimulationResult:
     outputs = model._outputs_many(q, qd, qdd, rows)
     return SimulationResult(
         t=t,

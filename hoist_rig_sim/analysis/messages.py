@@ -1,0 +1,193 @@
+"""CDR messages of the rig's topics -> numpy arrays, vectorised where the rate is high.
+
+A 10-minute run holds about 600 000 IMU samples (and as many exciter commands and applied
+inputs): deserialising each one costs seconds. Messages of one topic whose variable-length parts
+(frame_id, layout labels) have the same lengths put every fixed-size field at the same byte
+offset, so such a group is read as one (count x length) byte array. The offsets follow the CDR
+rules (little-endian, alignment relative to the 4-byte encapsulation header); each group is
+checked against rosbags' deserialiser on its first and last message, and decoded message by
+message where that check fails or the encoding is not little-endian CDR.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+import struct
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hoist_rig_sim.analysis.bag_reader import RawTopic
+from hoist_rig_sim.recording import RecordingError
+
+__all__ = ['decode_float64', 'decode_imu', 'decode_joint_states', 'decode_multiarray']
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+_CDR_LE = (b'\x00\x01', b'\x00\x03')
+_TYPESTORE: Any = None
+_Key = TypeVar('_Key')
+
+
+def _typestore() -> Any:
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        from rosbags.typesys import Stores, get_typestore
+
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    return _TYPESTORE
+
+
+def deserialize(raw: RawTopic, data: bytes) -> Any:
+    """One message of `raw` as a rosbags message object."""
+    store = _typestore()
+    if raw.msgtype not in store.types:
+        raise RecordingError(f'{raw.topic}: unknown message type {raw.msgtype!r}')
+    try:
+        return store.deserialize_cdr(data, raw.msgtype)
+    except Exception as err:  # rosbags raises assorted errors on a corrupt buffer
+        raise RecordingError(f'{raw.topic}: cannot deserialise a {raw.msgtype}: {err}') from err
+
+
+def _expect(raw: RawTopic, msgtype: str) -> None:
+    if raw.msgtype and raw.msgtype != msgtype:
+        raise RecordingError(f'{raw.topic}: expected {msgtype}, the bag has {raw.msgtype}')
+
+
+def _align8(offset: int) -> int:
+    """Offset (from the buffer's start) aligned to 8 relative to the CDR payload at 4."""
+    return 4 + ((offset - 4 + 7) & ~7)
+
+
+def _groups(data: Sequence[bytes], key: Callable[[bytes], _Key]) -> dict[_Key, list[int]]:
+    groups: dict[_Key, list[int]] = defaultdict(list)
+    for index, buffer in enumerate(data):
+        groups[key(buffer)].append(index)
+    return groups
+
+
+def _matrix(data: Sequence[bytes], indices: list[int]) -> NDArray[np.uint8]:
+    joined = b''.join([data[k] for k in indices])
+    return np.frombuffer(joined, dtype=np.uint8).reshape(len(indices), -1)
+
+
+def _doubles(matrix: NDArray[np.uint8], offset: int, count: int) -> FloatArray:
+    return np.ascontiguousarray(matrix[:, offset : offset + 8 * count]).view('<f8')
+
+
+def _uint32(matrix: NDArray[np.uint8], offset: int) -> NDArray[np.int64]:
+    return np.ascontiguousarray(matrix[:, offset : offset + 4]).view('<u4')[:, 0].astype(np.int64)
+
+
+def decode_imu(raw: RawTopic) -> tuple[IntArray, FloatArray]:
+    """Header stamps (ns, exact integers) and linear_acceleration (N x 3) (m/s^2)."""
+    _expect(raw, 'sensor_msgs/msg/Imu')
+    count = len(raw.data)
+    stamps = np.empty(count, dtype=np.int64)
+    accel = np.empty((count, 3))
+
+    def key(buffer: bytes) -> tuple[int, int]:
+        """(length, frame_id length), or (0, -1) for a buffer to deserialise whole."""
+        if buffer[:2] not in _CDR_LE or len(buffer) < 16:
+            return (0, -1)
+        return (len(buffer), int(struct.unpack_from('<I', buffer, 12)[0]))
+
+    for (_, name_length), indices in _groups(raw.data, key).items():
+        rows = np.array(indices)
+        if name_length >= 0:
+            offset = _align8(16 + int(name_length)) + 200  # orientation, 2 covariances, gyro
+            matrix = _matrix(raw.data, indices)
+            sec = np.ascontiguousarray(matrix[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
+            nanosec = _uint32(matrix, 8)
+            values = _doubles(matrix, offset, 3)
+            if all(
+                _imu_matches(deserialize(raw, raw.data[indices[k]]), sec[k], nanosec[k], values[k])
+                for k in (0, -1)
+            ):
+                stamps[rows] = sec * 1_000_000_000 + nanosec
+                accel[rows] = values
+                continue
+        for k in indices:
+            message = deserialize(raw, raw.data[k])
+            stamps[k] = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+            a = message.linear_acceleration
+            accel[k] = (a.x, a.y, a.z)
+    return stamps, accel
+
+
+def _imu_matches(message: Any, sec: int, nanosec: int, values: FloatArray) -> bool:
+    a = message.linear_acceleration
+    return (
+        message.header.stamp.sec == sec
+        and message.header.stamp.nanosec == nanosec
+        and np.array_equal(np.array([a.x, a.y, a.z]), values, equal_nan=True)
+    )
+
+
+def decode_float64(raw: RawTopic) -> FloatArray:
+    """The `data` of std_msgs/msg/Float64 messages."""
+    _expect(raw, 'std_msgs/msg/Float64')
+    values = np.empty(len(raw.data))
+    for group, indices in _groups(raw.data, lambda b: b[:2] in _CDR_LE and len(b) >= 12).items():
+        if group:
+            values[np.array(indices)] = _doubles(_matrix(raw.data, indices), 4, 1)[:, 0]
+        else:
+            for k in indices:
+                values[k] = deserialize(raw, raw.data[k]).data
+    return values
+
+
+def decode_multiarray(raw: RawTopic) -> tuple[list[str], FloatArray]:
+    """std_msgs/msg/Float64MultiArray: the labels of dim[0] (split at ',') and the rows.
+
+    Every message must have the same number of entries; the labels are those of the first
+    message (empty when it has no layout).
+    """
+    _expect(raw, 'std_msgs/msg/Float64MultiArray')
+    if not raw.data:
+        return [], np.empty((0, 0))
+    first = deserialize(raw, raw.data[0])
+    width = len(first.data)
+    labels = first.layout.dim[0].label.split(',') if first.layout.dim else []
+    rows = np.empty((len(raw.data), width))
+    for length, indices in _groups(raw.data, len).items():
+        index = np.array(indices)
+        start = length - 8 * width
+        sample = deserialize(raw, raw.data[indices[0]])
+        if raw.data[indices[0]][:2] in _CDR_LE and len(sample.data) == width and start >= 8:
+            matrix = _matrix(raw.data, indices)
+            # the entry count precedes the data, maybe with 4 bytes of padding between
+            count_at = start - 4 if _uint32(matrix[:1], start - 4)[0] == width else start - 8
+            if np.all(_uint32(matrix, count_at) == width):
+                values = _doubles(matrix, start, width)
+                last = deserialize(raw, raw.data[indices[-1]])
+                if np.array_equal(values[0], sample.data, equal_nan=True) and np.array_equal(
+                    values[-1], last.data, equal_nan=True
+                ):
+                    rows[index] = values
+                    continue
+        for k in indices:
+            data = deserialize(raw, raw.data[k]).data
+            if len(data) != width:
+                raise RecordingError(
+                    f'{raw.topic}: message {k} has {len(data)} entries, the first has {width}'
+                )
+            rows[k] = data
+    return labels, rows
+
+
+def decode_joint_states(raw: RawTopic) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+    """Header stamps (ns) and position, velocity, effort of the first joint (NaN if absent)."""
+    _expect(raw, 'sensor_msgs/msg/JointState')
+    count = len(raw.data)
+    stamps = np.empty(count, dtype=np.int64)
+    columns = np.full((3, count), np.nan)
+    for k, data in enumerate(raw.data):
+        message = deserialize(raw, data)
+        stamps[k] = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        for row, values in enumerate((message.position, message.velocity, message.effort)):
+            if len(values):
+                columns[row, k] = values[0]
+    return stamps, columns[0], columns[1], columns[2]
