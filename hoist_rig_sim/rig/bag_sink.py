@@ -1,0 +1,93 @@
+"""The simulator's own recording: serialized messages into a bag, on a writer thread.
+
+The stepping thread hands each message's bytes to `BagSink.put`, which only appends to a
+bounded queue (no file I/O, no lock held across a write); a writer thread drains the queue into
+a `hoist_rig_sim.recording.BagWriter`. Nothing passes through DDS, so the bag holds exactly what
+was published. If the writer cannot keep up and the queue is full, the message is not queued:
+that is a loss, counted (`lost`) and reported by the caller, never silent.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+from pathlib import Path
+import threading
+
+from hoist_rig_sim.recording import BagWriter
+
+__all__ = ['BagSink']
+
+DEFAULT_CAPACITY = 200_000  # messages: about 100 s of the rig's output at 1 kHz
+DRAIN_INTERVAL_S = 0.005
+
+
+class BagSink:
+    """A bag written from a queue of serialized messages by a thread of its own."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        topics: Mapping[str, str],
+        *,
+        capacity: int = DEFAULT_CAPACITY,
+    ) -> None:
+        """Create the bag with `topics` (name -> message type) and start the writer thread.
+
+        Raises:
+            RecordingError: the bag exists already or cannot be created.
+        """
+        self.path = Path(path)
+        self._writer = BagWriter(self.path)
+        for topic, msgtype in topics.items():
+            self._writer.add_topic(topic, msgtype)
+        self._capacity = capacity
+        self._queue: deque[tuple[str, int, bytes]] = deque()
+        self.lost = 0
+        self.written = 0
+        self.error: str | None = None
+        self._closing = threading.Event()
+        self._thread = threading.Thread(target=self._drain, name='rig_bag_writer', daemon=True)
+        self._thread.start()
+
+    def put(self, topic: str, timestamp_ns: int, data: bytes) -> bool:
+        """Queue one message (log time timestamp_ns); False (counted as lost) if full."""
+        if len(self._queue) >= self._capacity or self.error is not None:
+            self.lost += 1
+            return False
+        self._queue.append((topic, timestamp_ns, data))
+        return True
+
+    @property
+    def queued(self) -> int:
+        """Messages waiting to be written."""
+        return len(self._queue)
+
+    def _drain(self) -> None:
+        queue, writer = self._queue, self._writer
+        try:
+            while True:
+                closing = self._closing.is_set()
+                while queue:
+                    topic, timestamp_ns, data = queue.popleft()
+                    writer.write(topic, timestamp_ns, data)
+                    self.written += 1
+                if closing:
+                    return
+                self._closing.wait(DRAIN_INTERVAL_S)
+        except Exception as error:  # the file system failed: the rest is lost, and said so
+            self.error = f'{type(error).__name__}: {error}'
+            self.lost += len(queue)
+            queue.clear()
+
+    def close(self) -> None:
+        """Write what is queued, then complete the bag (summary, metadata). Idempotent."""
+        self._closing.set()
+        self._thread.join()
+        self._writer.close()
+
+    def __enter__(self) -> BagSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

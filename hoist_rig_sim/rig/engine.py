@@ -1,0 +1,848 @@
+"""The simulator's stepping engine, with no ROS: gate, requests, pacing, lockstep, faults.
+
+`RigEngine` owns a `RigSimulation` and advances it on one thread (the stepping thread). What it
+needs from the outside is passed in, so that every rule here is testable with a fake clock and
+no graph:
+
+- a clock (`EngineClock`): monotonic and system time in ns, and a sleep a request can wake;
+- one take callable per command topic (`Take`): the next queued command as (value, message
+  info) or None; the ROS node gives raw takes from subscriptions no executor runs;
+- the outputs (`Outputs`): IMU sample, joint state, rope state, /clock, applied inputs, each
+  called with the exact stamp; the node renders serialized templates and publishes (and
+  records) them.
+
+The loop (`run_once`, repeated by `run`):
+
+1. requests (services, parameter changes) queued by other threads run here, between two
+   samples, while their callers wait for the answer (`request`);
+2. paused or in FAULT: commands are still taken (counted, held), nothing advances;
+3. paced (real_time_factor > 0): sample j is due at an absolute deadline of the monotonic clock
+   (`SampleClock`); the thread sleeps until the next one, takes the commands, and advances
+   every sample that is due (a late sample is caught up at once, up to MAX_BLOCK at a time);
+4. as fast as possible: commands taken, then a block of AFAP_BLOCK samples;
+5. lockstep: the period's answers are awaited, then the period advanced, its outputs published
+   with the joint state last (msg_docs/rig_simulator.md, Lockstep).
+
+Commands pass the gate (`CommandGate`): flood limit, validation by the rig, counts of refusals
+and of commands lost in the middleware. After a reset the drive waits for a speed command
+received after it (restart interlock): a held command from before is not applied again.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import dataclass
+import math
+import os
+import threading
+import time
+from typing import Any, Literal, Protocol
+
+from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
+from hoist_rig_sim.plant import DriveState
+from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
+from hoist_rig_sim.rig.simulation import RigSample, RigSimulation, RopeSnapshot
+
+__all__ = [
+    'CommandGate',
+    'EngineClock',
+    'EngineSettings',
+    'Health',
+    'LockstepSettings',
+    'Logger',
+    'Outputs',
+    'RigEngine',
+    'SystemClock',
+    'Take',
+]
+
+REQUEST_TIMEOUT_S = 5.0
+WARNING_INTERVAL_NS = 2 * NS_PER_S
+SHORT_SLEEP_NS = 2_000_000  # below this a sleep is a plain sleep; above, a request wakes it
+IDLE_POLL_NS = 10_000_000  # paused or in FAULT: commands are still taken this often
+AFAP_BLOCK = 8  # as fast as possible: samples advanced between two command polls
+MAX_BLOCK = 50  # paced catch-up: samples advanced before requests are served again
+LOCKSTEP_POLL_NS = 50_000  # lockstep: the answers are looked for this often
+# Falling behind real time: the last sample left this long after its deadline, and later than at
+# the previous health check.
+BEHIND_LAG_NS = 50_000_000
+
+Take = Callable[[], 'tuple[float, Mapping[str, Any]] | None']
+Health = Literal['ok', 'warn', 'error']
+
+
+class EngineClock(Protocol):
+    """The clocks the engine reads, and its sleep."""
+
+    def monotonic_ns(self) -> int:
+        """Steady time (ns): deadlines, watchdog ages, timeouts."""
+        ...
+
+    def system_ns(self) -> int:
+        """System (wall) time (ns): the stamps in real time."""
+        ...
+
+    def sleep(self, duration_ns: int, wake: threading.Event) -> None:
+        """Sleep for duration_ns, or less when `wake` is set (a request arrived)."""
+        ...
+
+
+class SystemClock:
+    """The real clocks: time.monotonic_ns, time.time_ns, and a sleep a request can cut short."""
+
+    def monotonic_ns(self) -> int:
+        """time.monotonic_ns()."""
+        return time.monotonic_ns()
+
+    def system_ns(self) -> int:
+        """time.time_ns()."""
+        return time.time_ns()
+
+    def sleep(self, duration_ns: int, wake: threading.Event) -> None:
+        """Short waits sleep through (precise); long ones wait on `wake`, ending early."""
+        if duration_ns > SHORT_SLEEP_NS:
+            wake.wait((duration_ns - SHORT_SLEEP_NS // 2) / NS_PER_S)
+        elif duration_ns > 0:
+            time.sleep(duration_ns / NS_PER_S)
+
+
+class Logger(Protocol):
+    """Where the engine's messages go (an rclpy logger fits)."""
+
+    def info(self, message: str) -> Any:
+        """Log an information."""
+        ...
+
+    def warning(self, message: str) -> Any:
+        """Log a warning."""
+        ...
+
+    def error(self, message: str) -> Any:
+        """Log an error."""
+        ...
+
+
+class Outputs(Protocol):
+    """What the engine publishes, each with its stamp (ns, simulated or system time)."""
+
+    def imu(self, stamp_ns: int, measured: tuple[float, float, float]) -> None:
+        """One accelerometer sample (m/s^2)."""
+        ...
+
+    def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
+        """The sheave: angle (rad), angular velocity (rad/s), torque (N m)."""
+        ...
+
+    def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
+        """The rope's state after `sample`."""
+        ...
+
+    def clock(self, stamp_ns: int) -> None:
+        """Simulated time (only when the engine runs on simulated time)."""
+        ...
+
+    def applied_inputs(
+        self, stamp_ns: int, motor_setpoint: float, exciter_command: float, command_age: float
+    ) -> None:
+        """The inputs the sample ending at stamp_ns was advanced with (rad/s, m, s)."""
+        ...
+
+
+@dataclass(frozen=True)
+class LockstepSettings:
+    """Synchronous mode (msg_docs/rig_simulator.md, Lockstep).
+
+    Attributes:
+        period_samples: samples advanced per period, N = lockstep.period x rate.
+        topics: the command topics whose answers every period waits for.
+        timeout_s: steady-clock wait before a missing answer is reported (s).
+        on_timeout: 'wait' (report, republish the joint state, wait on) or 'stop'.
+    """
+
+    period_samples: int
+    topics: tuple[str, ...]
+    timeout_s: float
+    on_timeout: Literal['wait', 'stop']
+
+    @classmethod
+    def create(
+        cls,
+        *,
+        period_s: float,
+        rate: float,
+        topics: Sequence[str],
+        known_topics: Sequence[str],
+        timeout_s: float,
+        on_timeout: str,
+    ) -> LockstepSettings:
+        """Checked settings; ParameterError naming the parameter otherwise."""
+        samples = period_s * rate
+        count = round(samples)
+        if count < 1 or abs(samples - count) > 1e-9 * max(1.0, samples):
+            raise ParameterError(
+                'lockstep.period',
+                f'lockstep.period ({period_s!r} s) must be a whole number (>= 1) of samples of '
+                f'1 / accelerometer.rate ({1.0 / rate!r} s)',
+            )
+        if not topics:
+            raise ParameterError('lockstep.topics', 'lockstep.topics must name a command topic')
+        unknown = sorted(set(topics) - set(known_topics))
+        if unknown:
+            raise ParameterError(
+                'lockstep.topics',
+                f'lockstep.topics: {", ".join(unknown)} is not a command topic of the rig '
+                f'({", ".join(known_topics)})',
+            )
+        if on_timeout not in ('wait', 'stop'):
+            raise ParameterError(
+                'lockstep.on_timeout',
+                f"lockstep.on_timeout must be 'wait' or 'stop', got {on_timeout!r}",
+            )
+        return cls(count, tuple(dict.fromkeys(topics)), float(timeout_s), on_timeout)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class EngineSettings:
+    """What applies at once at the next sample (no rebuild of the rig).
+
+    Attributes:
+        real_time_factor: simulated seconds per wall second, 0 = as fast as possible (not used
+            in lockstep).
+        sim_time: stamps in simulated time from 0 and /clock published (real_time_factor != 1
+            or lockstep); fixed for the engine's life.
+        joint_states_every: publish joint states every this many samples (not in lockstep).
+        rope_state_every: publish the rope state every this many samples.
+        clock_every: publish /clock every this many samples (sim_time, not in lockstep).
+        max_command_rate: flood limit per command topic (1/s).
+        lockstep: synchronous mode, or None.
+    """
+
+    real_time_factor: float
+    sim_time: bool
+    joint_states_every: int
+    rope_state_every: int
+    clock_every: int
+    max_command_rate: float
+    lockstep: LockstepSettings | None = None
+
+    @staticmethod
+    def every(sample_rate: float, rate: float) -> int:
+        """A topic rate (Hz) as a whole number of samples (>= 1)."""
+        return max(1, round(sample_rate / rate))
+
+
+class CommandGate:
+    """One command topic: flood limit, validation, counts, rate-limited warnings."""
+
+    REASONS = ('non_finite', 'out_of_range', 'flood')
+
+    def __init__(self, topic: str, max_rate: float, take: Take) -> None:
+        """Gate the commands `take` returns, at most `max_rate` per second."""
+        self.topic = topic
+        self.take = take
+        self.limiter = RateLimiter(max_rate)
+        self.accepted = 0
+        self.refused = dict.fromkeys(self.REASONS, 0)
+        self.lost = 0  # gaps in the publishers' sequence numbers: reader queue overflow
+        self.value = 0.0
+        self.received_ns: int | None = None  # monotonic time of the last accepted command
+        self.received_index: int | None = None  # sample count at which it was taken
+        self.answers = 0  # lockstep: messages taken since the last joint state
+        self._sequences: dict[bytes, int] = {}
+        self._unreported = 0
+        self._last_warning_ns: int | None = None
+
+    def forget(self) -> None:
+        """Drop the held command (restart interlock): 0 until a new one is accepted."""
+        self.value = 0.0
+        self.received_ns = None
+        self.received_index = None
+
+    def count_lost(self, info: Mapping[str, Any]) -> None:
+        """Count the commands a publisher sent that never reached this reader."""
+        sequence = info.get('publication_sequence_number') or 0
+        gid = info.get('publisher_gid')  # Kilted's rclpy has it, Jazzy's does not
+        if sequence <= 0 or gid is None:  # unnumbered samples, or publishers not told apart
+            return
+        publisher = bytes(gid['data'])
+        last = self._sequences.get(publisher)
+        if last is not None and sequence > last + 1:
+            self.lost += sequence - last - 1
+        self._sequences[publisher] = sequence
+
+    def refuse(self, reason: str, detail: str, now_ns: int) -> str | None:
+        """Count a refusal; return a warning text at most every WARNING_INTERVAL_NS."""
+        self.refused[reason] += 1
+        self._unreported += 1
+        last = self._last_warning_ns
+        if last is not None and now_ns - last < WARNING_INTERVAL_NS:
+            return None
+        count, self._unreported, self._last_warning_ns = self._unreported, 0, now_ns
+        return f'refused {count} command(s) on {self.topic} (latest: {reason}: {detail})'
+
+
+class RigEngine:
+    """Advances a RigSimulation on its own thread; see the module docstring."""
+
+    def __init__(
+        self,
+        rig: RigSimulation,
+        settings: EngineSettings,
+        *,
+        clock: EngineClock,
+        outputs: Outputs,
+        speed: CommandGate,
+        exciter: CommandGate,
+        logger: Logger,
+        paused: bool = False,
+        thread_priority: int = 0,
+        lockstep_ready: Callable[[], bool] = lambda: True,
+        on_stop: Callable[[], None] = lambda: None,
+    ) -> None:
+        """Set up the engine; `run` (on the stepping thread) or `run_once` advances it.
+
+        Args:
+            rig: the rig, owned by the stepping thread from now on.
+            settings: the live settings.
+            clock: monotonic/system time and sleep.
+            outputs: where samples go.
+            speed: the gate of the motor speed command topic.
+            exciter: the gate of the exciter command topic.
+            logger: warnings and errors.
+            paused: start paused.
+            thread_priority: SCHED_FIFO priority of the stepping thread while paced, 0 = normal.
+            lockstep_ready: lockstep: True once every participant is matched (start handshake).
+            on_stop: called when the engine stops by itself (lockstep timeout with 'stop').
+        """
+        self._rig = rig
+        self._settings = settings
+        self._clock = clock
+        self._outputs = outputs
+        self.speed = speed
+        self.exciter = exciter
+        self._logger = logger
+        self._paused = paused
+        self._thread_priority = thread_priority
+        self._lockstep_ready = lockstep_ready
+        self._on_stop = on_stop
+        rate = rig.config.accelerometer.rate
+        self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
+        self.stamp_index = 0  # samples since start, across resets: the stamp's count
+        self._last_clock_ns = -1
+        self._requests: deque[tuple[Callable[[], tuple[bool, str]], Future]] = deque()
+        self._wake = threading.Event()
+        self._stopping = threading.Event()
+        self._running = False
+        self.stats_lock = threading.Lock()
+        self.lag = LagStatistics()
+        self.error: str | None = None  # why stepping stopped, if it did
+        self.exit_code = 0
+        self.scheduling = 'normal'
+        self._health_mark: tuple[int, int, int] | None = None  # (monotonic, index, lag) ns
+        self._behind_warning_ns = -WARNING_INTERVAL_NS
+        # lockstep
+        self.lockstep_periods = 0
+        self.lockstep_extra_messages = 0
+        self.lockstep_timeouts = 0
+        self._lockstep_started = False
+        self._period_end: int | None = None  # the end index of a period whose answers are in
+        self._waiting_since_ns = 0
+        self._stalled: tuple[str, ...] = ()
+
+    # -- state (read by the node's diagnostics; plain reads of values the thread replaces) ----
+
+    @property
+    def rig(self) -> RigSimulation:
+        """The rig (owned by the stepping thread)."""
+        return self._rig
+
+    @property
+    def settings(self) -> EngineSettings:
+        """The live settings."""
+        return self._settings
+
+    @property
+    def pacer(self) -> SampleClock:
+        """Deadlines and stamps of the samples."""
+        return self._pacer
+
+    @property
+    def paused(self) -> bool:
+        """True while paused."""
+        return self._paused
+
+    @property
+    def gates(self) -> tuple[CommandGate, CommandGate]:
+        """The speed and exciter gates."""
+        return self.speed, self.exciter
+
+    @property
+    def stalled_topics(self) -> tuple[str, ...]:
+        """Lockstep: the topics whose answer is overdue (past lockstep.timeout), else ()."""
+        return self._stalled
+
+    @staticmethod
+    def _pacing_factor(settings: EngineSettings) -> float:
+        return 0.0 if settings.lockstep is not None else settings.real_time_factor
+
+    # -- the stepping thread ------------------------------------------------------------------
+
+    def run(self) -> None:
+        """The stepping thread's body: until `stop`, or an error (re-raised after logging)."""
+        self._running = True
+        try:
+            self.apply_scheduling()
+            self._anchor()
+            while not self._stopping.is_set():
+                self.run_once()
+        except Exception as error:
+            if self._stopping.is_set():
+                return  # the outputs went away under a publish during shutdown
+            self.error = f'{type(error).__name__}: {error}'
+            self.exit_code = 1
+            self._logger.error(f'the stepping thread stopped: {self.error}')
+            raise
+        finally:
+            self._running = False
+            self._fail_requests('the simulator is shutting down')
+
+    def stop(self) -> None:
+        """Ask the stepping thread to stop at the next sample boundary."""
+        self._stopping.set()
+        self._wake.set()
+
+    @property
+    def stopping(self) -> bool:
+        """True once stop() was called or the engine stopped itself."""
+        return self._stopping.is_set()
+
+    def run_once(self) -> None:
+        """One pass of the loop: requests, then a wait or a block of samples."""
+        self._wake.clear()
+        self._serve_requests()
+        if self._stopping.is_set():
+            return
+        if self._paused or self._rig.fault is not None:
+            self._poll_commands()  # still counted and held while idle
+            self._clock.sleep(IDLE_POLL_NS, self._wake)
+            return
+        if self._settings.lockstep is not None:
+            self._lockstep_once(self._settings.lockstep)
+            return
+        now_ns = self._clock.monotonic_ns()
+        if self._pacer.paced:
+            due = self._due(now_ns)
+            if not due:
+                self._clock.sleep(
+                    self._pacer.deadline_ns(self.stamp_index + 1) - now_ns, self._wake
+                )
+                return
+            self._poll_commands()  # the inputs of these samples
+            self._advance(due, paced=True)
+        else:
+            self._poll_commands()
+            self._advance(AFAP_BLOCK, paced=False)
+
+    def _due(self, now_ns: int) -> int:
+        """Samples whose deadline has come (at most MAX_BLOCK)."""
+        pacer, index = self._pacer, self.stamp_index
+        count = 0
+        while count < MAX_BLOCK and pacer.deadline_ns(index + count + 1) <= now_ns:
+            count += 1
+        return count
+
+    def apply_scheduling(self) -> None:
+        """Stepping thread: SCHED_FIFO while paced if thread_priority asks for it, else normal.
+
+        Never as fast as possible or in lockstep: a real-time thread that never sleeps would
+        starve its core.
+        """
+        priority = self._thread_priority
+        wanted = priority if priority > 0 and self._pacer.paced else 0
+        policy = os.SCHED_FIFO if wanted else os.SCHED_OTHER
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(wanted))  # 0: the calling thread
+        except OSError as error:
+            self.scheduling = f'normal (SCHED_FIFO {wanted} refused: {error.strerror})'
+            self._logger.warning(f'thread_priority {wanted}: {error.strerror}; running normal')
+            return
+        self.scheduling = f'SCHED_FIFO {wanted}' if wanted else 'normal'
+        if priority and not wanted:
+            self.scheduling += ' (thread_priority applies only while paced)'
+
+    def _anchor(self) -> None:
+        """Sample `stamp_index` is now: the next ones follow from here (start, resume, reset)."""
+        index = self.stamp_index
+        stamp = self._pacer.stamp_ns(index) if self._settings.sim_time else self._clock.system_ns()
+        self._pacer.anchor(index=index, monotonic_ns=self._clock.monotonic_ns(), stamp_ns=stamp)
+
+    # -- advancing and publishing ------------------------------------------------------------
+
+    def _command_age(self, now_ns: int) -> float:
+        """Age (s) of the held speed command: steady clock, or simulated time in lockstep."""
+        speed = self.speed
+        if self._settings.lockstep is not None:
+            taken = speed.received_index
+            if taken is None:
+                return math.inf
+            return (self.stamp_index - taken) / self._pacer.rate
+        received = speed.received_ns
+        # max(): a command may arrive between reading the clock and reading received_ns.
+        return math.inf if received is None else max(0, now_ns - received) / NS_PER_S
+
+    def _advance(self, count: int, *, paced: bool) -> int:
+        """Advance up to `count` samples with the held commands; the number done.
+
+        Fewer than `count` only when the rig faulted (logged; nothing more is published).
+        """
+        settings, rig, outputs, pacer = self._settings, self._rig, self._outputs, self._pacer
+        motor_setpoint, exciter_command = self.speed.value, self.exciter.value
+        age = self._command_age(self._clock.monotonic_ns())
+        lockstep = settings.lockstep is not None
+        done = 0
+        while done < count:
+            try:
+                sample = rig.step_sample(
+                    motor_setpoint=motor_setpoint,
+                    exciter_command=exciter_command,
+                    command_age=age,
+                )
+            except ModelDivergenceError as error:
+                self._logger.error(f'FAULT, the rig stopped: {error}; call ~/reset')
+                break
+            done += 1
+            self.stamp_index = index = self.stamp_index + 1
+            stamp_ns = pacer.stamp_ns(index)
+            if settings.sim_time and not lockstep and index % settings.clock_every == 0:
+                self._publish_clock(stamp_ns)
+            outputs.imu(stamp_ns, sample.measured)
+            outputs.applied_inputs(stamp_ns, motor_setpoint, exciter_command, age)
+            if not lockstep and index % settings.joint_states_every == 0:
+                outputs.joint_state(
+                    stamp_ns, sample.sheave_angle, sample.sheave_speed, sample.sheave_torque
+                )
+            if index % settings.rope_state_every == 0:
+                outputs.rope_state(stamp_ns, sample, rig.rope_snapshot())
+            if not paced and done < count and not lockstep:
+                age = self._command_age(self._clock.monotonic_ns())
+        if paced and done:
+            now_ns = self._clock.monotonic_ns()
+            first = self.stamp_index - done + 1
+            with self.stats_lock:
+                for index in range(first, self.stamp_index + 1):
+                    self.lag.add(now_ns - pacer.deadline_ns(index), pacer.wall_period_ns)
+        return done
+
+    def _publish_clock(self, stamp_ns: int) -> None:
+        if self._settings.sim_time and stamp_ns > self._last_clock_ns:
+            self._outputs.clock(stamp_ns)
+            self._last_clock_ns = stamp_ns
+
+    def _publish_joint_now(self) -> None:
+        """The sheave as it is now, stamped with the current sample count (lockstep)."""
+        stamp_ns = self._pacer.stamp_ns(self.stamp_index)
+        sample = self._rig.last_sample
+        if sample is not None:
+            joint = (sample.sheave_angle, sample.sheave_speed, sample.sheave_torque)
+        else:  # at rest in the initial state: no sample since the start or the last reset
+            joint = _joint_at_rest(self._rig)
+        self._outputs.joint_state(stamp_ns, *joint)
+        self._outputs.clock(stamp_ns)
+        self._last_clock_ns = max(self._last_clock_ns, stamp_ns)
+
+    # -- lockstep -----------------------------------------------------------------------------
+
+    def _lockstep_once(self, lockstep: LockstepSettings) -> None:
+        if not self._lockstep_started:  # the start handshake
+            if not self._lockstep_ready():
+                self._poll_commands(lockstep_answers=False)
+                self._clock.sleep(IDLE_POLL_NS, self._wake)
+                return
+            self._lockstep_started = True
+            self._publish_joint_now()  # the t = 0 joint state
+            self._waiting_since_ns = self._clock.monotonic_ns()
+            return
+        if self._period_end is None:
+            self._poll_commands()
+            gates = [gate for gate in self.gates if gate.topic in lockstep.topics]
+            missing = tuple(gate.topic for gate in gates if gate.answers == 0)
+            if missing:
+                self._wait_for_answers(lockstep, missing)
+                return
+            self._stalled = ()
+            for gate in gates:
+                if gate.answers > 1:
+                    extra = gate.answers - 1
+                    self.lockstep_extra_messages += extra
+                    self._logger.warning(
+                        f'lockstep: {extra} message(s) more than one answer on {gate.topic} '
+                        'in one period: the latest is applied (a participant publishes one '
+                        'message per joint state)'
+                    )
+                gate.answers = 0
+            self._period_end = self.stamp_index + lockstep.period_samples
+        remaining = self._period_end - self.stamp_index
+        if self._advance(remaining, paced=False) < remaining:
+            return  # FAULT: the period is finished after ~/reset
+        self._period_end = None
+        self.lockstep_periods += 1
+        self._publish_joint_now()  # last: the participants answer it
+        self._waiting_since_ns = self._clock.monotonic_ns()
+
+    def _wait_for_answers(self, lockstep: LockstepSettings, missing: tuple[str, ...]) -> None:
+        now_ns = self._clock.monotonic_ns()
+        waited_s = (now_ns - self._waiting_since_ns) / NS_PER_S
+        if waited_s < lockstep.timeout_s:
+            self._clock.sleep(LOCKSTEP_POLL_NS, self._wake)
+            return
+        self._stalled = missing
+        self.lockstep_timeouts += 1
+        stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
+        text = (
+            f'lockstep: no answer on {", ".join(missing)} to the joint state of t = {stamp_s:.6f} '
+            f's for {waited_s:.3g} s (lockstep.timeout {lockstep.timeout_s:g} s)'
+        )
+        if lockstep.on_timeout == 'stop':
+            self.error = f'{text}; stopped (lockstep.on_timeout stop)'
+            self.exit_code = 1
+            self._logger.error(self.error)
+            self._stopping.set()
+            self._on_stop()
+            return
+        self._logger.error(f'{text}; republishing it and waiting (lockstep.on_timeout wait)')
+        self._publish_joint_now()
+        self._waiting_since_ns = now_ns
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def _poll_commands(self, *, lockstep_answers: bool = True) -> None:
+        """Take every queued command of both topics (stepping thread, at a sample boundary).
+
+        Before the lockstep start handshake, lockstep topics are not taken (lockstep_answers
+        False): participants answer only the t = 0 joint state.
+        """
+        lockstep = self._settings.lockstep
+        rig = self._rig
+        for gate, validate in (
+            (self.speed, rig.validate_motor_setpoint),
+            (self.exciter, rig.validate_exciter_command),
+        ):
+            answering = lockstep is not None and gate.topic in lockstep.topics
+            if answering and not lockstep_answers:
+                continue
+            taken = gate.take()
+            while taken is not None:
+                if answering:
+                    gate.answers += 1
+                self._admit(gate, taken, validate)
+                taken = gate.take()
+
+    def _admit(
+        self,
+        gate: CommandGate,
+        taken: tuple[float, Mapping[str, Any]],
+        validate: Callable[[object], float],
+    ) -> None:
+        data, info = taken
+        gate.count_lost(info)
+        now_ns = self._clock.monotonic_ns()
+        sim_s = self.stamp_index * self._pacer.period_ns / NS_PER_S
+        warning = None
+        if not gate.limiter.admit(now_ns / NS_PER_S, sim_s):
+            limit = gate.limiter.rate
+            warning = gate.refuse('flood', f'more than {limit:g} commands/s', now_ns)
+        else:
+            try:
+                gate.value = validate(data)
+                gate.received_ns = now_ns
+                gate.received_index = self.stamp_index
+                gate.accepted += 1
+            except ParameterError as error:
+                reason = 'out_of_range' if math.isfinite(data) else 'non_finite'
+                warning = gate.refuse(reason, str(error), now_ns)
+        if warning is not None:
+            self._logger.warning(warning)
+
+    # -- requests: run by the stepping thread between two samples -----------------------------
+
+    def submit(self, action: Callable[[], tuple[bool, str]]) -> Future:
+        """Queue `action` for the stepping thread; its (success, message) comes in the future."""
+        future: Future = Future()
+        self._requests.append((action, future))
+        self._wake.set()
+        return future
+
+    def request(
+        self, action: Callable[[], tuple[bool, str]], timeout_s: float = REQUEST_TIMEOUT_S
+    ) -> tuple[bool, str]:
+        """Run `action` on the stepping thread at the next sample boundary; wait for it."""
+        if not self._running:
+            return False, f'the stepping thread is not running ({self.error})'
+        future = self.submit(action)
+        try:
+            return future.result(timeout=timeout_s)
+        except FutureTimeout:
+            return False, f'the stepping thread did not answer within {timeout_s} s'
+
+    def _serve_requests(self) -> None:
+        while self._requests:
+            action, future = self._requests.popleft()
+            try:
+                future.set_result(action())
+            except HoistRigSimError as error:
+                future.set_result((False, str(error)))
+
+    def _fail_requests(self, reason: str) -> None:
+        while self._requests:
+            _, future = self._requests.popleft()
+            future.set_result((False, reason))
+
+    def reset(self) -> tuple[bool, str]:
+        """Request: the rig back to its initial state, faults cleared, commands forgotten.
+
+        Restart interlock: the drive moves only on a speed command accepted after the reset.
+        """
+        faulted = self._rig.fault is not None
+        self._poll_commands()  # commands sent before the reset are taken now, then forgotten
+        self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
+        self.speed.forget()
+        if faulted and not self._paused and self._settings.lockstep is None:
+            self._anchor()  # the time in FAULT is not caught up, as after a pause
+        length = self._rig.config.start_length
+        return True, (
+            f'reset: drive at rest at l = {length:g} m, faults cleared; the drive waits for a '
+            'new speed command'
+        )
+
+    def pause(self) -> tuple[bool, str]:
+        """Request: stop stepping."""
+        if self._paused:
+            return True, 'already paused'
+        self._paused = True
+        if self._settings.lockstep is None:
+            self._publish_clock(self._pacer.stamp_ns(self.stamp_index))
+        return True, f'paused at t = {self._rig.time:.6f} s'
+
+    def resume(self) -> tuple[bool, str]:
+        """Request: go on (refused in FAULT)."""
+        if self._rig.fault is not None:
+            return False, f'the rig is in FAULT ({self._rig.fault}): call ~/reset first'
+        if not self._paused:
+            return True, 'already running'
+        self._paused = False
+        self._anchor()
+        return True, f'running from t = {self._rig.time:.6f} s'
+
+    def step(self) -> tuple[bool, str]:
+        """Request: one sample while paused (refused in lockstep)."""
+        if self._settings.lockstep is not None:
+            return False, 'lockstep: the participants drive the steps; ~/step is not used'
+        if not self._paused:
+            return False, 'a single step needs the simulator paused: call ~/pause first'
+        if self._rig.fault is not None:
+            return False, f'the rig is in FAULT ({self._rig.fault}): call ~/reset first'
+        self._anchor()
+        self._poll_commands()
+        if not self._advance(1, paced=False):
+            return False, f'the rig faulted: {self._rig.fault}'
+        self._publish_clock(self._pacer.stamp_ns(self.stamp_index))
+        return True, f'stepped to t = {self._rig.time:.6f} s'
+
+    def apply(
+        self, settings: EngineSettings, new_rig: RigSimulation | None, rebuild: Sequence[str]
+    ) -> tuple[bool, str]:
+        """Request: install new settings and, while paused, a rebuilt rig."""
+        if settings.sim_time != self._settings.sim_time or (settings.lockstep is None) != (
+            self._settings.lockstep is None
+        ):
+            return False, 'the time base (real time, simulated time, lockstep) is fixed at start'
+        if new_rig is not None:
+            if not self._paused:
+                return False, (
+                    f'{", ".join(rebuild)}: changes the plant, accepted only while paused '
+                    '(call ~/pause); the rig then restarts from its initial state'
+                )
+            self._rig = new_rig
+            self.speed.forget()
+        old = self._settings
+        self._settings = settings
+        if settings.max_command_rate != old.max_command_rate:
+            for gate in self.gates:
+                gate.limiter = RateLimiter(settings.max_command_rate)
+        rate = self._rig.config.accelerometer.rate
+        factor = self._pacing_factor(settings)
+        if rate != self._pacer.rate or factor != self._pacer.real_time_factor:
+            stamp = self._pacer.stamp_ns(self.stamp_index)
+            self._pacer = SampleClock(rate=rate, real_time_factor=factor)
+            self._pacer.anchor(index=self.stamp_index, monotonic_ns=0, stamp_ns=stamp)
+            if not self._paused:
+                self._anchor()
+            self.apply_scheduling()
+        return True, ''
+
+    # -- health -------------------------------------------------------------------------------
+
+    def health(self) -> tuple[Health, str]:
+        """Level and message of the simulator's state (faults, lockstep stall, falling behind).
+
+        Falling behind real time is judged here too: call it once per diagnostics period.
+        """
+        rig = self._rig
+        behind = self._falling_behind()
+        if self.error is not None:
+            return 'error', f'stepping stopped: {self.error}'
+        if rig.fault is not None:
+            return 'error', 'FAULT: rope model diverged, call ~/reset'
+        state = rig.drive_state
+        if state.is_fault:
+            which = 'upper' if state is DriveState.FAULT_LIMIT_UPPER else 'lower'
+            return 'error', f'FAULT: {which} limit switch, call ~/reset'
+        if self._stalled:
+            waited_s = (self._clock.monotonic_ns() - self._waiting_since_ns) / NS_PER_S
+            return 'error', (
+                f'lockstep: waiting for {", ".join(self._stalled)} (no answer for '
+                f'{waited_s:.3g} s)'
+            )
+        if behind is not None:
+            return 'error', behind
+        running = 'paused' if self._paused else 'running'
+        if state is DriveState.STOPPING_NO_REFERENCE:
+            return 'warn', f'{running}: no speed command, drive stopping'
+        return 'ok', running
+
+    def _falling_behind(self) -> str | None:
+        """A text when paced samples leave later and later than their deadlines, else None."""
+        pacer = self._pacer
+        now_ns = self._clock.monotonic_ns()
+        index = self.stamp_index
+        if not pacer.paced or self._paused or self._rig.fault is not None:
+            self._health_mark = None
+            return None
+        lag_ns = now_ns - pacer.deadline_ns(index + 1)  # > 0: the next sample is overdue
+        mark, self._health_mark = self._health_mark, (now_ns, index, lag_ns)
+        if mark is None or lag_ns < BEHIND_LAG_NS or lag_ns <= mark[2]:
+            return None
+        achieved = (index - mark[1]) / pacer.rate / max((now_ns - mark[0]) / NS_PER_S, 1e-9)
+        text = (
+            f'falling behind real time: {achieved:.3g} x real time achieved of '
+            f'{pacer.real_time_factor:g}, {lag_ns / NS_PER_S:.3g} s behind and growing; lower '
+            f'model.modes (now {self._rig.config.rig.model.modes}) or real_time_factor'
+        )
+        if now_ns - self._behind_warning_ns >= WARNING_INTERVAL_NS:
+            self._behind_warning_ns = now_ns
+            self._logger.error(text)
+        return text
+
+
+def _joint_at_rest(rig: RigSimulation) -> tuple[float, float, float]:
+    """Sheave angle, speed and torque with the car at rest at the initial length."""
+    config = rig.config
+    params = config.rig
+    length = config.start_length
+    radius = config.drive.sheave_radius
+    angle = (length - params.travel.min_length) / radius
+    torque = (params.car.mass + params.rope.linear_density * length) * params.gravity * radius
+    return angle, 0.0, torque
