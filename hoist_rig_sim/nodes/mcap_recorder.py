@@ -77,13 +77,20 @@ class McapRecorder(Node):
                 self._subscribe(topic, types[0])
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
+        publishers = self.get_publishers_info_by_topic(topic)
+        hashes = {str(info.topic_type_hash) for info in publishers}
+        hashes = {h for h in hashes if h.startswith('RIHS01_')}  # rosbag2 skips unset hashes
         try:
-            self._bag.add_topic(topic, msgtype)
+            self._bag.add_topic(
+                topic,
+                msgtype,
+                offered_qos=[info.qos_profile for info in publishers],
+                type_hash=hashes.pop() if len(hashes) == 1 else None,
+            )
         except RecordingError as error:
             self.get_logger().error(str(error))
             self._wanted.remove(topic)
             return
-        publishers = self.get_publishers_info_by_topic(topic)
         best_effort = any(
             info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for info in publishers
         )
