@@ -380,3 +380,79 @@ def test_invalid_start_up_parameters_stop_the_node_with_an_error(
         output = node.output()
     assert code == 1
     assert 'ERROR' in output and 'travel.max_length' in output
+
+
+def read_bag(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """Every message of a bag by topic: (log time ns, message), with an independent reader."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    messages: dict[str, list[tuple[int, Any]]] = {}
+    with Reader(path) as reader:
+        for connection, timestamp, data in reader.messages():
+            message = typestore.deserialize_cdr(data, connection.msgtype)
+            messages.setdefault(connection.topic, []).append((timestamp, message))
+    return messages
+
+
+def test_the_simulator_records_its_own_run_losslessly_and_its_inputs_replay_it_exactly(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    from hoist_rig_sim import topics
+    from hoist_rig_sim.rig import RigConfig, RigSimulation
+
+    bag = tmp_path / 'own_run'
+    parameters = {
+        'real_time_factor': 0.0,
+        'seed': 11,  # noise on, seeded
+        'initial_length': 2.0,
+        'record.bag_path': str(bag),
+    }
+    with NodeProcess(NODE, ros_arguments(parameters), ros_env) as node, RigProbe() as probe:
+        assert probe.wait_for(lambda: probe.imu, 30.0), 'no IMU sample arrived'
+        state = {'k': 0}
+
+        def vary() -> None:  # commands that change while it runs
+            state['k'] += 1
+            probe.command(speed=30.0 + state['k'] % 7, exciter=1e-4 * (state['k'] % 5))
+
+        probe.spin_for(1.5, every=vary)
+        code, _ = node.interrupt(timeout_s=20.0)
+        assert code == 0, node.output()
+
+    recorded = read_bag(bag)
+    assert set(recorded) == {
+        topics.IMU,
+        topics.JOINT_STATES,
+        topics.ROPE_STATE,
+        topics.APPLIED_INPUTS,
+        topics.CLOCK,
+    }
+    imu = recorded[topics.IMU]
+    count = len(imu)
+    assert count > 1000
+    # exactly one IMU message per sample, spaced exactly 1 / rate, log time = stamp
+    assert [stamp_ns(m) for _, m in imu] == [k * PERIOD_NS for k in range(1, count + 1)]
+    assert all(log == stamp_ns(m) for log, m in imu)
+    applied = recorded[topics.APPLIED_INPUTS]
+    assert len(applied) == count
+    assert applied[0][1].layout.dim[0].label == ','.join(topics.APPLIED_INPUTS_LAYOUT)
+    assert [round(m.data[0] * 1e9) for _, m in applied] == [stamp_ns(m) for _, m in imu]
+    assert len(recorded[topics.JOINT_STATES]) == count // 10  # joint_states_rate 100 Hz
+
+    # the applied inputs through a ROS-free rig reproduce the IMU bit for bit
+    flat = {'seed': 11, 'initial_length': 2.0}
+    rig = RigSimulation(RigConfig.from_flat(flat))
+    replayed = [
+        rig.step_sample(
+            motor_setpoint=m.data[1], exciter_command=m.data[2], command_age=m.data[3]
+        ).measured
+        for _, m in applied
+    ]
+    got = [
+        (m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z) for _, m in imu
+    ]
+    setpoints = {m.data[1] for _, m in applied}
+    assert len(setpoints) > 3  # the commands did change during the run
+    assert got == replayed

@@ -547,7 +547,12 @@ class RigSimulator(Node):
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
         if settings.sim_time:
             recorded.append(CLOCK_TOPIC)
-        bag = BagSink(path, {topic: topics.MESSAGE_TYPES[topic] for topic in recorded})
+        deadlines = settings.lockstep is None and settings.real_time_factor > 0.0
+        bag = BagSink(
+            path,
+            {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
+            wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
+        )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag
 
@@ -654,6 +659,10 @@ class RigSimulator(Node):
 
         def apply() -> tuple[bool, str]:
             successful, reason = engine.apply(settings, new_rig, rebuild)
+            if successful and self._bag is not None:
+                self._bag.wait_when_full = settings.real_time_factor == 0.0 or bool(
+                    settings.lockstep
+                )
             if successful:
                 self._outputs.configure(
                     engine.rig,

@@ -3,8 +3,10 @@
 The stepping thread hands each message's bytes to `BagSink.put`, which only appends to a
 bounded queue (no file I/O, no lock held across a write); a writer thread drains the queue into
 a `hoist_rig_sim.recording.BagWriter`. Nothing passes through DDS, so the bag holds exactly what
-was published. If the writer cannot keep up and the queue is full, the message is not queued:
-that is a loss, counted (`lost`) and reported by the caller, never silent.
+was published. Where no deadline is kept (as fast as possible, lockstep: `wait_when_full`), a
+full queue makes `put` wait for the writer, so nothing is lost; in real time a full queue means
+the message is not queued: that is a loss, counted (`lost`) and reported by the caller, never
+silent.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 import threading
+import time
 
 from hoist_rig_sim.recording import BagWriter
 
@@ -31,6 +34,7 @@ class BagSink:
         topics: Mapping[str, str],
         *,
         capacity: int = DEFAULT_CAPACITY,
+        wait_when_full: bool = False,
     ) -> None:
         """Create the bag with `topics` (name -> message type) and start the writer thread.
 
@@ -42,6 +46,7 @@ class BagSink:
         for topic, msgtype in topics.items():
             self._writer.add_topic(topic, msgtype)
         self._capacity = capacity
+        self.wait_when_full = wait_when_full
         self._queue: deque[tuple[str, int, bytes]] = deque()
         self.lost = 0
         self.written = 0
@@ -51,11 +56,17 @@ class BagSink:
         self._thread.start()
 
     def put(self, topic: str, timestamp_ns: int, data: bytes) -> bool:
-        """Queue one message (log time timestamp_ns); False (counted as lost) if full."""
-        if len(self._queue) >= self._capacity or self.error is not None:
+        """Queue one message (log time timestamp_ns); False (counted as lost) if full.
+
+        With wait_when_full, a full queue waits until the writer has made room instead.
+        """
+        queue = self._queue
+        while self.wait_when_full and len(queue) >= self._capacity and self.error is None:
+            time.sleep(DRAIN_INTERVAL_S)
+        if len(queue) >= self._capacity or self.error is not None:
             self.lost += 1
             return False
-        self._queue.append((topic, timestamp_ns, data))
+        queue.append((topic, timestamp_ns, data))
         return True
 
     @property
