@@ -6,7 +6,13 @@ from hoist_rig_sim.plant.accelerometer import (
     AccelerometerParameters,
     specific_force,
 )
-from hoist_rig_sim.plant.drive import Drive, DriveOutput, DriveParameters, DriveState
+from hoist_rig_sim.plant.drive import (
+    DRIVE_STATES,
+    Drive,
+    DriveOutput,
+    DriveParameters,
+    DriveState,
+)
 from hoist_rig_sim.plant.exciter import (
     ExcitationState,
     Exciter,
@@ -15,6 +21,7 @@ from hoist_rig_sim.plant.exciter import (
 )
 
 __all__ = [
+    'DRIVE_STATES',
     'STANDARD_GRAVITY',
     'Accelerometer',
     'AccelerometerParameters',

@@ -42,10 +42,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import lfilter
 
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.plant import _checks
+from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -263,7 +262,13 @@ def specific_force(
 
 
 class Accelerometer:
-    """The accelerometer, one call per output sample, repeatable from its seed."""
+    """The accelerometer, one call per output sample, repeatable from its seed.
+
+    A validated view of the compiled sensor (`hoist_rig_sim.plant._kernels`): its state lives
+    in a float64 vector that the rig's compiled sample advances too. The normal variates come
+    from numpy's PCG64 generator, drawn in blocks of 4096 rows (3 white + 3 bias-drive normals
+    per sample) into a buffer that the compiled code reads one row per sample.
+    """
 
     def __init__(self, params: AccelerometerParameters, *, seed: int | None = None) -> None:
         """Set up the sensor.
@@ -274,14 +279,23 @@ class Accelerometer:
                 None draws fresh entropy (not repeatable).
         """
         self._params = params
-        self._stddev = params.stddev
-        self._mean = params.noise_mean
-        self._range = params.measurement_range
-        self._precision = params.precision
-        self._dynamic = params.dynamic_bias_enabled
-        self._tau = params.dynamic_bias_correlation_time
-        self._sigma_b = params.dynamic_bias_stddev
-        self._filter = _butterworth(params.anti_alias_cutoff, params.rate)
+        constants = np.zeros(_kernels.ACCELEROMETER_PARAMETERS)
+        constants[_kernels.AP_STDDEV] = params.stddev
+        constants[_kernels.AP_MEAN] = params.noise_mean
+        constants[_kernels.AP_RANGE] = params.measurement_range
+        constants[_kernels.AP_PRECISION] = params.precision
+        constants[_kernels.AP_DYNAMIC] = 1.0 if params.dynamic_bias_enabled else 0.0
+        constants[_kernels.AP_TAU] = params.dynamic_bias_correlation_time
+        constants[_kernels.AP_SIGMA_B] = params.dynamic_bias_stddev
+        biquad = _butterworth(params.anti_alias_cutoff, params.rate)
+        if biquad is not None:
+            constants[_kernels.AP_FILTER] = 1.0
+            constants[_kernels.AP_B0 : _kernels.AP_A2 + 1] = biquad
+        self._constants = constants
+        self._state = np.zeros(_kernels.ACCELEROMETER_STATE)
+        self._normals = np.empty((_CHUNK, _kernels.NORMALS_PER_ROW))
+        self._forces = np.empty(3)  # work space of measure()
+        self._out = np.empty(3)
         self._seed = seed
         self.reset()
 
@@ -298,7 +312,8 @@ class Accelerometer:
     @property
     def bias(self) -> tuple[float, float, float]:
         """Current bias of each axis (m/s^2): turn-on bias, drifting if enabled."""
-        return self._bias[0], self._bias[1], self._bias[2]
+        x, y, z = self._state[_kernels.AS_BIAS : _kernels.AS_BIAS + 3].tolist()
+        return x, y, z
 
     @property
     def linear_acceleration_covariance(self) -> tuple[float, ...]:
@@ -318,14 +333,12 @@ class Accelerometer:
         if seed is not None:
             self._seed = seed
         self._rng = np.random.Generator(np.random.PCG64(self._seed))
-        self._bias = [self._turn_on_bias() for _ in range(3)]
-        self._rows: list[list[float]] = []
-        self._next_row = 0
-        self._last_time: float | None = None
-        self._last_dt = -1.0
-        self._phi = 1.0
-        self._drive_stddev = 0.0
-        self._filter_state: list[list[float]] | None = None
+        state = self._state
+        state[:] = 0.0
+        state[_kernels.AS_BIAS : _kernels.AS_BIAS + 3] = [self._turn_on_bias() for _ in range(3)]
+        state[_kernels.AS_NEXT_ROW] = _CHUNK  # the first sample draws the first block
+        state[_kernels.AS_LAST_DT] = -1.0
+        state[_kernels.AS_PHI] = 1.0
 
     def measure(
         self, t: float, true_specific_force: Sequence[float]
@@ -343,26 +356,15 @@ class Accelerometer:
         Raises:
             ParameterError: named 't' or 'true_specific_force' for a bad input.
         """
-        dt = self._advance_time(t)
-        f = _check_force(true_specific_force)
-        filtered = self._filter_sample(f)
-        if self._next_row >= len(self._rows):
+        t = self._check_time(t)
+        f_x, f_y, f_z = _check_force(true_specific_force)
+        out = self._out
+        while _kernels.accelerometer_measure(
+            self._constants, self._state, self._normals, t, f_x, f_y, f_z, out
+        ):
             self._refill()
-        row = self._rows[self._next_row]
-        self._next_row += 1
-        if self._dynamic and dt > 0.0:
-            self._update_drift_coefficients(dt)
-            phi, drive = self._phi, self._drive_stddev
-            bias = self._bias
-            bias[0] = phi * bias[0] + drive * row[3]
-            bias[1] = phi * bias[1] + drive * row[4]
-            bias[2] = phi * bias[2] + drive * row[5]
-        mean, stddev, bias = self._mean, self._stddev, self._bias
-        return (
-            self._digitise(filtered[0] + bias[0] + mean + stddev * row[0]),
-            self._digitise(filtered[1] + bias[1] + mean + stddev * row[1]),
-            self._digitise(filtered[2] + bias[2] + mean + stddev * row[2]),
-        )
+        x, y, z = out.tolist()
+        return x, y, z
 
     def measure_block(self, t: ArrayLike, true_specific_force: ArrayLike) -> FloatArray:
         """Many output samples at once; the same stream as calling measure() for each.
@@ -374,32 +376,38 @@ class Accelerometer:
         Returns:
             Measured accelerations, shape (N, 3) (m/s^2).
         """
-        times = np.asarray(t, dtype=float)
-        forces = np.asarray(true_specific_force, dtype=float)
+        times = np.ascontiguousarray(t, dtype=float)
+        forces = np.ascontiguousarray(true_specific_force, dtype=float)
         count = times.shape[0] if times.ndim == 1 else -1
         if forces.shape != (count, 3):
             raise ParameterError(
                 'true_specific_force',
                 f'true_specific_force must have shape (N, 3) for N = len(t), got {forces.shape}',
             )
+        out = np.empty((count, 3))
         if count == 0:
-            return np.zeros((0, 3))
+            return out
         if not np.all(np.isfinite(forces)):
             raise ParameterError('true_specific_force', 'true_specific_force must be finite')
-        dts = self._block_time_steps(times)
-        filtered = self._filter_block(forces)
-        rows = self._take_rows(count)
-        biases = np.empty((count, 3))
-        for axis in range(3):
-            biases[:, axis] = self._drift_block(axis, dts, rows[:, 3 + axis])
-        samples = filtered + biases + self._mean + self._stddev * rows[:, :3]
-        samples = np.clip(samples, -self._range, self._range)
-        if self._precision > 0.0:
-            p = self._precision
-            samples = np.copysign(np.floor(np.abs(samples) / p + 0.5), samples) * p
-        return samples
+        if not np.all(np.isfinite(times)):
+            raise ParameterError('t', 't must be finite')
+        if np.any(np.diff(times) < 0.0) or self._is_before_last(float(times[0])):
+            raise ParameterError('t', 't must not go backwards')
+        done = 0
+        while True:
+            done = _kernels.accelerometer_block(
+                self._constants, self._state, self._normals, times, forces, out, done
+            )
+            if done == count:
+                return out
+            self._refill()
 
     # -- internals ---------------------------------------------------------------------------
+
+    def _adopt(self, state: FloatArray) -> None:
+        """Keep the state in `state` (a view of a larger buffer) from now on."""
+        state[:] = self._state
+        self._state = state
 
     def _turn_on_bias(self) -> float:
         """As gz GaussianNoiseModel::Load: N(bias_mean, bias_stddev), negated with p = 1/2."""
@@ -408,117 +416,22 @@ class Accelerometer:
             bias = -bias
         return bias
 
-    def _advance_time(self, t: float) -> float:
+    def _is_before_last(self, t: float) -> bool:
+        state = self._state
+        return bool(state[_kernels.AS_HAS_TIME]) and t < float(state[_kernels.AS_LAST_TIME])
+
+    def _check_time(self, t: float) -> float:
         if not math.isfinite(t):
             raise ParameterError('t', f't must be finite, got {t!r}')
-        last = self._last_time
-        if last is not None and t < last:
+        if self._is_before_last(t):
+            last = float(self._state[_kernels.AS_LAST_TIME])
             raise ParameterError('t', f't must not go backwards: {t!r} < {last!r}')
-        self._last_time = t
-        return 0.0 if last is None else t - last
-
-    def _block_time_steps(self, times: FloatArray) -> FloatArray:
-        if not np.all(np.isfinite(times)):
-            raise ParameterError('t', 't must be finite')
-        previous = times[0] if self._last_time is None else self._last_time
-        dts = np.diff(times, prepend=previous)
-        if np.any(dts < 0.0):
-            raise ParameterError('t', 't must not go backwards')
-        self._last_time = float(times[-1])
-        return dts
-
-    def _update_drift_coefficients(self, dt: float) -> None:
-        if dt != self._last_dt:
-            self._last_dt = dt
-            self._phi = math.exp(-dt / self._tau)
-            self._drive_stddev = math.sqrt(
-                -self._sigma_b
-                * self._sigma_b
-                * self._tau
-                / 2.0
-                * math.expm1(-2.0 * dt / self._tau)
-            )
-
-    def _drift_block(self, axis: int, dts: FloatArray, normals: FloatArray) -> FloatArray:
-        """Bias of one axis at each sample of a block (the gz recursion, vectorised)."""
-        count = dts.shape[0]
-        if not self._dynamic:
-            return np.full(count, self._bias[axis])
-        phi = np.exp(-dts / self._tau)
-        drive = np.sqrt(-(self._sigma_b**2) * self._tau / 2.0 * np.expm1(-2.0 * dts / self._tau))
-        increments = (drive * normals).tolist()
-        factors = phi.tolist()
-        bias = np.empty(count)
-        value = self._bias[axis]
-        for k in range(count):
-            value = factors[k] * value + increments[k]
-            bias[k] = value
-        self._bias[axis] = float(bias[-1])
-        last = dts[-1]
-        if last > 0.0:
-            self._update_drift_coefficients(float(last))
-        return bias
+        return float(t)
 
     def _refill(self) -> None:
-        self._rows = self._rng.standard_normal((_CHUNK, 6)).tolist()
-        self._next_row = 0
-
-    def _take_rows(self, count: int) -> FloatArray:
-        """Return count rows of normals, continuing the stream that measure() reads."""
-        parts = []
-        buffered = self._rows[self._next_row :]
-        if buffered:
-            parts.append(np.array(buffered[:count], dtype=float))
-        taken = min(len(buffered), count)
-        self._next_row += taken
-        missing = count - taken
-        while missing > 0:
-            self._refill()
-            take = min(missing, _CHUNK)
-            parts.append(np.array(self._rows[:take], dtype=float))
-            self._next_row = take
-            missing -= take
-        return np.concatenate(parts, axis=0)
-
-    def _filter_sample(self, f: tuple[float, float, float]) -> tuple[float, float, float]:
-        coefficients = self._filter
-        if coefficients is None:
-            return f
-        b0, b1, b2, a1, a2 = coefficients
-        state = self._filter_state
-        if state is None:
-            state = self._filter_state = [_steady_state(coefficients, x) for x in f]
-        out = []
-        for x, z in zip(f, state, strict=True):
-            y = b0 * x + z[0]
-            z[0] = b1 * x - a1 * y + z[1]
-            z[1] = b2 * x - a2 * y
-            out.append(y)
-        return out[0], out[1], out[2]
-
-    def _filter_block(self, forces: FloatArray) -> FloatArray:
-        coefficients = self._filter
-        if coefficients is None:
-            return forces
-        b0, b1, b2, a1, a2 = coefficients
-        if self._filter_state is None:
-            self._filter_state = [_steady_state(coefficients, x) for x in forces[0]]
-        zi = np.array(self._filter_state, dtype=float).T  # (2, 3): lfilter's DF2T state
-        filtered, zf = lfilter([b0, b1, b2], [1.0, a1, a2], forces, axis=0, zi=zi)
-        self._filter_state = [[float(zf[0, k]), float(zf[1, k])] for k in range(3)]
-        return np.asarray(filtered, dtype=float)
-
-    def _digitise(self, value: float) -> float:
-        """Saturate at the range, then round to the precision (halves away from zero)."""
-        limit = self._range
-        if value > limit:
-            value = limit
-        elif value < -limit:
-            value = -limit
-        p = self._precision
-        if p > 0.0:
-            value = math.copysign(math.floor(abs(value) / p + 0.5), value) * p
-        return value
+        """The next block of normal variates, continuing the generator's stream."""
+        self._rng.standard_normal(out=self._normals)
+        self._state[_kernels.AS_NEXT_ROW] = 0.0
 
 
 def _check_force(value: Sequence[float]) -> tuple[float, float, float]:
@@ -543,10 +456,3 @@ def _butterworth(cutoff: float, rate: float) -> tuple[float, float, float, float
     norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
     b0 = k * k * norm
     return b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm
-
-
-def _steady_state(coefficients: tuple[float, float, float, float, float], x: float) -> list[float]:
-    """DF2T state of the biquad after an input held at x forever (its output is x)."""
-    _, b1, b2, a1, a2 = coefficients
-    second = (b2 - a2) * x
-    return [(b1 - a1) * x + second, second]

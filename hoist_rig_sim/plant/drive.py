@@ -30,21 +30,23 @@ import enum
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
+import numpy as np
+from numpy.typing import NDArray
+
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.plant import _checks
+from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
     from hoist_rig_sim.model.parameters import RigParameters
 
-__all__ = ['Drive', 'DriveOutput', 'DriveParameters', 'DriveState']
+__all__ = ['DRIVE_STATES', 'Drive', 'DriveOutput', 'DriveParameters', 'DriveState']
+
+FloatArray = NDArray[np.float64]
 
 # Motor speed (rad/s) below which the drive counts as standing still.
-STANDSTILL_SPEED = 1e-3
-# A decaying motor speed below this (rad/s) with a settled zero reference is set to rest.
-_REST_SNAP_SPEED = 1e-9
-_STEP_END_TOLERANCE = 1.0 + 1e-9
+STANDSTILL_SPEED = _kernels.STANDSTILL_SPEED
 
 
 def _meta(unit: str, description: str) -> dict[str, str]:
@@ -215,6 +217,9 @@ class DriveOutput(NamedTuple):
 class Drive:
     """The converter, motor and sheave, stepped with explicit state.
 
+    A validated view of the compiled drive (`hoist_rig_sim.plant._kernels`): the state lives
+    in a float64 vector that the rig's compiled sample advances too.
+
     Example:
         >>> drive = Drive(DriveParameters(), RigParameters())
         >>> out = drive.step(1e-3, setpoint=50.0, command_age=0.0)
@@ -251,14 +256,24 @@ class Drive:
             )
         start = travel.min_length if initial_length is None else initial_length
         self._initial_length = self._check_length(start)
-        # Hot-path constants.
-        self._tau = params.motor_time_constant
-        self._jerk_limit = params.jerk_limit
         self._max_speed = params.max_motor_speed
-        self._rope_per_radian = params.rope_per_motor_radian
-        self._hanging_mass = rig.car.mass
-        self._rope_density = rig.rope.linear_density
-        self._gravity = rig.gravity
+        constants = np.empty(_kernels.DRIVE_PARAMETERS)
+        constants[_kernels.DP_TAU] = params.motor_time_constant
+        constants[_kernels.DP_JERK_LIMIT] = params.jerk_limit
+        constants[_kernels.DP_ACCELERATION_LIMIT] = params.acceleration_limit
+        constants[_kernels.DP_DECELERATION_LIMIT] = params.deceleration_limit
+        constants[_kernels.DP_REFERENCE_TIMEOUT] = params.reference_timeout
+        constants[_kernels.DP_ROPE_PER_RADIAN] = params.rope_per_motor_radian
+        constants[_kernels.DP_GEAR_RATIO] = params.gear_ratio
+        constants[_kernels.DP_SHEAVE_RADIUS] = params.sheave_radius
+        constants[_kernels.DP_HANGING_MASS] = rig.car.mass
+        constants[_kernels.DP_ROPE_DENSITY] = rig.rope.linear_density
+        constants[_kernels.DP_GRAVITY] = rig.gravity
+        constants[_kernels.DP_UPPER_SWITCH] = self._upper_switch
+        constants[_kernels.DP_LOWER_SWITCH] = self._lower_switch
+        self._constants = constants
+        self._state = np.zeros(_kernels.DRIVE_STATE)
+        self._cached: tuple[float, DriveOutput] | None = None  # (DS_STEPS, output)
         self.reset()
 
     @property
@@ -269,12 +284,21 @@ class Drive:
     @property
     def state(self) -> DriveState:
         """Current status."""
-        return self._output.state
+        return DRIVE_STATES[int(self._state[_kernels.DS_STATE])]
 
     @property
     def output(self) -> DriveOutput:
         """State at the end of the last step (at rest at the initial length before any)."""
-        return self._output
+        steps = float(self._state[_kernels.DS_STEPS])
+        cached = self._cached
+        if cached is None or cached[0] != steps:
+            v = self._state[_kernels.DRIVE_OUTPUTS].tolist()
+            output = DriveOutput(
+                v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8],
+                DRIVE_STATES[int(v[9])], v[10] != 0.0,
+            )  # fmt: skip
+            cached = self._cached = (steps, output)
+        return cached[1]
 
     @property
     def limit_switch_lengths(self) -> tuple[float, float]:
@@ -289,18 +313,16 @@ class Drive:
         """Back to rest, faults cleared, at length (m) or at the initial length."""
         if length is not None:
             self._initial_length = self._check_length(length)
-        self._length = self._initial_length
-        self._reference = 0.0
-        self._reference_acceleration = 0.0
-        self._motor_speed = 0.0
-        self._fault: DriveState | None = None
-        self._output = self._make_output(0.0, 0.0, DriveState.READY, refused=False)
+        _kernels.drive_reset(self._constants, self._state, self._initial_length)
 
     def reset_fault(self) -> None:
         """Clear a latched limit-switch fault; the drive stays at rest where it is."""
-        self._fault = None
-        if self._output.state.is_fault:
-            self._output = self._output._replace(state=DriveState.READY, setpoint_refused=False)
+        state = self._state
+        state[_kernels.DS_FAULT] = _kernels.NO_FAULT
+        if self.state.is_fault:
+            state[_kernels.DS_STATE] = _kernels.READY
+            state[_kernels.DS_REFUSED] = 0.0
+            state[_kernels.DS_STEPS] += 1.0
 
     def step(self, dt: float, *, setpoint: float, command_age: float = 0.0) -> DriveOutput:
         """Advance the drive by dt.
@@ -323,34 +345,15 @@ class Drive:
             setpoint = self._params.check_setpoint(setpoint)
         if not command_age >= 0.0:  # also refuses NaN
             raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
-
-        target, refused = self._target(setpoint)
-        reference_lost = command_age > self._params.reference_timeout
-        if reference_lost:
-            target = 0.0
-        travelled_angle, jerk = self._advance(target, dt)
-        length = self._length + travelled_angle * self._rope_per_radian
-        tripped = self._limit_switch(length, travelled_angle)
-        if tripped is not None:
-            self._fault = tripped
-            upper = tripped is DriveState.FAULT_LIMIT_UPPER
-            length = self._upper_switch if upper else self._lower_switch
-            self._reference = self._reference_acceleration = self._motor_speed = 0.0
-            jerk = 0.0
-        self._length = length
-
-        if self._fault is not None:
-            state = self._fault
-        elif reference_lost:
-            state = DriveState.STOPPING_NO_REFERENCE
-        elif target != 0.0 or abs(self._motor_speed) > STANDSTILL_SPEED or self._reference:
-            state = DriveState.RUNNING
-        else:
-            state = DriveState.READY
-        self._output = self._make_output(self._motor_acceleration(), jerk, state, refused=refused)
-        return self._output
+        _kernels.drive_step(self._constants, self._state, float(dt), setpoint, float(command_age))
+        return self.output
 
     # -- internals ---------------------------------------------------------------------------
+
+    def _adopt(self, state: FloatArray) -> None:
+        """Keep the state in `state` (a view of a larger buffer) from now on."""
+        state[:] = self._state
+        self._state = state
 
     def _check_length(self, length: float) -> float:
         value = _checks.real('initial_length', length)
@@ -362,140 +365,12 @@ class Drive:
             )
         return value
 
-    def _target(self, setpoint: float) -> tuple[float, bool]:
-        """Setpoint the ramp generator aims at, and whether the setpoint was refused."""
-        if self._fault is DriveState.FAULT_LIMIT_LOWER and setpoint > 0.0:
-            return 0.0, True
-        if self._fault is DriveState.FAULT_LIMIT_UPPER and setpoint < 0.0:
-            return 0.0, True
-        return setpoint, False
 
-    def _limit_switch(self, length: float, travelled_angle: float) -> DriveState | None:
-        """The limit switch reached by moving to length, if any."""
-        if travelled_angle > 0.0 and length >= self._lower_switch:
-            return DriveState.FAULT_LIMIT_LOWER
-        if travelled_angle < 0.0 and length <= self._upper_switch:
-            return DriveState.FAULT_LIMIT_UPPER
-        return None
-
-    def _advance(self, target: float, dt: float) -> tuple[float, float]:
-        """Run ramp generator and motor over dt; return (motor angle travelled, motor jerk)."""
-        remaining = dt
-        angle = 0.0
-        segment_jerk = 0.0
-        for duration, acceleration, segment_jerk in self._plan(target):
-            # A segment ending within rounding of the step's end completes in this step.
-            h = duration if duration <= remaining * _STEP_END_TOLERANCE else remaining
-            angle += self._lag_segment(acceleration, segment_jerk, h)
-            remaining -= h
-            if h < duration:
-                break
-        else:
-            # The plan is complete within the step: the reference holds the target.
-            self._reference = target
-            self._reference_acceleration = 0.0
-            segment_jerk = 0.0
-            if remaining > 0.0:
-                angle += self._lag_segment(0.0, 0.0, remaining)
-        if (
-            self._reference == 0.0
-            and self._reference_acceleration == 0.0
-            and abs(self._motor_speed) < _REST_SNAP_SPEED
-        ):
-            self._motor_speed = 0.0
-        tau = self._tau
-        if tau == 0.0:
-            return angle, segment_jerk
-        return angle, (self._reference_acceleration - self._motor_acceleration()) / tau
-
-    def _motor_acceleration(self) -> float:
-        tau = self._tau
-        if tau == 0.0:
-            return self._reference_acceleration
-        return (self._reference - self._motor_speed) / tau
-
-    def _plan(self, target: float) -> list[tuple[float, float, float]]:
-        """Time-optimal ramp from the current reference to target.
-
-        Returns:
-            Segments (duration s, acceleration at the segment's start rad/s^2, jerk rad/s^3)
-            whose end is the target with zero acceleration; empty when already there.
-        """
-        p = self._params
-        r0, a0 = self._reference, self._reference_acceleration
-        error = target - r0
-        if error == 0.0 and a0 == 0.0:
-            return []
-        speeding_up = r0 == 0.0 or (error > 0.0) == (r0 > 0.0)
-        limit = p.acceleration_limit if speeding_up else p.deceleration_limit
-        jerk = self._jerk_limit
-        if jerk == 0.0:
-            direction = 1.0 if error > 0.0 else -1.0
-            return [(abs(error) / limit, direction * limit, 0.0)]
-        # Velocity change if the acceleration were brought to zero now at full jerk.
-        stopping = a0 * abs(a0) / (2.0 * jerk)
-        if error == stopping:
-            return [(abs(a0) / jerk, a0, -math.copysign(jerk, a0))]
-        s = 1.0 if error > stopping else -1.0
-        a0s, errors = s * a0, s * error  # the frame where the motion goes up
-        peak = math.sqrt(max(jerk * errors + 0.5 * a0s * a0s, 0.0))
-        if peak <= limit:
-            rise = max((peak - a0s) / jerk, 0.0)
-            return [(rise, a0, s * jerk), (peak / jerk, s * peak, -s * jerk)]
-        rise_jerk = jerk if limit >= a0s else -jerk
-        rise = abs(limit - a0s) / jerk
-        rise_change = (limit * limit - a0s * a0s) / (2.0 * rise_jerk)
-        fall_change = limit * limit / (2.0 * jerk)
-        cruise = max((errors - rise_change - fall_change) / limit, 0.0)
-        return [
-            (rise, a0, s * rise_jerk),
-            (cruise, s * limit, 0.0),
-            (limit / jerk, s * limit, -s * jerk),
-        ]
-
-    def _lag_segment(self, acceleration: float, jerk: float, h: float) -> float:
-        """Advance reference and motor over h with reference r0 + a s + j s^2 / 2, exactly.
-
-        Returns:
-            The motor angle travelled (rad).
-        """
-        r0 = self._reference
-        w0 = self._motor_speed
-        b, c = acceleration, 0.5 * jerk
-        tau = self._tau
-        self._reference = r0 + (b + c * h) * h
-        self._reference_acceleration = b + 2.0 * c * h
-        if tau == 0.0:
-            self._motor_speed = self._reference
-            return (r0 + (0.5 * b + c * h / 3.0) * h) * h
-        # Particular solution w_p = r - tau r' + tau^2 r'' plus the decaying homogeneous part.
-        wp0 = r0 - tau * b + 2.0 * c * tau * tau
-        wp1 = self._reference - tau * self._reference_acceleration + 2.0 * c * tau * tau
-        decay = math.exp(-h / tau)
-        offset = w0 - wp0
-        self._motor_speed = wp1 + offset * decay
-        particular_integral = (wp0 + (0.5 * (b - 2.0 * c * tau) + c * h / 3.0) * h) * h
-        return particular_integral - offset * tau * math.expm1(-h / tau)
-
-    def _make_output(
-        self, motor_acceleration: float, motor_jerk: float, state: DriveState, *, refused: bool
-    ) -> DriveOutput:
-        k = self._rope_per_radian
-        acceleration = motor_acceleration * k
-        tension = (self._hanging_mass + self._rope_density * self._length) * (
-            self._gravity - acceleration
-        )
-        gear = self._params.gear_ratio
-        return DriveOutput(
-            self._length,
-            self._motor_speed * k,
-            acceleration,
-            motor_jerk * k,
-            self._motor_speed,
-            self._reference,
-            (self._length - self._initial_length) / self._params.sheave_radius,
-            self._motor_speed / gear,
-            tension * self._params.sheave_radius,
-            state,
-            refused,
-        )
+DRIVE_STATES: tuple[DriveState, ...] = (
+    DriveState.READY,
+    DriveState.RUNNING,
+    DriveState.STOPPING_NO_REFERENCE,
+    DriveState.FAULT_LIMIT_UPPER,
+    DriveState.FAULT_LIMIT_LOWER,
+)
+"""DriveState by its code in the compiled state (`RigBlock.drive_state`)."""

@@ -28,10 +28,11 @@ import math
 from typing import TYPE_CHECKING, Literal, NamedTuple, get_args
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.plant import _checks
+from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -41,6 +42,8 @@ __all__ = ['ExcitationState', 'Exciter', 'ExciterParameters', 'InputHold']
 InputHold = Literal['linear', 'zero']
 INPUT_HOLDS: tuple[str, ...] = get_args(InputHold)
 _CACHE_SIZE = 8
+
+FloatArray = NDArray[np.float64]
 
 
 def _meta(unit: str, description: str) -> dict[str, str]:
@@ -129,7 +132,11 @@ class ExcitationState(NamedTuple):
 
 
 class Exciter:
-    """The shaker, stepped with explicit state."""
+    """The shaker, stepped with explicit state.
+
+    A validated view of the compiled shaker (`hoist_rig_sim.plant._kernels`): the state lives
+    in a float64 vector that the rig's compiled sample advances too.
+    """
 
     def __init__(self, params: ExciterParameters) -> None:
         """Set up the shaker at rest at zero displacement.
@@ -141,8 +148,16 @@ class Exciter:
         self._wn2 = params.angular_frequency**2
         self._two_zeta_wn = 2.0 * params.damping_ratio * params.angular_frequency
         self._stroke = params.stroke_limit
-        self._linear_hold = params.input_hold == 'linear'
-        self._cache: dict[float, tuple[float, ...]] = {}
+        constants = np.empty(_kernels.EXCITER_PARAMETERS)
+        constants[_kernels.EP_WN2] = self._wn2
+        constants[_kernels.EP_TWO_ZETA_WN] = self._two_zeta_wn
+        constants[_kernels.EP_STROKE] = self._stroke
+        constants[_kernels.EP_LINEAR_HOLD] = 1.0 if params.input_hold == 'linear' else 0.0
+        constants[_kernels.EP_IDEAL] = 1.0 if params.ideal else 0.0
+        self._constants = constants
+        self._cache: dict[float, FloatArray] = {}
+        self._state = np.zeros(_kernels.EXCITER_STATE)
+        self._cached: tuple[float, ExcitationState] | None = None  # (ES_STEPS, state)
         self.reset()
 
     @property
@@ -153,12 +168,17 @@ class Exciter:
     @property
     def state(self) -> ExcitationState:
         """Excitation at the end of the last step (at rest before any)."""
-        return self._state
+        steps = float(self._state[_kernels.ES_STEPS])
+        cached = self._cached
+        if cached is None or cached[0] != steps:
+            x, v, a, at_limit = self._state[: _kernels.ES_AT_LIMIT + 1].tolist()
+            cached = self._cached = (steps, ExcitationState(x, v, a, at_limit != 0.0))
+        return cached[1]
 
     @property
     def stroke_limit_hits(self) -> int:
         """Number of steps that ended at a hard stop since the last reset."""
-        return self._limit_hits
+        return int(self._state[_kernels.ES_LIMIT_HITS])
 
     def reset(self, *, displacement: float = 0.0) -> None:
         """At rest at displacement (m), with the previous command equal to it."""
@@ -169,11 +189,7 @@ class Exciter:
                 f'displacement must lie within +/- exciter.stroke_limit '
                 f'({self._stroke!r} m), got {value!r}',
             )
-        self._position = value
-        self._velocity = 0.0
-        self._command = value
-        self._limit_hits = 0
-        self._state = ExcitationState(value, 0.0, 0.0, False)
+        _kernels.exciter_reset(self._state, value)
 
     def step(
         self,
@@ -202,48 +218,33 @@ class Exciter:
             raise ParameterError('dt', f'dt must be finite and > 0, got {dt!r}')
         if not math.isfinite(command):
             raise ParameterError('command', f'command must be finite, got {command!r}')
+        velocity = acceleration = 0.0
         if self._params.ideal:
             velocity = _required('command_velocity', command_velocity)
             acceleration = _required('command_acceleration', command_acceleration)
-            self._command = command
-            if abs(command) > self._stroke:
-                return self._finish(command, 0.0, 0.0)
-            return self._finish(command, velocity, acceleration)
-        start = self._command if self._linear_hold else command
-        p00, p01, p10, p11, gx, gv, sx, sv = self._coefficients(dt)
-        x0, v0 = self._position, self._velocity
-        slope_term = command - start
-        x = p00 * x0 + p01 * v0 + gx * start + sx * slope_term
-        v = p10 * x0 + p11 * v0 + gv * start + sv * slope_term
-        self._command = command
-        if abs(x) > self._stroke:
-            # It reached the stop within the step: an inelastic stop leaves it at rest there.
-            x, v = math.copysign(self._stroke, x), 0.0
-        acceleration = self._wn2 * (command - x) - self._two_zeta_wn * v
-        return self._finish(x, v, acceleration)
+        _kernels.exciter_step(
+            self._constants,
+            self._coefficients(float(dt)),
+            self._state,
+            float(command),
+            velocity,
+            acceleration,
+        )
+        return self.state
 
     # -- internals ---------------------------------------------------------------------------
 
-    def _finish(self, x: float, v: float, acceleration: float) -> ExcitationState:
-        """Apply the hard stop, store and return the state."""
-        at_limit = abs(x) >= self._stroke
-        if at_limit:
-            # Inelastic stop: no motion into it, and the stop takes any force pressing on it.
-            x = math.copysign(self._stroke, x)
-            if v * x > 0.0:
-                v = 0.0
-            if v == 0.0 and acceleration * x > 0.0:
-                acceleration = 0.0
-            self._limit_hits += 1
-        self._position, self._velocity = x, v
-        self._state = ExcitationState(x, v, acceleration, at_limit)
-        return self._state
+    def _adopt(self, state: FloatArray) -> None:
+        """Keep the state in `state` (a view of a larger buffer) from now on."""
+        state[:] = self._state
+        self._state = state
 
-    def _coefficients(self, dt: float) -> tuple[float, ...]:
+    def _coefficients(self, dt: float) -> FloatArray:
         """Exact discrete-time coefficients for dt, from the cache or one matrix exponential.
 
         x(dt) = Phi x(0) + Gamma_0 u(0) + Gamma_1 (u(dt) - u(0)) / dt for u linear over dt,
-        from the exponential of the system augmented with u and u' as states.
+        from the exponential of the system augmented with u and u' as states:
+        (Phi_00, Phi_01, Phi_10, Phi_11, Gamma_0x, Gamma_0v, Gamma_1x, Gamma_1v).
         """
         cached = self._cache.get(dt)
         if cached is not None:
@@ -255,15 +256,17 @@ class Exciter:
         augmented[1, 2] = self._wn2
         augmented[2, 3] = 1.0
         transition = expm(augmented * dt)
-        coefficients = (
-            float(transition[0, 0]),
-            float(transition[0, 1]),
-            float(transition[1, 0]),
-            float(transition[1, 1]),
-            float(transition[0, 2]),
-            float(transition[1, 2]),
-            float(transition[0, 3] / dt),
-            float(transition[1, 3] / dt),
+        coefficients = np.array(
+            [
+                transition[0, 0],
+                transition[0, 1],
+                transition[1, 0],
+                transition[1, 1],
+                transition[0, 2],
+                transition[1, 2],
+                transition[0, 3] / dt,
+                transition[1, 3] / dt,
+            ]
         )
         if len(self._cache) >= _CACHE_SIZE:
             self._cache.pop(next(iter(self._cache)))

@@ -15,6 +15,12 @@ period dt = 1 / accelerometer.rate, from t_k to t_{k+1} = (k + 1) dt:
    x_s = l - sensor.distance_above_car, the axial specific force a - g, and the
    accelerometer's sample of that specific force.
 
+The whole sample is one compiled call (`hoist_rig_sim.rig._kernel`) on preallocated state:
+Python only checks the commands and packs the outputs into a RigSample. `step_block` advances
+many samples with the commands held in one call (as fast as possible, between command polls).
+The drive, exciter and accelerometer objects are views of the compiled state (one
+implementation of each model, in `hoist_rig_sim.plant._kernels`).
+
 A numerical divergence of the rope model puts the rig in FAULT: the rope keeps its last good
 state (that of t_k), the drive is braked to rest where it stands, `fault` holds the message, and
 every further `step_sample` raises until `reset()`. No sample with a non-finite value is ever
@@ -29,11 +35,13 @@ import math
 from typing import NamedTuple, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
 from hoist_rig_sim.plant import (
+    DRIVE_STATES,
     Accelerometer,
     AccelerometerParameters,
     Drive,
@@ -42,9 +50,12 @@ from hoist_rig_sim.plant import (
     Exciter,
     ExciterParameters,
 )
+from hoist_rig_sim.rig import _kernel
 from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
 
-__all__ = ['RigConfig', 'RigSample', 'RigSimulation', 'RopeSnapshot']
+__all__ = ['RigBlock', 'RigConfig', 'RigSample', 'RigSimulation', 'RopeSnapshot']
+
+FloatArray = NDArray[np.float64]
 
 DEFAULT_DERIVATIVE_CUTOFF = 20.0
 _PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
@@ -217,12 +228,100 @@ class RopeSnapshot(NamedTuple):
     natural_frequencies: tuple[float, ...]
 
 
+class RigBlock(NamedTuple):
+    """Samples advanced by one `RigSimulation.step_block` call, as arrays (one entry per sample).
+
+    The fields after `fault` are those of RigSample for the samples done, in order; the arrays
+    are read-only.
+
+    Attributes:
+        done: samples done (fewer than asked when the rope diverged).
+        fault: the divergence that stopped the block (the rig is in FAULT), or None.
+        number: sample numbers k (int64).
+        time: t (s).
+        measured: accelerometer output, shape (done, 3) (m/s^2).
+        specific_force: the true specific force, shape (done, 3) (m/s^2).
+        transverse_acceleration: m/s^2.
+        length: m.
+        speed: m/s.
+        acceleration: m/s^2.
+        jerk: m/s^3.
+        excitation: m.
+        excitation_velocity: m/s.
+        excitation_acceleration: m/s^2.
+        sheave_angle: rad.
+        sheave_speed: rad/s.
+        sheave_torque: N m.
+        motor_speed: rad/s.
+        drive_state: codes (int8): DriveState DRIVE_STATES[code].
+        setpoint_refused: bool.
+        at_stroke_limit: bool.
+        motor_setpoint: rad/s (the held setpoint).
+        exciter_command: m (the held command).
+    """
+
+    done: int
+    fault: str | None
+    number: NDArray[np.int64]
+    time: FloatArray
+    measured: FloatArray
+    specific_force: FloatArray
+    transverse_acceleration: FloatArray
+    length: FloatArray
+    speed: FloatArray
+    acceleration: FloatArray
+    jerk: FloatArray
+    excitation: FloatArray
+    excitation_velocity: FloatArray
+    excitation_acceleration: FloatArray
+    sheave_angle: FloatArray
+    sheave_speed: FloatArray
+    sheave_torque: FloatArray
+    motor_speed: FloatArray
+    drive_state: NDArray[np.int8]
+    setpoint_refused: NDArray[np.bool_]
+    at_stroke_limit: NDArray[np.bool_]
+    motor_setpoint: FloatArray
+    exciter_command: FloatArray
+
+    def sample(self, k: int) -> RigSample:
+        """Sample k of the block (0 <= k < done; negative from the end) as a RigSample."""
+        return RigSample(
+            int(self.number[k]),
+            float(self.time[k]),
+            _triple(self.measured[k]),
+            _triple(self.specific_force[k]),
+            float(self.transverse_acceleration[k]),
+            float(self.length[k]),
+            float(self.speed[k]),
+            float(self.acceleration[k]),
+            float(self.jerk[k]),
+            float(self.excitation[k]),
+            float(self.excitation_velocity[k]),
+            float(self.excitation_acceleration[k]),
+            float(self.sheave_angle[k]),
+            float(self.sheave_speed[k]),
+            float(self.sheave_torque[k]),
+            float(self.motor_speed[k]),
+            DRIVE_STATES[int(self.drive_state[k])],
+            bool(self.setpoint_refused[k]),
+            bool(self.at_stroke_limit[k]),
+            float(self.motor_setpoint[k]),
+            float(self.exciter_command[k]),
+        )
+
+
 class RigSimulation:
     """The rig, advanced one accelerometer sample at a time (see the module docstring).
+
+    The sample is compiled (`hoist_rig_sim.rig._kernel`): drive, exciter, rope model and
+    accelerometer advance on preallocated state in one call; `Drive`, `Exciter` and
+    `Accelerometer` are views of that state, so there is one implementation of each model.
 
     Example:
         >>> rig = RigSimulation(RigConfig())
         >>> sample = rig.step_sample(motor_setpoint=50.0, exciter_command=1e-4, command_age=0.0)
+        >>> block = rig.step_block(100, motor_setpoint=50.0, exciter_command=0.0, command_age=0.0)
     """
 
     def __init__(self, config: RigConfig | None = None) -> None:
@@ -234,13 +333,11 @@ class RigSimulation:
         self._config = config = config if config is not None else RigConfig()
         rig = config.rig
         self._dt = 1.0 / config.accelerometer.rate
-        self._gravity = rig.gravity
-        self._travel_top = rig.travel.min_length
-        self._sheave_radius = config.drive.sheave_radius
-        self._sensor_distance = rig.sensor.distance_above_car
         self._stroke_limit = config.exciter.stroke_limit
-        self._model = RopeModel(rig)
-        self._initial_state = self._model.initial_state(
+        self._max_speed = config.drive.max_motor_speed
+        self._sensor_distance = rig.sensor.distance_above_car
+        self._model = model = RopeModel(rig)
+        self._initial_state = model.initial_state(
             length=config.start_length, amplitude=config.initial_amplitude
         )
         self._drive = Drive(config.drive, rig, initial_length=config.start_length)
@@ -250,8 +347,42 @@ class RigSimulation:
         )
         self._sensor = Accelerometer(config.accelerometer, seed=config.seed)
         self._frequencies: tuple[float, tuple[float, ...]] | None = None  # (length, Hz)
-        self._mode_numbers = math.pi * np.arange(1, self._model.modes + 1)  # i pi
+        self._mode_numbers = math.pi * np.arange(1, model.modes + 1)  # i pi
+        self._build_compiled_state(config)
         self.reset()
+
+    def _build_compiled_state(self, config: RigConfig) -> None:
+        """The kernel's arrays; the plant objects become views of their slices of the state."""
+        k, dt = _kernel, self._dt
+        params = np.zeros(k.PARAMS)
+        params[k.P_DRIVE : k.P_EXCITER] = self._drive._constants
+        params[k.P_EXCITER : k.P_EXCITER_COEFFICIENTS] = self._exciter._constants
+        params[k.P_EXCITER_COEFFICIENTS : k.P_ESTIMATOR] = self._exciter._coefficients(dt)
+        if self._estimator is not None:
+            shaker = self._estimator._filter
+            params[k.P_ESTIMATOR : k.P_ESTIMATOR_COEFFICIENTS] = shaker._constants
+            params[k.P_ESTIMATOR_COEFFICIENTS : k.P_SENSOR] = shaker._coefficients(dt)
+            params[k.P_ESTIMATED] = 1.0
+        params[k.P_SENSOR : k.P_DT] = self._sensor._constants
+        params[k.P_DT] = dt
+        params[k.P_GRAVITY] = config.rig.gravity
+        params[k.P_SENSOR_DISTANCE] = self._sensor_distance
+        params[k.P_TRAVEL_TOP] = config.rig.travel.min_length
+        params[k.P_SHEAVE_RADIUS] = config.drive.sheave_radius
+        self._params = params
+        state = self._state = np.zeros(k.STATE)
+        self._drive._adopt(state[k.S_DRIVE : k.S_EXCITER])
+        self._exciter._adopt(state[k.S_EXCITER : k.S_ESTIMATOR])
+        if self._estimator is not None:
+            self._estimator._filter._adopt(state[k.S_ESTIMATOR : k.S_SENSOR])
+        self._sensor._adopt(state[k.S_SENSOR : k.S_INDEX])
+        self._normals = self._sensor._normals
+        self._outputs = state[k.O_TIME : k.STATE]
+        self._packed_model = _kernel.pack_model(self._model, dt)
+        self._rope = _kernel.rope_buffer(self._model)
+        self._q, self._q_dot, self._inputs_row, self._end_row = _kernel.rope_views(
+            self._rope, self._model.modes
+        )
 
     # -- state -------------------------------------------------------------------------------
 
@@ -287,7 +418,7 @@ class RigSimulation:
 
     @property
     def last_sample(self) -> RigSample | None:
-        """The last sample returned by step_sample, or None since the last reset."""
+        """The last sample returned by step_sample (or step_block), or None since the reset."""
         return self._last_sample
 
     @property
@@ -317,8 +448,11 @@ class RigSimulation:
         if self._estimator is not None:
             self._estimator.reset()
         self._sensor.reset()
-        self._state = self._initial_state
-        self._inputs = RopeInputs(length=start)
+        self._q[:] = self._initial_state.q
+        self._q_dot[:] = self._initial_state.q_dot
+        self._inputs_row[:] = (start, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._state[_kernel.S_INDEX] = 0.0
+        self._state[_kernel.S_JERK] = 0.0
         self._index = 0
         self._fault: str | None = None
         self._last_sample: RigSample | None = None
@@ -348,6 +482,26 @@ class RigSimulation:
             )
         return number
 
+    def _checked_inputs(
+        self, motor_setpoint: float, exciter_command: float, command_age: float
+    ) -> tuple[float, float, float]:
+        """The inputs as floats, validated; raises as step_sample documents."""
+        if self._fault is not None:
+            raise ModelDivergenceError(f'the rig is in FAULT until reset: {self._fault}')
+        if type(exciter_command) is not float or not abs(exciter_command) <= self._stroke_limit:
+            exciter_command = self.validate_exciter_command(exciter_command)
+        if type(motor_setpoint) is not float or not abs(motor_setpoint) <= self._max_speed:
+            motor_setpoint = self._drive.validate_setpoint(motor_setpoint)
+        if type(command_age) is not float:
+            if isinstance(command_age, bool) or not isinstance(command_age, int | float):
+                raise ParameterError(
+                    'command_age', f'command_age must be a number, got {command_age!r}'
+                )
+            command_age = float(command_age)
+        if not command_age >= 0.0:  # also refuses NaN
+            raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
+        return motor_setpoint, exciter_command, command_age
+
     # -- stepping ----------------------------------------------------------------------------
 
     def step_sample(
@@ -369,82 +523,137 @@ class RigSimulation:
             ModelDivergenceError: the rope model diverged in this sample or earlier (FAULT
                 until reset()).
         """
-        if self._fault is not None:
-            raise ModelDivergenceError(f'the rig is in FAULT until reset: {self._fault}')
-        if not abs(exciter_command) <= self._stroke_limit:
-            exciter_command = self.validate_exciter_command(exciter_command)
-        dt = self._dt
-        drive = self._drive.step(dt, setpoint=motor_setpoint, command_age=command_age)
-        estimator = self._estimator
-        if estimator is None:
-            excitation = self._exciter.step(dt, exciter_command)
-        else:
-            command_velocity, command_acceleration = estimator.update(dt, exciter_command)
-            excitation = self._exciter.step(
-                dt,
-                exciter_command,
-                command_velocity=command_velocity,
-                command_acceleration=command_acceleration,
-            )
-        length = drive.length
-        inputs = RopeInputs(
-            length=length,
-            speed=drive.speed,
-            acceleration=drive.acceleration,
-            jerk=drive.jerk,
-            excitation=excitation.displacement,
-            excitation_velocity=excitation.velocity,
-            excitation_acceleration=excitation.acceleration,
-        )
-        model = self._model
-        try:
-            self._state = model.step(self._state, dt, self._inputs, inputs)
-        except ModelDivergenceError as error:
-            self._fault = f'{error} (t = {(self._index + 1) * dt:.6f} s)'
-            self._drive.reset(length=length)  # the brake: at rest where it stands
-            raise ModelDivergenceError(self._fault) from error
-        self._inputs = inputs
-        self._index += 1
-        time = self._index * dt
-        sensor = length - self._sensor_distance
-        transverse = float(model.material_acceleration(self._state, inputs, sensor))
-        force = (drive.acceleration - self._gravity, transverse, 0.0)
-        measured = self._sensor.measure(time, force)
+        setpoint, command, age = self._checked_inputs(motor_setpoint, exciter_command, command_age)
+        while status := _kernel.step(
+            setpoint,
+            command,
+            age,
+            self._params,
+            self._state,
+            self._normals,
+            self._packed_model,
+            self._rope,
+        ):
+            self._handle(status)
+        self._index = index = self._index + 1
+        o = self._outputs.tolist()
         sample = RigSample(
-            self._index,
-            time,
-            measured,
-            force,
-            transverse,
-            length,
-            drive.speed,
-            drive.acceleration,
-            drive.jerk,
-            excitation.displacement,
-            excitation.velocity,
-            excitation.acceleration,
-            (length - self._travel_top) / self._sheave_radius,
-            drive.sheave_speed,
-            drive.sheave_torque,
-            drive.motor_speed,
-            drive.state,
-            drive.setpoint_refused,
-            excitation.at_stroke_limit,
+            index,
+            o[0],
+            (o[1], o[2], o[3]),
+            (o[4], o[5], 0.0),
+            o[5],
+            o[6],
+            o[7],
+            o[8],
+            o[9],
+            o[10],
+            o[11],
+            o[12],
+            o[13],
+            o[14],
+            o[15],
+            o[16],
+            DRIVE_STATES[int(o[17])],
+            o[18] != 0.0,
+            o[19] != 0.0,
             motor_setpoint,
-            exciter_command,
+            command,
         )
         self._last_sample = sample
         return sample
+
+    def step_block(
+        self, count: int, *, motor_setpoint: float, exciter_command: float, command_age: float
+    ) -> RigBlock:
+        """Advance the rig by `count` sample periods with the commands held, in compiled code.
+
+        The same samples as `count` calls of step_sample with these arguments (command_age is
+        held as well). A divergence stops the block: the samples before it are returned, the
+        rig is in FAULT and `fault` says why.
+
+        Args:
+            count: samples to advance, >= 0.
+            motor_setpoint: motor speed setpoint (rad/s), positive lowering.
+            exciter_command: commanded exciter displacement (m).
+            command_age: age of the last valid speed command (s), see step_sample.
+
+        Returns:
+            The samples done, as arrays.
+
+        Raises:
+            ParameterError: an invalid count or input; nothing moved.
+            ModelDivergenceError: the rig was already in FAULT.
+        """
+        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 0:
+            raise ParameterError('count', f'count must be an integer >= 0, got {count!r}')
+        count = int(count)
+        setpoint, command, age = self._checked_inputs(motor_setpoint, exciter_command, command_age)
+        out = np.empty((_kernel.OUTPUTS, count))
+        done = 0
+        fault = None
+        while done < count:
+            done, status = _kernel.step_block(
+                count,
+                setpoint,
+                command,
+                age,
+                self._params,
+                self._state,
+                self._normals,
+                self._packed_model,
+                self._rope,
+                out,
+                done,
+            )
+            if status == _kernel.DIVERGED:
+                fault = self._divergence()
+                break
+            if status != _kernel.OK:
+                self._handle(status)
+        first = self._index + 1
+        self._index += done
+        block = _block(out[:, :done], first, done, fault)
+        if done:
+            self._last_sample = block.sample(-1)
+        return block
+
+    def _handle(self, status: int) -> None:
+        """Act on a status of the kernel other than OK: refill the normals or raise."""
+        if status == _kernel.NEED_NORMALS:
+            self._sensor._refill()
+            return
+        raise ModelDivergenceError(self._divergence())
+
+    def _divergence(self) -> str:
+        """Put the rig in FAULT after a divergence (the kernel braked the drive)."""
+        dt = self._dt
+        count = int(self._state[_kernel.S_SUBSTEPS])
+        self._fault = (
+            f'rope model diverged in a step of {dt} s ending at length {self._end_row[0]!r} m '
+            f'({count} sub-steps): non-finite state or runaway energy '
+            f'(t = {(self._index + 1) * dt:.6f} s)'
+        )
+        return self._fault
 
     # -- outputs on demand -------------------------------------------------------------------
 
     def rope_inputs(self) -> RopeInputs:
         """The rope model's inputs at the current time."""
-        return self._inputs
+        length, speed, acceleration, e, e_dot, e_ddot = self._inputs_row.tolist()
+        return RopeInputs(
+            length=length,
+            speed=speed,
+            acceleration=acceleration,
+            jerk=float(self._state[_kernel.S_JERK]),
+            excitation=e,
+            excitation_velocity=e_dot,
+            excitation_acceleration=e_ddot,
+        )
 
     def rope_state(self) -> RopeState:
-        """The rope model's state at the current time."""
-        return self._state
+        """The rope model's state at the current time (a copy)."""
+        return RopeState(self._q, self._q_dot)
 
     def rope_snapshot(self) -> RopeSnapshot:
         """Energy, top tension change, modal coordinates and natural frequencies, now.
@@ -453,13 +662,13 @@ class RigSimulation:
         `RopeModel.natural_frequencies` refuses lengths beyond them, and the limit switches sit
         drive.limit_overtravel beyond.
         """
-        state, inputs, model = self._state, self._inputs, self._model
+        state, inputs, model = self.rope_state(), self.rope_inputs(), self._model
         length = _clamped_length(inputs.length, model)
         if self._frequencies is None or self._frequencies[0] != length:  # an eigenproblem
             self._frequencies = (length, tuple(model.natural_frequencies(length).tolist()))
         return RopeSnapshot(
             self.time,
-            self._sensor_displacement(),
+            self._sensor_displacement(inputs),
             model.top_tension_change(state, inputs),
             model.energy(state, inputs),
             tuple(state.q.tolist()),
@@ -467,15 +676,60 @@ class RigSimulation:
             self._frequencies[1],
         )
 
-    def _sensor_displacement(self) -> float:
+    def _sensor_displacement(self, inputs: RopeInputs) -> float:
         """Transverse displacement at the sensor (m): y = sum phi_i(z) q_i + e (1 - z) (Eq. 26).
 
         `RopeModel.displacement` evaluates the same expansion for any x at ten times the cost.
         """
-        inputs = self._inputs
         zeta = 1.0 - self._sensor_distance / inputs.length
         phi = math.sqrt(2.0) * np.sin(self._mode_numbers * zeta)
-        return float(phi @ self._state.q) + inputs.excitation * (1.0 - zeta)
+        return float(phi @ self._q) + inputs.excitation * (1.0 - zeta)
+
+
+def _triple(values: FloatArray) -> tuple[float, float, float]:
+    x, y, z = values.tolist()
+    return x, y, z
+
+
+def _block(out: FloatArray, first: int, count: int, fault: str | None) -> RigBlock:
+    """The block's arrays from the kernel's rows (OUTPUTS, count), see _kernel.O_*."""
+    k = _kernel
+    row = k.O_TIME
+
+    def field(offset: int) -> FloatArray:
+        return out[offset - row]
+
+    force = np.zeros((count, 3))
+    force[:, 0] = field(k.O_FORCE_X)
+    force[:, 1] = field(k.O_TRANSVERSE)
+    block = RigBlock(
+        count,
+        fault,
+        np.arange(first, first + count, dtype=np.int64),
+        field(k.O_TIME),
+        out[k.O_MEASURED - row : k.O_MEASURED - row + 3].T,
+        force,
+        field(k.O_TRANSVERSE),
+        field(k.O_LENGTH),
+        field(k.O_SPEED),
+        field(k.O_ACCELERATION),
+        field(k.O_JERK),
+        field(k.O_EXCITATION),
+        field(k.O_EXCITATION_VELOCITY),
+        field(k.O_EXCITATION_ACCELERATION),
+        field(k.O_SHEAVE_ANGLE),
+        field(k.O_SHEAVE_SPEED),
+        field(k.O_SHEAVE_TORQUE),
+        field(k.O_MOTOR_SPEED),
+        field(k.O_DRIVE_STATE).astype(np.int8),
+        field(k.O_REFUSED) != 0.0,
+        field(k.O_AT_STROKE_LIMIT) != 0.0,
+        field(k.O_MOTOR_SETPOINT),
+        field(k.O_EXCITER_COMMAND),
+    )
+    for value in block[2:]:
+        value.setflags(write=False)
+    return block
 
 
 def _clamped_length(length: float, model: RopeModel) -> float:
