@@ -15,7 +15,12 @@ from hoist_rig_sim.model import (
     RopeModel,
     simulate,
 )
-from hoist_rig_sim.plant import AccelerometerParameters, DriveState, ExciterParameters
+from hoist_rig_sim.plant import (
+    DRIVE_STATES,
+    AccelerometerParameters,
+    DriveState,
+    ExciterParameters,
+)
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation
 
 FIELDS = (
@@ -337,3 +342,67 @@ def test_rope_snapshot_reports_energy_tension_modes_and_frequencies() -> None:
     assert moved.length > 2.01
     np.testing.assert_allclose(after.natural_frequencies, model.natural_frequencies(moved.length))
     assert after.natural_frequencies[0] < before.natural_frequencies[0]  # a longer rope
+
+
+def test_a_block_gives_the_same_samples_as_step_sample_one_by_one() -> None:
+    """step_block with held commands is step_sample repeated, noise stream included."""
+    config = RigConfig(
+        initial_length=2.0,
+        seed=5,
+        accelerometer=AccelerometerParameters(
+            bias_mean=0.02, dynamic_bias_stddev=0.01, dynamic_bias_correlation_time=0.5
+        ),
+    )
+    one_by_one, blocked = RigSimulation(config), RigSimulation(config)
+    held = {'motor_setpoint': 70.0, 'exciter_command': 3e-4, 'command_age': 0.0}
+    count = 5000  # more than one block of the sensor's pre-drawn normal variates
+    expected = [one_by_one.step_sample(**held) for _ in range(count)]
+    first = blocked.step_block(1234, **held)
+    rest = blocked.step_block(count - 1234, **held)
+    assert (first.done, rest.done, first.fault, rest.fault) == (1234, count - 1234, None, None)
+    samples = [first.sample(k) for k in range(first.done)]
+    samples += [rest.sample(k) for k in range(rest.done)]
+    assert samples == expected
+    np.testing.assert_array_equal(rest.number, np.arange(1235, count + 1))
+    np.testing.assert_array_equal(rest.measured[-1], expected[-1].measured)
+    assert [DRIVE_STATES[code] for code in rest.drive_state[-3:]] == [DriveState.RUNNING] * 3
+    assert blocked.index == count and blocked.last_sample == expected[-1]
+    np.testing.assert_array_equal(blocked.rope_snapshot().q, one_by_one.rope_snapshot().q)
+    assert one_by_one.step_sample(**held) == blocked.step_sample(**held)
+
+
+def test_a_block_stops_at_a_divergence_with_the_samples_before_it() -> None:
+    config = RigConfig(
+        exciter=ExciterParameters(ideal=True, stroke_limit=1.0), accelerometer=NOISE_FREE
+    )
+    rig = RigSimulation(config)
+    run(rig, [40.0] * 20, [1e-4] * 20)
+    q_good = rig.rope_snapshot().q
+    block = rig.step_block(50, motor_setpoint=40.0, exciter_command=0.95, command_age=0.0)
+    assert block.done == 0 and block.fault is not None and 'diverged' in block.fault
+    assert rig.fault == block.fault and rig.index == 20
+    assert rig.rope_snapshot().q == q_good
+    assert rig._drive.output.speed == 0.0  # braked where it stands
+    with pytest.raises(ModelDivergenceError, match='FAULT'):
+        rig.step_block(1, motor_setpoint=0.0, exciter_command=0.0, command_age=0.0)
+    rig.reset()
+    assert rig.step_block(3, motor_setpoint=0.0, exciter_command=0.0, command_age=0.0).done == 3
+
+
+def test_a_block_refuses_bad_arguments_before_anything_moves() -> None:
+    rig = RigSimulation(RigConfig())
+    held = {'motor_setpoint': 10.0, 'exciter_command': 0.0, 'command_age': 0.0}
+    for count in (-1, 2.5, True, '3'):
+        with pytest.raises(ParameterError) as error:
+            rig.step_block(count, **held)  # type: ignore[arg-type]
+        assert error.value.name == 'count'
+    for name, bad in (
+        ('motor_setpoint', math.nan),
+        ('exciter_command', 1.0),
+        ('command_age', -1.0),
+    ):
+        with pytest.raises(ParameterError):
+            rig.step_block(10, **(held | {name: bad}))
+    assert rig.index == 0 and rig.last_sample is None
+    empty = rig.step_block(0, **held)
+    assert empty.done == 0 and empty.measured.shape == (0, 3)
