@@ -55,6 +55,7 @@ def _shift_message(topic: str, msgtype: str, data: bytes, shift_ns: int) -> byte
         return data[:4] + struct.pack('<iI', sec, nanosec) + data[12:]
     if topic in STAMPED_ARRAYS:
         message = TYPESTORE.deserialize_cdr(data, msgtype)
+        message.data = message.data.copy()  # deserialised arrays are views of the buffer
         message.data[0] += shift_ns * 1e-9
         return bytes(TYPESTORE.serialize_cdr(message, msgtype))
     return data

@@ -1,16 +1,192 @@
-"""`compare`: Compares recordings with each other or with the offline model; report and plots."""
+"""`compare`: a recorded run against the offline model, or against another run; report + plots.
 
+    compare BAG (--against-model | --against BAG2) [--params-file FILE] [-p NAME:=VALUE ...]
+        [--report DIR] [--json FILE] [--tolerance X] [--allow-truncated] [--sensor-noise]
+
+The compared signal is the transverse accelerometer signal, linear_acceleration.y of
+/hoist/sensor/imu. `--against-model` re-runs the model on the bag's own inputs
+(`analysis.replay`: the simulator's applied inputs, else the drive feedback and the exciter
+command) and passes its specific force through the accelerometer model, noise-free unless
+`--sensor-noise`; `--against BAG2` aligns BAG2 in time to BAG by the start of the motion (the
+first time the sheave's rope speed exceeds 0.01 m/s) and compares sample for sample.
+Figures: `analysis.comparison`. Exit 0 within --tolerance (or without one), 1 when
+normalised_rms_error > X, 2 for usage errors and unreadable input (one line naming it).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import json
+import math
+import os
+from pathlib import Path
 import sys
+import time
 
-from hoist_rig_sim._pending import run_pending
+from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+
+EXIT_WITHIN, EXIT_OUTSIDE, EXIT_USAGE = 0, 1, 2
+_OPTION_NAMES = ('initial_length', 'initial_amplitude', 'seed', 'ideal_exciter.derivative_cutoff')
+_PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
 
 
-def main() -> int:
-    """Entry point of `ros2 run hoist_rig_sim compare`."""
-    return run_pending(
-        'compare',
-        'Compares recordings with each other or with the offline model; report and plots.',
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of CONTRACT.md, plus --sensor-noise."""
+    parser = argparse.ArgumentParser(
+        prog='compare',
+        description='Compare the transverse accelerometer signal of a recorded run with the '
+        'offline model re-run on its inputs (--against-model) or with a second run aligned by '
+        'the start of the motion (--against BAG2). Exit 0 within --tolerance, 1 outside, 2 for '
+        'usage errors and unreadable input.',
+        epilog='Example: compare bags/forced_down --against-model -p initial_amplitude:=0.0 '
+        '--report out/forced_down --json out/forced_down.json --tolerance 0.05',
     )
+    parser.add_argument('bag', type=Path, metavar='BAG', help='bag folder or MCAP file')
+    against = parser.add_mutually_exclusive_group(required=True)
+    against.add_argument(
+        '--against-model', action='store_true', help='compare with the model on the inputs of BAG'
+    )
+    against.add_argument('--against', type=Path, metavar='BAG2', help='compare with another run')
+    parser.add_argument(
+        '--params-file',
+        metavar='FILE',
+        action='append',
+        default=[],
+        help='ROS 2 parameter YAML with rig parameters (shared names, drive.*, exciter.*, '
+        'accelerometer.*, initial_length, initial_amplitude, seed), repeatable; names of '
+        'other node parameters in it are ignored',
+    )
+    parser.add_argument(
+        '-p',
+        '--param',
+        metavar='NAME:=VALUE',
+        action='append',
+        default=[],
+        help='one rig parameter, e.g. -p initial_amplitude:=0.002 (repeatable)',
+    )
+    parser.add_argument('--report', type=Path, metavar='DIR', help='write report.md + PNG plots')
+    parser.add_argument('--json', type=Path, metavar='FILE', help='write the figures as JSON')
+    parser.add_argument(
+        '--tolerance',
+        type=float,
+        metavar='X',
+        help='exit 1 when normalised_rms_error exceeds X (>= 0)',
+    )
+    parser.add_argument(
+        '--allow-truncated',
+        action='store_true',
+        help='compare the readable part (complete chunks) of a cut bag instead of refusing it',
+    )
+    parser.add_argument(
+        '--sensor-noise',
+        action='store_true',
+        help="give the model's accelerometer the noise of accelerometer seed `seed`: replays "
+        "a simulator run's own noise sample for sample",
+    )
+    return parser
+
+
+def rig_config(params_files: Sequence[str], assignments: Sequence[str]) -> object:
+    """RigConfig from parameter files (rig names only) and -p assignments (every name checked).
+
+    Raises:
+        ParameterError: a file cannot be read, or a name or value is invalid (named).
+    """
+    from hoist_rig_sim.model.parameters import PARAMETER_NAMES, load_parameter_file
+    from hoist_rig_sim.rig.simulation import RigConfig
+    from hoist_rig_sim.tools._arguments import parse_assignment
+
+    def is_rig_name(name: str) -> bool:
+        return (
+            name in PARAMETER_NAMES
+            or name in _OPTION_NAMES
+            or name.split('.', 1)[0] in _PLANT_GROUPS
+        )
+
+    values: dict[str, object] = {}
+    for path in params_files:
+        values.update(
+            (name, value) for name, value in load_parameter_file(path).items() if is_rig_name(name)
+        )
+    values.update(parse_assignment(text) for text in assignments)
+    return RigConfig.from_flat(values)
+
+
+def check_writable(path: Path, *, folder: bool) -> None:
+    """Refuse an output that cannot be written, before any work is done.
+
+    Raises:
+        ParameterError: the path is of the wrong kind or its nearest existing folder is not
+            writable.
+    """
+    option = '--report' if folder else '--json'
+    if path.exists():
+        if folder and not path.is_dir():
+            raise ParameterError(option, f'{option} {path}: exists and is not a folder')
+        if not folder and path.is_dir():
+            raise ParameterError(option, f'{option} {path}: is a folder, expected a file')
+        target = path if folder else path.parent
+    else:
+        target = path.parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+        if not target.is_dir():
+            raise ParameterError(option, f'{option} {path}: {target} is not a folder')
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise ParameterError(option, f'{option} {path}: {target} is not writable')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `ros2 run hoist_rig_sim compare`."""
+    parser = build_parser()
+    options = parser.parse_args(argv)
+    if options.tolerance is not None and not (
+        math.isfinite(options.tolerance) and options.tolerance >= 0.0
+    ):
+        parser.error(f'--tolerance must be a finite number >= 0, got {options.tolerance!r}')
+    try:
+        if options.report is not None:
+            check_writable(options.report, folder=True)
+        if options.json is not None:
+            check_writable(options.json, folder=False)
+        config = rig_config(options.params_file, options.param)
+        started = time.perf_counter()
+        from hoist_rig_sim.tools import _compare_run
+
+        outcome = _compare_run.run(options, config)
+    except HoistRigSimError as error:
+        print(f'compare: ERROR: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    figures = outcome.figures
+    figures['tolerance'] = options.tolerance
+    within = options.tolerance is None or figures['normalised_rms_error'] <= options.tolerance
+    figures['within_tolerance'] = within
+    figures['run_time_s'] = time.perf_counter() - started
+    try:
+        from hoist_rig_sim.tools._files import write_atomically
+
+        if options.json is not None:
+            text = json.dumps(figures, indent=2, allow_nan=True) + '\n'
+            write_atomically(options.json, lambda path: path.write_text(text, encoding='utf-8'))
+        if options.report is not None:
+            from hoist_rig_sim.tools._compare_report import write_report
+
+            write_report(options.report, outcome)
+    except OSError as error:
+        print(f'compare: ERROR: cannot write the output: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    verdict = (
+        ''
+        if options.tolerance is None
+        else f' ({"within" if within else "OUTSIDE"} tolerance {options.tolerance:g})'
+    )
+    print(
+        f'compare: {figures["samples"]} samples, {figures["duration_s"]:.3f} s: rms_error '
+        f'{figures["rms_error"]:.6g} m/s^2, normalised_rms_error '
+        f'{figures["normalised_rms_error"]:.6g}{verdict}'
+    )
+    return EXIT_WITHIN if within else EXIT_OUTSIDE
 
 
 if __name__ == '__main__':
