@@ -15,6 +15,7 @@ EXECUTABLES = {
     'demo': 'hoist_rig_sim.tools.demo:main',
     'offline': 'hoist_rig_sim.tools.offline:main',
     'compare': 'hoist_rig_sim.tools.compare:main',
+    'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }

@@ -8,6 +8,7 @@ EXECUTABLES = (
     'demo',
     'offline',
     'compare',
+    'repair_bag',
 )
 
 # Installed beside the contract's executables.

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-import errno
 import io
 import json
 import os
@@ -16,57 +15,20 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from recording_support import (
+    PERIOD_NS,
+    START_NS,
+    STORE,
+    FullDisk,
+    imu_bytes,
+    scanned_messages,
+    write_run,
+)
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
 import yaml
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.recording import BagWriter, OfferedQos, RecordingError
-from hoist_rig_sim.recording.mcap_file import Op, scan_records
-
-STORE = get_typestore(Stores.ROS2_JAZZY)
-Float64 = STORE.types['std_msgs/msg/Float64']
-Imu = STORE.types['sensor_msgs/msg/Imu']
-Header = STORE.types['std_msgs/msg/Header']
-Time = STORE.types['builtin_interfaces/msg/Time']
-Quaternion = STORE.types['geometry_msgs/msg/Quaternion']
-Vector3 = STORE.types['geometry_msgs/msg/Vector3']
-START_NS = 1_700_000_000_000_000_000
-PERIOD_NS = 1_000_000  # 1 kHz
-RELIABLE = OfferedQos(reliability='reliable')
-BEST_EFFORT = OfferedQos(reliability='best_effort')
-
-
-def imu_bytes(k: int) -> bytes:
-    import numpy as np
-
-    stamp = START_NS + k * PERIOD_NS
-    message = Imu(
-        Header(Time(stamp // 1_000_000_000, stamp % 1_000_000_000), 'sensor'),
-        Quaternion(0.0, 0.0, 0.0, 1.0),
-        np.array([-1.0] + [0.0] * 8),
-        Vector3(0.0, 0.0, 0.0),
-        np.array([-1.0] + [0.0] * 8),
-        Vector3(9.81, 0.001 * k, 0.0),
-        np.zeros(9),
-    )
-    return bytes(STORE.serialize_cdr(message, 'sensor_msgs/msg/Imu'))
-
-
-def float_bytes(value: float) -> bytes:
-    return bytes(STORE.serialize_cdr(Float64(data=value), 'std_msgs/msg/Float64'))
-
-
-def write_run(path: Path, count: int, **options: Any) -> BagWriter:
-    """A 1 kHz IMU and a 100 Hz command: `count` IMU samples."""
-    bag = BagWriter(path, **options)
-    bag.add_topic(topics.IMU, 'sensor_msgs/msg/Imu', offered_qos=RELIABLE)
-    bag.add_topic(topics.EXCITER_COMMAND, 'std_msgs/msg/Float64', offered_qos=[BEST_EFFORT])
-    for k in range(count):
-        bag.write(topics.IMU, START_NS + k * PERIOD_NS, imu_bytes(k))
-        if k % 10 == 0:
-            bag.write(topics.EXCITER_COMMAND, START_NS + k * PERIOD_NS, float_bytes(k * 1e-6))
-    return bag
+from hoist_rig_sim.recording import BagWriter, RecordingError
 
 
 def installed_type_hash(msgtype: str) -> str:
@@ -332,34 +294,6 @@ def test_metadata_yaml_exists_from_the_open_on(tmp_path: Path) -> None:
         bag.close()
 
 
-def scanned_messages(path: Path) -> int:
-    """Messages in the complete chunks on disk now (a reader of a cut file would find these)."""
-    with path.open('rb') as stream:
-        return sum(
-            sum(1 for _ in _chunk_messages(r.body))
-            for r in scan_records(stream, path.stat().st_size)
-            if r.op == Op.CHUNK
-        )
-
-
-def _chunk_messages(body: bytes) -> Iterator[int]:
-    import struct
-
-    import zstandard
-
-    (compression_length,) = struct.unpack_from('<I', body, 28)
-    compression = body[32 : 32 + compression_length].decode()
-    data = body[32 + compression_length + 8 :]
-    assert compression == 'zstd'
-    records = zstandard.ZstdDecompressor().decompress(data)
-    offset = 0
-    while offset < len(records):
-        op, length = struct.unpack_from('<BQ', records, offset)
-        if op == Op.MESSAGE:
-            yield offset
-        offset += 9 + length
-
-
 def test_open_chunks_reach_the_disk_within_the_flush_interval(tmp_path: Path) -> None:
     bag = write_run(tmp_path / 'flushing', 500, flush_interval_s=0.05)
     try:
@@ -371,32 +305,6 @@ def test_open_chunks_reach_the_disk_within_the_flush_interval(tmp_path: Path) ->
         assert scanned_messages(tmp_path / 'flushing' / 'flushing_0.mcap') == 550
     finally:
         bag.close()
-
-
-class FullDisk(io.RawIOBase):
-    """A file that takes `capacity` bytes, then fails as a full disk does (ENOSPC)."""
-
-    def __init__(self, path: Path, capacity: int) -> None:
-        self._file = path.open('xb')
-        self.capacity = capacity
-
-    def writable(self) -> bool:
-        return True
-
-    def write(self, data: Any) -> int:
-        room = self.capacity - self._file.tell()
-        if room <= 0:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        written = self._file.write(bytes(data[:room]))
-        self._file.flush()
-        return written
-
-    def fileno(self) -> int:
-        return self._file.fileno()
-
-    def close(self) -> None:
-        self._file.close()
-        super().close()
 
 
 def test_a_full_disk_is_reported_as_such_and_stops_the_writing(tmp_path: Path) -> None:

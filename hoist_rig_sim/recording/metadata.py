@@ -24,6 +24,8 @@ import json
 import re
 from typing import Any, Literal
 
+import yaml
+
 __all__ = [
     'METADATA_VERSIONS',
     'FileEntry',
@@ -32,6 +34,7 @@ __all__ = [
     'bag_metadata',
     'dump_metadata',
     'offered_qos_list',
+    'parse_qos_profiles',
     'qos_profiles_node',
     'serialize_qos_profiles',
 ]
@@ -126,6 +129,41 @@ class OfferedQos:
             avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
         )
 
+    @classmethod
+    def from_node(cls, node: Mapping[str, Any]) -> OfferedQos:
+        """Read one profile as either metadata format writes it (names, or v8 integers).
+
+        Raises:
+            ValueError: a policy or duration is missing or not one rmw knows.
+        """
+
+        def policy(name: str, table: Mapping[str, int]) -> str:
+            value = node[name]
+            if isinstance(value, int) and not isinstance(value, bool):
+                for text, number in table.items():
+                    if number == value:
+                        return text
+                raise ValueError(f'QoS {name} {value} is none of {list(table.values())}')
+            return str(value).lower()
+
+        def duration(name: str) -> int:
+            return int(node[name]['sec']) * 1_000_000_000 + int(node[name]['nsec'])
+
+        try:
+            return cls(
+                history=policy('history', HISTORY),
+                depth=int(node['depth']),
+                reliability=policy('reliability', RELIABILITY),
+                durability=policy('durability', DURABILITY),
+                deadline_ns=duration('deadline'),
+                lifespan_ns=duration('lifespan'),
+                liveliness=policy('liveliness', LIVELINESS),
+                liveliness_lease_duration_ns=duration('liveliness_lease_duration'),
+                avoid_ros_namespace_conventions=bool(node['avoid_ros_namespace_conventions']),
+            )
+        except (KeyError, TypeError) as err:
+            raise ValueError(f'QoS profile {dict(node)!r} lacks {err}') from err
+
     def node(self, version: int) -> dict[str, Any]:
         """The YAML mapping of qos.cpp's `convert<rclcpp::QoS>::encode` for `version`."""
 
@@ -157,6 +195,18 @@ def offered_qos_list(offered: object) -> list[OfferedQos]:
     if isinstance(offered, Iterable) and not isinstance(offered, (str, bytes)):
         return [OfferedQos.from_profile(item) for item in offered]
     raise TypeError(f'offered QoS {offered!r} is no QoS profile nor a sequence of them')
+
+
+def parse_qos_profiles(text: str) -> list[OfferedQos]:
+    """The profiles of an `offered_qos_profiles` YAML text (channel metadata, v8 metadata).
+
+    Raises:
+        ValueError: the text is no YAML sequence of QoS profiles.
+    """
+    loaded = yaml.safe_load(text) if text.strip() else []
+    if not isinstance(loaded, list):
+        raise ValueError(f'offered_qos_profiles is no sequence: {text[:80]!r}')
+    return [OfferedQos.from_node(item) for item in loaded]
 
 
 def qos_profiles_node(profiles: Sequence[OfferedQos], version: int) -> list[dict[str, Any]]:
