@@ -58,6 +58,70 @@ def test_every_topic_constant_is_documented(name: str) -> None:
     assert not missing, f'msg_docs/{module.NODE_NAME}.md lacks topics {missing}'
 
 
+def parameter_rows(text: str) -> dict[str, dict[str, str]]:
+    """Rows of the parameter tables that have a range column: name -> {column: cell}."""
+    rows: dict[str, dict[str, str]] = {}
+    header: list[str] = []
+    for line in text.splitlines():
+        if not line.startswith('|'):
+            header = []
+            continue
+        cells = [cell.strip() for cell in line.strip().strip('|').split('|')]
+        if cells[0] == 'name':
+            header = cells
+        elif header and 'range' in header and cells[0].startswith('`'):
+            rows[cells[0].strip('`')] = dict(zip(header, cells, strict=False))
+    return rows
+
+
+def number(text: str) -> float:
+    """A number as the docs write it: 1e-4, 100, 2^31 - 1."""
+    assert re.fullmatch(r'[-+0-9.e^ ]+', text), text
+    return float(eval(text.replace('^', '**')))  # digits and operators only
+
+
+def documented_range(cell: str) -> tuple[float | None, float | None, tuple[str, ...]]:
+    """(minimum, maximum, choices) as a range cell writes them: [a, b], >= a, `x`, `y`, -."""
+    cell = cell.replace('`', '')
+    if match := re.fullmatch(r'\[([^,]+), ([^\]]+)\]', cell):
+        return number(match[1]), number(match[2]), ()
+    if match := re.fullmatch(r'>= (.+)', cell):
+        return number(match[1]), None, ()
+    if cell in ('-', ''):
+        return None, None, ()
+    return None, None, tuple(part.strip() for part in cell.split(','))
+
+
+def declared_specs() -> list[tuple[str, object]]:
+    """(doc file, spec) of every parameter every node declares."""
+    pairs = []
+    for name in NODE_MODULES:
+        module = node_module(name)
+        for spec in getattr(module, 'PARAMETERS', ()):
+            pairs.append((f'{module.NODE_NAME}.md', spec))
+    return pairs
+
+
+@pytest.mark.parametrize(('doc', 'spec'), declared_specs(), ids=lambda x: getattr(x, 'name', x))
+def test_documented_type_range_and_unit_are_the_schemas(doc, spec) -> None:
+    rows = parameter_rows((MSG_DOCS / doc).read_text())
+    rows |= {
+        name: row
+        for name, row in parameter_rows((MSG_DOCS / 'shared_parameters.md').read_text()).items()
+        if name not in rows
+    }
+    if spec.name not in rows:
+        pytest.skip(f'{spec.name} is documented in a table without a range column')
+    row = rows[spec.name]
+    assert row['type'] == spec.type_name
+    minimum, maximum, choices = documented_range(row['range'])
+    assert choices == spec.choices
+    assert minimum == (None if spec.minimum is None else pytest.approx(spec.minimum))
+    assert maximum == (None if spec.maximum is None else pytest.approx(spec.maximum))
+    if spec.unit:
+        assert row['unit'] == (spec.unit if spec.unit != '1' else '-') or row['unit'] == spec.unit
+
+
 def test_shared_parameter_defaults_in_the_docs_are_the_code_defaults() -> None:
     rows = re.findall(
         r'^\| `([^`]+)` \| \w+ \| `?([^|`]+?)`? \|',

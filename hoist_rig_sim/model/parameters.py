@@ -18,11 +18,20 @@ import math
 from pathlib import Path
 from typing import Literal, cast, get_args
 
-from hoist_rig_sim.model.checks import require_positive, require_real, set_field
+from hoist_rig_sim.model.checks import require_real
 from hoist_rig_sim.model.errors import ParameterError, ParameterFileError
+from hoist_rig_sim.model.schema import (
+    ParameterSchema,
+    check_fields,
+    field_schemas,
+    format_number,
+    schema_field,
+)
 
 __all__ = [
     'PARAMETER_NAMES',
+    'PARAMETER_SCHEMAS',
+    'RIG_SCHEMAS',
     'CarParameters',
     'ModelOptions',
     'Nonlinearity',
@@ -37,6 +46,12 @@ Nonlinearity = Literal['paper', 'kirchhoff', 'none']
 NONLINEARITIES: tuple[str, ...] = get_args(Nonlinearity)
 
 
+MODES_LIMIT_NOTE = (
+    'a step costs O(n^2) and 128 modes already run far below real time in the simulator: '
+    'more modes are refused to protect the machine'
+)
+
+
 @dataclass(frozen=True, kw_only=True)
 class RopeParameters:
     """The hoisting rope.
@@ -47,14 +62,20 @@ class RopeParameters:
         diameter: rope diameter d (m).
     """
 
-    linear_density: float = 0.042
-    youngs_modulus: float = 1.0e12
-    diameter: float = 3.2e-3
+    linear_density: float = schema_field(
+        0.042, 'kg/m', 'rope mass per unit length rho', 1e-4, 100.0
+    )
+    youngs_modulus: float = schema_field(
+        1.0e12,
+        'Pa',
+        "rope Young's modulus E (paper prints 1e12; steel rope is nearer 1e11)",
+        1e6,
+        1e13,
+    )
+    diameter: float = schema_field(3.2e-3, 'm', 'rope diameter d', 1e-4, 0.1)
 
     def __post_init__(self) -> None:
-        for attribute in ('linear_density', 'youngs_modulus', 'diameter'):
-            value = require_positive(f'rope.{attribute}', getattr(self, attribute))
-            set_field(self, attribute, value)
+        check_fields(self, 'rope')
 
     @property
     def area(self) -> float:
@@ -75,10 +96,10 @@ class CarParameters:
         mass: car mass m (kg).
     """
 
-    mass: float = 15.0
+    mass: float = schema_field(15.0, 'kg', 'car (hoisted) mass m', 1e-3, 1e4)
 
     def __post_init__(self) -> None:
-        set_field(self, 'mass', require_positive('car.mass', self.mass))
+        check_fields(self, 'car')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,21 +114,27 @@ class TravelParameters:
         max_jerk: jerk limit of S-curve profiles (m/s^3); not in the paper.
     """
 
-    min_length: float = 0.8
-    max_length: float = 4.8
-    max_speed: float = 0.55
-    max_acceleration: float = 0.4
-    max_jerk: float = 2.0
+    min_length: float = schema_field(
+        0.8, 'm', 'rope length with the car at the top (upper limit switch)', 0.05, 100.0
+    )
+    max_length: float = schema_field(
+        4.8, 'm', 'rope length with the car at the bottom (lower limit switch)', 0.05, 100.0
+    )
+    max_speed: float = schema_field(0.55, 'm/s', 'rope speed limit of motion plans', 1e-3, 20.0)
+    max_acceleration: float = schema_field(
+        0.4, 'm/s^2', 'acceleration limit of motion plans', 1e-3, 50.0
+    )
+    max_jerk: float = schema_field(
+        2.0, 'm/s^3', 'jerk limit of S-curve motion plans', 1e-3, 1000.0
+    )
 
     def __post_init__(self) -> None:
-        for attribute in ('min_length', 'max_length', 'max_speed', 'max_acceleration', 'max_jerk'):
-            value = require_positive(f'travel.{attribute}', getattr(self, attribute))
-            set_field(self, attribute, value)
+        check_fields(self, 'travel')
         if self.max_length <= self.min_length:
             raise ParameterError(
                 'travel.max_length',
-                f'travel.max_length must be > travel.min_length ({self.min_length!r}), '
-                f'got {self.max_length!r}',
+                'travel.max_length must be > travel.min_length '
+                f'({format_number(self.min_length)} m), got {format_number(self.max_length)}',
             )
 
     def check_length(self, length: float, *, name: str = 'length') -> float:
@@ -117,7 +144,8 @@ class TravelParameters:
             raise ParameterError(
                 name,
                 f'{name} must lie within the travel limits '
-                f'[{self.min_length!r}, {self.max_length!r}] m, got {value!r}',
+                f'[{format_number(self.min_length)}, {format_number(self.max_length)}] m, '
+                f'got {format_number(value)}',
             )
         return value
 
@@ -132,22 +160,22 @@ class ModelOptions:
             tension averaged along the rope) or 'none' (linear).
     """
 
-    modes: int = 4
-    nonlinearity: Nonlinearity = 'paper'
+    modes: int = schema_field(
+        4, '', 'number n of Galerkin sine modes', 1, 128, limit_note=MODES_LIMIT_NOTE
+    )
+    nonlinearity: Nonlinearity = schema_field(  # noqa: RUF009 (a field, like field())
+        'paper',
+        '',
+        'cubic rope term: paper | kirchhoff | none',
+        choices=NONLINEARITIES,
+    )
 
     def __post_init__(self) -> None:
-        if isinstance(self.modes, bool) or not isinstance(self.modes, int):
+        if isinstance(self.modes, float):  # an integer is required here, not a whole float
             raise ParameterError(
-                'model.modes', f'model.modes must be an integer, got {self.modes!r}'
+                'model.modes', f'model.modes must be an integer, got {float(self.modes)}'
             )
-        if self.modes < 1:
-            raise ParameterError('model.modes', f'model.modes must be >= 1, got {self.modes!r}')
-        if self.nonlinearity not in NONLINEARITIES:
-            raise ParameterError(
-                'model.nonlinearity',
-                f'model.nonlinearity must be one of {", ".join(NONLINEARITIES)}, '
-                f'got {self.nonlinearity!r}',
-            )
+        check_fields(self, 'model')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -158,16 +186,12 @@ class SensorPlacement:
         distance_above_car: distance from the car up to the sensor, along the rope (m).
     """
 
-    distance_above_car: float = 0.5
+    distance_above_car: float = schema_field(
+        0.5, 'm', 'accelerometer position above the car, along the rope', 0.0, 10.0
+    )
 
     def __post_init__(self) -> None:
-        value = require_real('sensor.distance_above_car', self.distance_above_car)
-        if value < 0.0:
-            raise ParameterError(
-                'sensor.distance_above_car',
-                f'sensor.distance_above_car must be >= 0, got {value!r}',
-            )
-        set_field(self, 'distance_above_car', value)
+        check_fields(self, 'sensor')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,19 +209,19 @@ class RigParameters:
 
     rope: RopeParameters = field(default_factory=RopeParameters)
     car: CarParameters = field(default_factory=CarParameters)
-    gravity: float = 9.81
+    gravity: float = schema_field(9.81, 'm/s^2', 'gravitational acceleration g', 0.1, 30.0)
     model: ModelOptions = field(default_factory=ModelOptions)
     sensor: SensorPlacement = field(default_factory=SensorPlacement)
     travel: TravelParameters = field(default_factory=TravelParameters)
 
     def __post_init__(self) -> None:
-        set_field(self, 'gravity', require_positive('gravity', self.gravity))
+        check_fields(self, '')
         if self.sensor.distance_above_car >= self.travel.min_length:
             raise ParameterError(
                 'sensor.distance_above_car',
                 'sensor.distance_above_car must be < travel.min_length '
-                f'({self.travel.min_length!r} m) so that the sensor is on the rope, '
-                f'got {self.sensor.distance_above_car!r}',
+                f'({format_number(self.travel.min_length)} m) so that the sensor is on the '
+                f'rope, got {format_number(self.sensor.distance_above_car)}',
             )
 
     @classmethod
@@ -217,12 +241,12 @@ class RigParameters:
         """Return a copy with the dotted names of mapping replaced (see from_flat)."""
         flat: dict[str, object] = dict(self.to_flat())
         for name, value in mapping.items():
-            if name not in _PARAMETER_KINDS:
+            if name not in PARAMETER_SCHEMAS:
                 raise ParameterError(
                     str(name),
                     f'unknown parameter {name!r}; known: {", ".join(PARAMETER_NAMES)}',
                 )
-            flat[name] = _coerce(name, value)
+            flat[name] = PARAMETER_SCHEMAS[name].check(value)
         return _from_complete_flat(flat)
 
     def to_flat(self) -> dict[str, float | int | str]:
@@ -234,42 +258,29 @@ class RigParameters:
         return {name: flat[name] for name in PARAMETER_NAMES}
 
 
-_PARAMETER_KINDS: dict[str, type] = {
-    'rope.linear_density': float,
-    'rope.youngs_modulus': float,
-    'rope.diameter': float,
-    'car.mass': float,
-    'gravity': float,
-    'model.modes': int,
-    'model.nonlinearity': str,
-    'sensor.distance_above_car': float,
-    'travel.min_length': float,
-    'travel.max_length': float,
-    'travel.max_speed': float,
-    'travel.max_acceleration': float,
-    'travel.max_jerk': float,
-}
-PARAMETER_NAMES: tuple[str, ...] = tuple(_PARAMETER_KINDS)
+def _rig_schemas() -> tuple[ParameterSchema, ...]:
+    schemas = field_schemas(RigParameters, '')
+    for group, cls in (
+        ('rope', RopeParameters),
+        ('car', CarParameters),
+        ('model', ModelOptions),
+        ('sensor', SensorPlacement),
+        ('travel', TravelParameters),
+    ):
+        schemas += field_schemas(cls, group)
+    order = [
+        'rope.linear_density', 'rope.youngs_modulus', 'rope.diameter', 'car.mass', 'gravity',
+        'model.modes', 'model.nonlinearity', 'sensor.distance_above_car', 'travel.min_length',
+        'travel.max_length', 'travel.max_speed', 'travel.max_acceleration', 'travel.max_jerk',
+    ]  # fmt: skip
+    by_name = {schema.name: schema for schema in schemas}
+    return tuple(by_name[name] for name in order)
 
 
-def _coerce(name: str, value: object) -> object:
-    """Convert a flat value to the parameter's type; validation of ranges comes later."""
-    kind = _PARAMETER_KINDS[name]
-    if kind is str:
-        if not isinstance(value, str):
-            raise ParameterError(name, f'{name} must be a string, got {value!r}')
-        return value
-    if isinstance(value, str):
-        try:
-            value = float(value.strip())
-        except ValueError:
-            raise ParameterError(name, f'{name} must be a number, got {value!r}') from None
-    number = require_real(name, value)
-    if kind is int:
-        if not number.is_integer():
-            raise ParameterError(name, f'{name} must be an integer, got {value!r}')
-        return int(number)
-    return number
+#: The schema of every shared rig parameter, in the order of CONTRACT.md.
+RIG_SCHEMAS: tuple[ParameterSchema, ...] = _rig_schemas()
+PARAMETER_SCHEMAS: dict[str, ParameterSchema] = {schema.name: schema for schema in RIG_SCHEMAS}
+PARAMETER_NAMES: tuple[str, ...] = tuple(PARAMETER_SCHEMAS)
 
 
 def _from_complete_flat(flat: Mapping[str, object]) -> RigParameters:

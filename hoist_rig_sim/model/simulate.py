@@ -28,8 +28,10 @@ from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import Integrator, RopeModel
+from hoist_rig_sim.model.limits import check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
+from hoist_rig_sim.model.schema import format_number
 
 __all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate', 'simulate_inputs']
 
@@ -125,7 +127,7 @@ def simulate(
         raise ParameterError('method', f"method must be 'fixed' or 'reference', got {method!r}")
     if max_step is not None:
         max_step = require_positive('max_step', max_step)
-    count = round(duration * rate) + 1
+    count = check_run_size(duration=duration, rate=rate, modes=params.model.modes)
     t = np.arange(count) / rate
     rows = _input_rows(profile, excitation, t)
     _check_travel(params, rows[:, 0])
@@ -136,8 +138,8 @@ def simulate(
     if _kernels.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
         raise ParameterError(
             'initial_amplitude',
-            f'initial_amplitude {amplitude!r} m gives a mean-square slope above 1 at '
-            f'{rows[0, 0]!r} m, outside the small-slope string model',
+            f'initial_amplitude {format_number(amplitude)} m gives a mean-square slope above 1 '
+            f'at {format_number(rows[0, 0])} m, outside the small-slope string model',
         )
     if method == 'fixed':
         split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9))

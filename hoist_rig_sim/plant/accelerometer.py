@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model.schema import check_fields, schema_metadata
 from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
@@ -66,8 +67,10 @@ _CHUNK = 4096  # rows of normal variates drawn at once: 3 white + 3 bias-drive p
 FloatArray = NDArray[np.float64]
 
 
-def _meta(unit: str, description: str) -> dict[str, str]:
-    return {'unit': unit, 'description': description}
+def _meta(
+    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
+) -> dict[str, object]:
+    return schema_metadata(unit, description, minimum, maximum)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,32 +96,37 @@ class AccelerometerParameters:
         precision: gz ``precision``: quantisation step, one LSB (m/s^2); 0 disables it.
     """
 
-    rate: float = field(default=1000.0, metadata=_meta('Hz', 'output sample rate'))
+    rate: float = field(default=1000.0, metadata=_meta('Hz', 'output sample rate', 1.0, 1e5))
     anti_alias_cutoff: float = field(
-        default=250.0, metadata=_meta('Hz', 'anti-alias low-pass cutoff, 0 disables')
+        default=250.0, metadata=_meta('Hz', 'anti-alias low-pass cutoff, 0 disables', 0.0, 5e4)
     )
     noise_density: float = field(
         default=25e-6 * STANDARD_GRAVITY,
-        metadata=_meta('m/s^2/sqrt(Hz)', 'white noise density, stddev = density sqrt(rate)'),
+        metadata=_meta(
+            'm/s^2/sqrt(Hz)', 'white noise density, stddev = density sqrt(rate)', 0.0, 10.0
+        ),
     )
-    noise_mean: float = field(default=0.0, metadata=_meta('m/s^2', 'gz mean of the noise'))
-    bias_mean: float = field(default=0.0, metadata=_meta('m/s^2', 'gz bias_mean'))
-    bias_stddev: float = field(default=0.0, metadata=_meta('m/s^2', 'gz bias_stddev'))
+    noise_mean: float = field(
+        default=0.0, metadata=_meta('m/s^2', 'gz mean of the noise', -1e3, 1e3)
+    )
+    bias_mean: float = field(default=0.0, metadata=_meta('m/s^2', 'gz bias_mean', -1e3, 1e3))
+    bias_stddev: float = field(default=0.0, metadata=_meta('m/s^2', 'gz bias_stddev', 0.0, 1e3))
     dynamic_bias_stddev: float = field(
-        default=0.0, metadata=_meta('m/s^2/sqrt(s)', 'gz dynamic_bias_stddev')
+        default=0.0, metadata=_meta('m/s^2/sqrt(s)', 'gz dynamic_bias_stddev', 0.0, 1e3)
     )
     dynamic_bias_correlation_time: float = field(
-        default=0.0, metadata=_meta('s', 'gz dynamic_bias_correlation_time')
+        default=0.0, metadata=_meta('s', 'gz dynamic_bias_correlation_time', 0.0, 1e6)
     )
     measurement_range: float = field(
-        default=_ADXL355_RANGE, metadata=_meta('m/s^2', 'full scale, saturation at +/-')
+        default=_ADXL355_RANGE, metadata=_meta('m/s^2', 'full scale, saturation at +/-', 1e-3, 1e5)
     )
     precision: float = field(
         default=2.0 * _ADXL355_RANGE / 2**_ADXL355_BITS,
-        metadata=_meta('m/s^2', 'quantisation step (LSB), 0 disables'),
+        metadata=_meta('m/s^2', 'quantisation step (LSB), 0 disables', 0.0, 1e3),
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, 'accelerometer')  # ranges of the schema, shared with the nodes
         _checks.set_field(self, 'rate', _checks.positive('accelerometer.rate', self.rate))
         for name in (
             'anti_alias_cutoff',

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model.schema import check_fields, schema_metadata
 from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
@@ -49,8 +50,10 @@ FloatArray = NDArray[np.float64]
 STANDSTILL_SPEED = _kernels.STANDSTILL_SPEED
 
 
-def _meta(unit: str, description: str) -> dict[str, str]:
-    return {'unit': unit, 'description': description}
+def _meta(
+    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
+) -> dict[str, object]:
+    return schema_metadata(unit, description, minimum, maximum)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -79,31 +82,38 @@ class DriveParameters:
             a motion that ends exactly at a travel limit does not trip them.
     """
 
-    gear_ratio: float = field(default=10.0, metadata=_meta('1', 'motor turns per sheave turn'))
-    sheave_radius: float = field(default=0.05, metadata=_meta('m', 'traction sheave radius'))
+    gear_ratio: float = field(
+        default=10.0, metadata=_meta('1', 'motor turns per sheave turn', 0.01, 1000.0)
+    )
+    sheave_radius: float = field(
+        default=0.05, metadata=_meta('m', 'traction sheave radius', 1e-3, 10.0)
+    )
     max_motor_speed: float = field(
-        default=150.0, metadata=_meta('rad/s', 'largest accepted motor speed setpoint')
+        default=150.0, metadata=_meta('rad/s', 'largest accepted motor speed setpoint', 1e-3, 1e4)
     )
     acceleration_limit: float = field(
-        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| grows')
+        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| grows', 1e-3, 1e6)
     )
     deceleration_limit: float = field(
-        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| shrinks')
+        default=100.0, metadata=_meta('rad/s^2', 'ramp limit while |speed| shrinks', 1e-3, 1e6)
     )
     jerk_limit: float = field(
-        default=1000.0, metadata=_meta('rad/s^3', 'S-curve limit of the ramp, 0 disables')
+        default=1000.0,
+        metadata=_meta('rad/s^3', 'S-curve limit of the ramp, 0 disables', 0.0, 1e8),
     )
     motor_time_constant: float = field(
-        default=0.02, metadata=_meta('s', 'first-order lag of the motor, 0 = ideal')
+        default=0.02, metadata=_meta('s', 'first-order lag of the motor, 0 = ideal', 0.0, 10.0)
     )
     reference_timeout: float = field(
-        default=0.5, metadata=_meta('s', 'command age after which the drive ramps to a stop')
+        default=0.5,
+        metadata=_meta('s', 'command age after which the drive ramps to a stop', 1e-3, 3600.0),
     )
     limit_overtravel: float = field(
-        default=0.05, metadata=_meta('m', 'limit switches beyond the travel limits')
+        default=0.05, metadata=_meta('m', 'limit switches beyond the travel limits', 0.0, 10.0)
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, 'drive')  # ranges of the schema, shared with the nodes
         for name in (
             'gear_ratio',
             'sheave_radius',

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model.schema import check_fields, schema_metadata
 from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
@@ -46,8 +47,10 @@ _CACHE_SIZE = 8
 FloatArray = NDArray[np.float64]
 
 
-def _meta(unit: str, description: str) -> dict[str, str]:
-    return {'unit': unit, 'description': description}
+def _meta(
+    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
+) -> dict[str, object]:
+    return schema_metadata(unit, description, minimum, maximum)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,15 +71,18 @@ class ExciterParameters:
         input_hold: 'linear' (command interpolated from the previous one) or 'zero' (held).
     """
 
-    natural_frequency: float = field(default=50.0, metadata=_meta('Hz', 'natural frequency'))
-    damping_ratio: float = field(default=0.7, metadata=_meta('1', 'damping ratio'))
-    stroke_limit: float = field(default=5e-3, metadata=_meta('m', 'hard stop at +/- stroke'))
+    natural_frequency: float = field(
+        default=50.0, metadata=_meta('Hz', 'natural frequency', 0.01, 1e5)
+    )
+    damping_ratio: float = field(default=0.7, metadata=_meta('1', 'damping ratio', 0.0, 100.0))
+    stroke_limit: float = field(default=5e-3, metadata=_meta('m', 'hard stop at +/- stroke', 1e-6))
     ideal: bool = field(default=False, metadata=_meta('', 'ideal exciter: e = command'))
     input_hold: InputHold = field(
         default='linear', metadata=_meta('', "command between steps: 'linear' or 'zero'")
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, 'exciter')  # ranges of the schema, shared with the nodes
         value = _checks.positive('exciter.natural_frequency', self.natural_frequency)
         _checks.set_field(self, 'natural_frequency', value)
         value = _checks.non_negative('exciter.damping_ratio', self.damping_ratio)

@@ -1,0 +1,137 @@
+"""One schema per parameter: every executable accepts or refuses a value alike, in one line.
+
+Reproductions of issue 10 through the installed executables: `offline -p gravity:=1000` ran
+although the nodes refuse it; `--rate 1e9` filled the disk and memory; `--duration 1e9` ended in
+a numpy traceback; a refusal printed `np.float64(0.8)`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import subprocess
+
+import pytest
+from ros_support import installed_executable
+
+from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model.limits import check_run_size, run_memory
+from hoist_rig_sim.model.parameters import PARAMETER_SCHEMAS, RIG_SCHEMAS, RigParameters
+from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
+from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
+
+OUT_OF_RANGE = [
+    ('gravity', '1000'),
+    ('model.modes', '129'),
+    ('model.modes', '10000'),
+    ('rope.youngs_modulus', '1'),
+    ('car.mass', '-15.0'),
+]
+
+
+def run(name: str, *args: str, env: dict[str, str] | None = None, timeout: float = 60.0):
+    return subprocess.run(
+        [str(installed_executable(name)), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
+
+
+def error_lines(result: subprocess.CompletedProcess[str]) -> list[str]:
+    return [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+
+
+def offline_args(tmp_path: Path, *extra: str) -> list[str]:
+    return [
+        '--profile',
+        'constant',
+        '--duration',
+        '0.05',
+        '--csv',
+        str(tmp_path / 'r.csv'),
+        *extra,
+    ]
+
+
+@pytest.mark.parametrize(('name', 'value'), OUT_OF_RANGE)
+def test_offline_and_the_simulator_refuse_an_out_of_range_value_with_the_same_line(
+    name: str, value: str, tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    expected = f'ERROR: {PARAMETER_SCHEMAS[name].name} must be within'
+    offline = run('offline', *offline_args(tmp_path, '-p', f'{name}:={value}'))
+    node = run('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
+    assert offline.returncode == 1 and node.returncode == 1
+    assert error_lines(offline) == error_lines(node)
+    assert len(error_lines(node)) == 1 and error_lines(node)[0].startswith(expected)
+    assert 'Traceback' not in node.stderr
+    assert not (tmp_path / 'r.csv').exists()
+
+
+def test_the_controller_refuses_travel_limits_like_offline(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    offline = run('offline', *offline_args(tmp_path, '-p', 'travel.max_speed:=100'))
+    node = run('vfd_controller', '--ros-args', '-p', 'travel.max_speed:=100', env=ros_env)
+    assert node.returncode == offline.returncode == 1
+    assert error_lines(node) == error_lines(offline)
+    assert error_lines(node) == ['ERROR: travel.max_speed must be within [0.001, 20] m/s, got 100']
+
+
+def test_an_integer_for_a_double_is_accepted_by_offline_as_by_the_schema(tmp_path: Path) -> None:
+    result = run('offline', *offline_args(tmp_path, '-p', 'gravity:=10'))
+    assert result.returncode == 0, result.stderr
+    assert RigParameters.from_flat({'gravity': 10}).gravity == 10.0
+
+
+def test_the_nodes_declare_the_core_schemas_ranges_on_their_descriptors() -> None:
+    by_name = {spec.name: spec for spec in SIMULATOR_PARAMETERS}
+    for schema in RIG_SCHEMAS:
+        descriptor = by_name[schema.name].descriptor()
+        if schema.kind is float:
+            (bounds,) = descriptor.floating_point_range
+            assert (bounds.from_value, bounds.to_value) == (schema.minimum, schema.maximum)
+        elif schema.kind is int:
+            (bounds,) = descriptor.integer_range
+            assert (bounds.from_value, bounds.to_value) == (schema.minimum, schema.maximum)
+        assert schema.unit in descriptor.description or schema.unit in ('', '1')
+    assert [spec.name for spec in rig_parameter_specs()] == [s.name for s in RIG_SCHEMAS]
+
+
+@pytest.mark.parametrize(
+    ('args', 'name'),
+    [
+        (['--duration', '0.2', '--rate', '1e9'], 'rate'),
+        (['--duration', '1e9'], 'duration'),
+        (['--duration', '1', '--rate', '1e300'], 'rate'),
+    ],
+)
+def test_offline_refuses_a_run_too_large_for_the_machine_before_it_starts(
+    args: list[str], name: str, tmp_path: Path
+) -> None:
+    out = tmp_path / 'big.csv'
+    result = run('offline', '--profile', 'constant', *args, '--csv', str(out), timeout=30.0)
+    assert result.returncode == 1
+    (line,) = error_lines(result)
+    assert line.startswith('ERROR: duration ') and 'samples fit' in line, line
+    assert 'Traceback' not in result.stderr and not out.exists()
+    with pytest.raises(ParameterError) as caught:
+        check_run_size(
+            duration=float(args[1]), rate=float(args[3]) if len(args) > 2 else 1000.0, modes=4
+        )
+    assert caught.value.name == name
+
+
+def test_a_run_that_fits_is_counted_exactly() -> None:
+    assert check_run_size(duration=0.5, rate=200.0, modes=4, memory=2**30) == 101
+    with pytest.raises(ParameterError, match='at most 5 samples fit'):
+        memory = 2 * 5 * run_memory(1.0, 1, 4)  # half of it holds 5 samples of 1 step
+        check_run_size(duration=10.0, rate=1000.0, modes=4, memory=round(memory))
+
+
+def test_a_refusal_prints_plain_numbers(tmp_path: Path) -> None:
+    result = run('offline', *offline_args(tmp_path, '--initial-amplitude', '1.0'))
+    assert result.returncode == 1
+    assert 'np.float64' not in result.stderr
+    assert 'at 0.8 m' in result.stderr
