@@ -66,7 +66,8 @@ def parameter_rows(text: str) -> dict[str, dict[str, str]]:
         if not line.startswith('|'):
             header = []
             continue
-        cells = [cell.strip() for cell in line.strip().strip('|').split('|')]
+        escaped = line.strip().strip('|').replace('\\|', '\x00')  # \| is a | inside a cell
+        cells = [cell.replace('\x00', '|').strip() for cell in escaped.split('|')]
         if cells[0] == 'name':
             header = cells
         elif header and 'range' in header and cells[0].startswith('`'):
@@ -89,7 +90,7 @@ def documented_range(cell: str) -> tuple[float | None, float | None, tuple[str, 
         return number(match[1]), None, ()
     if cell in ('-', ''):
         return None, None, ()
-    return None, None, tuple(part.strip() for part in cell.split(','))
+    return None, None, tuple(part.strip() for part in re.split(r'[,|]', cell))
 
 
 def declared_specs() -> list[tuple[str, object]]:
