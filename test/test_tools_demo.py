@@ -1,28 +1,37 @@
-"""`demo`: one whole run of the rig in one process, recorded, and the physics it shows."""
+"""`demo`: the whole rig, a process per node, one run recorded, checked, and the physics shown."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import re
+import signal
 import subprocess
+import time
 
 import numpy as np
 import pytest
 from ros_support import installed_executable
 
 from hoist_rig_sim.analysis import read_recording
+from hoist_rig_sim.control.motion_plan import build_cycle_plan
+from hoist_rig_sim.model.parameters import TravelParameters
+from hoist_rig_sim.tools import demo
+
+NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
+DEMO_TIMEOUT_S = 300.0
 
 
 @pytest.fixture(scope='module')
 def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
-    """Run the installed demo once (about 45 s of real time)."""
+    """Run the installed demo once (about 50 s of real time); its stdout and bag."""
     from conftest import acquire_domain_env
 
     bag = tmp_path_factory.mktemp('demo') / 'bag'
     with acquire_domain_env() as env:
         result = subprocess.run(
             [str(installed_executable('demo')), '--bag', str(bag)],
-            env=env, capture_output=True, text=True, timeout=240, check=False,
+            env=env, capture_output=True, text=True, timeout=DEMO_TIMEOUT_S, check=False,
         )  # fmt: skip
     assert result.returncode == 0, result.stdout + result.stderr
     return result.stdout, bag
@@ -32,6 +41,42 @@ def energy_change(output: str, kind: str, direction: str) -> float:
     match = re.search(rf'^{kind}\s+{direction} .* \(([+-]\d+) %\)$', output, re.MULTILINE)
     assert match, f'no {kind} {direction} line in:\n{output}'
     return float(match.group(1))
+
+
+@pytest.mark.slow
+def test_every_node_runs_in_its_own_process_and_stops_cleanly_on_sigint(
+    demo_run: tuple[str, Path],
+) -> None:
+    output, bag = demo_run
+    codes = dict(re.findall(r'(\w+) (-?\d+)', output.split('exit codes: ')[1].splitlines()[0]))
+    assert codes == dict.fromkeys(NODES, '0')
+    assert {path.stem for path in (bag.parent / 'bag_logs').iterdir()} == set(NODES)
+
+
+@pytest.mark.slow
+def test_the_summary_states_every_imu_sample_of_the_plan_and_the_end_lengths(
+    demo_run: tuple[str, Path],
+) -> None:
+    output, _ = demo_run
+    imu = re.search(
+        r'^IMU: (\d+) of (\d+) samples of the ([\d.]+) s plan .* (\d+) gaps$', output, re.M
+    )
+    assert imu, output
+    recorded, expected, duration, gaps = imu.groups()
+    assert recorded == expected and gaps == '0'
+    assert int(expected) == round(float(duration) * 1000.0)
+    ends = re.findall(r'(down|up) \d ([\d.]+) m \(([+-][\d.]+) mm\)', output)
+    assert [move for move, _, _ in ends] == ['down', 'up', 'down', 'up']
+    assert all(abs(float(error)) <= 5.0 for _, _, error in ends)
+
+
+@pytest.mark.slow
+def test_bag_holds_every_imu_sample_one_period_apart(demo_run: tuple[str, Path]) -> None:
+    _, bag = demo_run
+    recording = read_recording(bag)
+    spacing_ns = np.diff(recording.imu_stamp_ns)
+    assert len(recording.imu_stamp_ns) > 40_000
+    assert spacing_ns.min() == spacing_ns.max() == 1_000_000
 
 
 @pytest.mark.slow
@@ -64,32 +109,136 @@ def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
     assert after > 1.5 * before
 
 
+def children(pid: int) -> dict[str, int]:
+    """Node name -> pid of each child process of `pid` that runs a node's executable."""
+    found = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        for child in (task / 'children').read_text().split():
+            argv = Path(f'/proc/{child}/cmdline').read_bytes().decode().split('\0')
+            names = [Path(arg).name for arg in argv[:2]]  # the script, or python and the script
+            found.update({name: int(child) for name in names if name in NODES})
+    return found
+
+
 @pytest.mark.slow
-def test_bag_holds_every_imu_sample_one_period_apart(demo_run: tuple[str, Path]) -> None:
-    _, bag = demo_run
-    recording = read_recording(bag)
-    spacing_ns = np.diff(recording.imu_stamp_ns)
-    assert len(recording.imu_stamp_ns) > 40_000
-    assert spacing_ns.min() == spacing_ns.max() == 1_000_000
+def test_a_node_that_dies_stops_the_demo_which_exits_1_naming_it(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    process = subprocess.Popen(
+        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag')],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120.0
+        while set(children(process.pid)) != set(NODES) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        generator = children(process.pid)['signal_generator']
+        os.kill(generator, signal.SIGKILL)
+        out, err = process.communicate(timeout=60.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 1, out + err
+    assert 'FAILED: signal_generator exited with code -9 before the plan ended' in err
+    codes = dict(re.findall(r'(\w+) (-?\d+)', out.split('exit codes: ')[1].splitlines()[0]))
+    assert set(codes) == set(NODES), 'every other node was stopped, and its exit code reported'
 
 
-def test_faster_than_real_time_is_refused_with_the_reason() -> None:
+def test_a_node_that_refuses_its_parameters_fails_the_demo_with_exit_1_naming_it(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
     result = subprocess.run(
-        [str(installed_executable('demo')), '--real-time-factor', '5'],
-        capture_output=True, text=True, timeout=60, check=False,
+        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag'),
+         '--ros-args', '-p', 'exciter.damping_ratio:=-1.0'],
+        env=ros_env, capture_output=True, text=True, timeout=DEMO_TIMEOUT_S, check=False,
+    )  # fmt: skip
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert 'FAILED: rig_simulator exited with code 1 before the plan ended' in result.stderr
+    assert 'exciter.damping_ratio' in result.stderr
+
+
+@pytest.mark.parametrize(
+    ('arguments', 'reason'),
+    [
+        (['--excitation-amplitude', '-1'], '--excitation-amplitude must lie in (0, 0.05] m'),
+        (['--ros-args', '-p', 'model.modes:=0'], 'model.modes'),
+        (['--no-such-option'], 'unrecognized arguments: --no-such-option'),
+    ],
+)
+def test_usage_errors_exit_2_with_the_reason_and_start_nothing(
+    ros_env: dict[str, str], tmp_path: Path, arguments: list[str], reason: str
+) -> None:
+    result = subprocess.run(
+        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag'), *arguments],
+        env=ros_env, capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert reason in result.stderr
+    assert not (tmp_path / 'bag_logs').exists()
+
+
+def test_an_existing_bag_is_a_usage_error(ros_env: dict[str, str], tmp_path: Path) -> None:
+    (tmp_path / 'bag').mkdir()
+    result = subprocess.run(
+        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag')],
+        env=ros_env, capture_output=True, text=True, timeout=60, check=False,
     )  # fmt: skip
     assert result.returncode == 2
-    assert '--real-time-factor must lie in (0, 1]' in result.stderr
+    assert 'exists already' in result.stderr
 
 
-def test_runs_are_found_from_rest_to_rest_and_settling_moves_are_not_runs() -> None:
-    from hoist_rig_sim.analysis import find_runs
+# -- the checks, on made-up recordings ---------------------------------------------------------
 
-    t = np.linspace(0.0, 10.0, 1001)
-    speed = np.where((t > 1) & (t < 4), 0.5, 0.0) - np.where((t > 6) & (t < 9), 0.5, 0.0)
-    speed += np.where((t > 4.5) & (t < 4.6), 0.05, 0.0)  # a 5 mm correction at the bottom
-    length = 1.0 + np.concatenate([[0.0], np.cumsum(speed[:-1] * np.diff(t))])
-    runs = find_runs(speed, length=length, min_distance=0.5)
-    assert [run.direction for run in runs] == ['down', 'up']
-    assert t[runs[0].start] == pytest.approx(1.01) and t[runs[1].stop] == pytest.approx(9.0)
-    assert len(find_runs(speed)) == 3, 'without a minimum distance the correction is a run'
+
+def scenario(duration_s: float = 2.0, rate: float = 1000.0) -> demo.Scenario:
+    travel = TravelParameters(min_length=0.8, max_length=1.0, max_speed=0.5, max_acceleration=1.0)
+    plan = build_cycle_plan(travel, initial_wait=0.1, pause=0.1, cycles=1)
+    return demo.Scenario(
+        plan=plan,
+        excitation_end=1.0,
+        excitation_frequency=10.0,
+        excitation_amplitude=1e-5,
+        imu_rate=rate,
+    )
+
+
+def test_every_sample_of_the_plan_span_counts_and_a_lost_one_is_a_gap() -> None:
+    plan = scenario()
+    start_ns = 1_700_000_000 * 10**9
+    expected = round(plan.duration * 1000.0)
+    stamps = start_ns + np.arange(-5, expected + 100, dtype=np.int64) * 1_000_000
+    check = demo.check_imu(stamps, start_ns, plan)
+    assert (check.expected, check.recorded, check.gaps) == (expected, expected, 0)
+    assert check.complete
+    lost = np.delete(stamps, [10, 11, 500])
+    check = demo.check_imu(lost, start_ns, plan)
+    assert (check.recorded, check.gaps, check.complete) == (expected - 3, 2, False)
+    assert check.longest_gap_s == pytest.approx(3e-3)
+
+
+def test_a_recording_that_ends_before_the_plan_misses_samples() -> None:
+    plan = scenario()
+    start_ns = 10**9
+    stamps = start_ns + np.arange(1, 1000, dtype=np.int64) * 1_000_000
+    check = demo.check_imu(stamps, start_ns, plan)
+    assert check.gaps == 0 and check.recorded == 999 < check.expected
+
+
+def test_end_lengths_are_taken_at_rest_just_before_the_next_move() -> None:
+    plan = scenario().plan
+    stamp = np.arange(0.0, plan.duration + 1.0, 0.02)
+    length = np.array([plan.sample(t).length for t in stamp])
+    length[stamp > plan.duration] += 0.006  # drifts away after the last move: 6 mm off
+    ends = demo.check_end_lengths({'stamp': stamp + 100.0, 'l': length}, 100.0, plan)
+    assert [end.move for end in ends] == ['down 1', 'up 1']
+    assert ends[0].planned == pytest.approx(1.0) and ends[0].error == pytest.approx(0.0)
+    assert ends[1].error == pytest.approx(0.006)
+
+
+def test_ros_arguments_are_passed_on_and_strings_stay_strings() -> None:
+    args = ['demo', '--bag', 'b', '--ros-args', '-p', 'a:=1', '--', '--x', '--ros-args', '-r', 'q']
+    assert demo.ros_arguments(args) == ['--ros-args', '-p', 'a:=1', '--ros-args', '-r', 'q']
+    assert demo.parameter_arguments({'waveform': 'off', 'on': True, 'n': 2, 'x': 0.5}) == [
+        '--ros-args', '-p', "waveform:='off'", '-p', 'on:=true', '-p', 'n:=2', '-p', 'x:=0.5',
+    ]  # fmt: skip

@@ -1,167 +1,521 @@
-"""`demo`: the whole rig in one process, one run, recorded, then summarised from the recording.
+"""`demo`: the whole rig, each node its own process, one run, recorded, checked and summarised.
 
-Nodes on one executor: `rig_simulator`, `vfd_controller` (two down - pause - up cycles),
-`signal_generator` and `mcap_recorder`. Cycle 1 is forced: the rope starts at rest and the
-exciter runs at the first natural frequency of the mid-travel length, to show the passage
-through resonance on the way down and up (the amplitude grows fastest where the slowly varying
-first frequency crosses the excitation frequency). The exciter stops at the top between the
-cycles; cycle 2 is free, with the vibration left by cycle 1, to show the energy lost going down
-and gained going up. When the plan is over, the bag is read back and what it holds is printed.
+`rig_simulator`, `vfd_controller` (two down - pause - up cycles), `signal_generator` and
+`mcap_recorder` run as their own processes from the installed executables, as `ros2 run`
+starts them. Cycle 1 is forced: the rope starts at rest and the exciter runs at the first
+natural frequency of the mid-travel length, to show the passage through resonance on the way
+down and up (the amplitude grows fastest where the slowly varying first frequency crosses the
+excitation frequency). The exciter stops at the top between the cycles; cycle 2 is free, with
+the vibration left by cycle 1, to show the energy lost going down and gained going up. When
+the plan is over, the nodes are stopped with SIGINT, and the bag is read back, checked (every
+IMU sample, the end lengths of the plan) and summarised.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 import sys
+import time
 
 import numpy as np
 from numpy.typing import NDArray
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.task import Future
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
-from hoist_rig_sim.control.motion_plan import build_cycle_plan
+from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.model.parameters import RigParameters
+from hoist_rig_sim.nodes import vfd_controller
+from hoist_rig_sim.nodes._params import declare_parameters
+from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
-from hoist_rig_sim.nodes.mcap_recorder import McapRecorder
-from hoist_rig_sim.nodes.rig_simulator import RigSimulator
-from hoist_rig_sim.nodes.signal_generator import SignalGenerator
-from hoist_rig_sim.nodes.vfd_controller import VfdController
+from hoist_rig_sim.plant import AccelerometerParameters
+from hoist_rig_sim.recording import RecordingError
+from hoist_rig_sim.tools._processes import (
+    NodeProcess,
+    StopResult,
+    installed_executable,
+    ros_environment,
+)
 from hoist_rig_sim.tools.paper_figures import crossing_frequency
 
 INITIAL_WAIT_S = 1.0
 PAUSE_S = 2.0
 CYCLES = 2
-END_MARGIN_S = 1.0
-# The exciter interpolates its command linearly: 200 Hz carries a ~10 Hz sine and keeps the
-# one process's executor light enough that the recorder loses nothing.
+END_MARGIN_S = 1.0  # the run goes on this long after the plan, at rest
+# The exciter interpolates its command linearly: 200 Hz carries a ~10 Hz sine.
 GENERATOR_RATE_HZ = 200.0
+LENGTH_TOLERANCE_M = 5e-3
+START_TIMEOUT_S = 120.0  # the first start compiles the numba kernels into their cache
+MATCH_SETTLE_S = 0.5  # after the recorder's subscriptions appear, for the simulator to match
+STALL_TIMEOUT_S = 10.0  # wall time without a joint state once running
+SPIN_PERIOD_S = 0.05
+# Started in this order, stopped in STOP_ORDER: the recorder last, so it has everything.
+START_ORDER = ('mcap_recorder', 'rig_simulator', 'vfd_controller', 'signal_generator')
+STOP_ORDER = ('vfd_controller', 'signal_generator', 'rig_simulator', 'mcap_recorder')
+# Recorded topics that must have the recorder's subscription before the simulator runs.
+RECORDED_BEFORE_START = (
+    topics.SPEED_COMMAND,
+    topics.EXCITER_COMMAND,
+    topics.IMU,
+    topics.JOINT_STATES,
+    topics.ROPE_STATE,
+)
+NS_PER_S = 1_000_000_000
 FloatArray = NDArray[np.float64]
+
+
+class DemoError(Exception):
+    """The run did not complete; the message says what failed."""
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Timing and excitation of the demonstration, on the simulation clock."""
+    """Timing and excitation of the demonstration, in seconds on the plan's clock."""
 
-    plan_duration: float  # s
+    plan: CyclePlan
     excitation_end: float  # s, middle of the pause between the two cycles
     excitation_frequency: float  # Hz
     excitation_amplitude: float  # m
+    imu_rate: float  # Hz
+
+    @property
+    def duration(self) -> float:
+        """Length of the plan (s)."""
+        return self.plan.duration
+
+
+@dataclass(frozen=True)
+class ImuCheck:
+    """Which IMU samples of the plan's span the bag holds.
+
+    Attributes:
+        expected: samples the simulator produced in the span (duration x rate).
+        recorded: of those, how many the bag holds.
+        gaps: spacings between consecutive recorded samples other than 1 / rate.
+        longest_gap_s: the longest spacing (s) in the whole recording.
+        spacing_min_s: the shortest spacing (s) in the whole recording.
+    """
+
+    expected: int
+    recorded: int
+    gaps: int
+    longest_gap_s: float
+    spacing_min_s: float
+
+    @property
+    def complete(self) -> bool:
+        """Every sample of the span is there, and none is doubled or out of step."""
+        return self.recorded == self.expected and self.gaps == 0
+
+
+@dataclass(frozen=True)
+class EndLength:
+    """Where a move of the plan ended: measured at rest, just before the next move."""
+
+    move: str  # e.g. 'down 1'
+    planned: float  # m
+    measured: float  # m
+
+    @property
+    def error(self) -> float:
+        """Measured minus planned (m)."""
+        return self.measured - self.planned
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Options of the demonstration; ROS arguments after --ros-args apply to every node."""
+    """Options of the demonstration; ROS arguments after --ros-args go to every node."""
     parser = argparse.ArgumentParser(
         prog='demo',
         description=__doc__.split('\n\n')[0] if __doc__ else None,
         epilog='ROS arguments after --ros-args (e.g. --params-file config/steel_rope.yaml) '
-        'apply to every node.',
+        'are passed on to every node. Exit 0: every node started and stopped cleanly, every '
+        'IMU sample of the plan recorded, the end lengths within 5 mm of the plan; 1: the run '
+        'failed (the message says what); 2: usage error.',
     )
     parser.add_argument(
-        '--real-time-factor',
-        type=float,
-        default=1.0,
-        help='simulated seconds per wall second, in (0, 1]; below 1 all nodes run on the '
-        "simulator's /clock. Faster is refused: the controller and the recorder share this "
-        'process and would fall behind the simulation',
-    )
-    parser.add_argument(
-        '--bag', type=Path, help='bag folder to write; default bags/demo_YYYYmmdd-HHMMSS'
+        '--bag', type=Path, help='bag folder to write (new); default bags/demo_YYYYmmdd-HHMMSS'
     )
     parser.add_argument(
         '--excitation-amplitude',
         type=float,
         default=3e-5,
-        help='exciter amplitude of cycle 1 (m); the paper: 5e-4, which makes the undamped '
-        'rope leave the accelerometer range after resonance',
+        help='exciter amplitude of cycle 1 (m), in (0, 0.05]; the paper: 5e-4, which makes '
+        'the undamped rope leave the accelerometer range after resonance',
     )
     return parser
 
 
-def plan_scenario(simulator: RigSimulator, amplitude: float) -> Scenario:
-    """The scenario for the simulator's parameters."""
-    params = rig_parameters_from_node(simulator, rig_parameter_specs())
-    plan = build_cycle_plan(
-        params.travel, initial_wait=INITIAL_WAIT_S, pause=PAUSE_S, cycles=CYCLES
-    )
+def ros_arguments(args: Sequence[str]) -> list[str]:
+    """The ROS part of a command line: every `--ros-args ...` section up to its `--`."""
+    ros: list[str] = []
+    inside = False
+    for arg in args:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        elif inside:
+            ros.append(arg)
+    return ros
+
+
+def parameter_arguments(values: dict[str, object]) -> list[str]:
+    """`--ros-args -p NAME:=VALUE ...` for `values` (bool, int, float or str)."""
+    args = ['--ros-args']
+    for name, value in values.items():
+        if isinstance(value, str):  # quoted, or YAML reads 'off' as false
+            text = "'" + value.replace("'", "''") + "'"
+        else:
+            text = str(value).lower() if isinstance(value, bool) else repr(value)
+        args += ['-p', f'{name}:={text}']
+    return args
+
+
+def controller_overrides() -> dict[str, object]:
+    """The demonstration's plan: what the controller is told, over the user's arguments."""
+    return {'cycles': CYCLES, 'initial_wait': INITIAL_WAIT_S, 'pause': PAUSE_S}
+
+
+def resolve_scenario(context: Context, amplitude: float) -> Scenario:
+    """The scenario for the parameters the nodes will get (the user's ROS arguments).
+
+    Each node's parameters are resolved as that node resolves them: a short-lived node of the
+    same name declares them with the same command line (parameter files match by node name).
+
+    Raises:
+        HoistRigSimError: a parameter is invalid; the message names it.
+    """
+
+    def with_node(name: str, read: Callable[[Node], object], **options: object) -> object:
+        node = Node(name, context=context, start_parameter_services=False, **options)  # type: ignore[arg-type]
+        try:
+            return read(node)
+        finally:
+            node.destroy_node()
+
+    def read_rig(node: Node) -> tuple[RigParameters, float]:
+        specs = rig_parameter_specs()
+        rate = plant_parameter_specs(AccelerometerParameters(), only=['accelerometer.rate'])
+        declare_parameters(node, specs + rate)
+        accelerometer_rate = float(node.get_parameter('accelerometer.rate').value)
+        return rig_parameters_from_node(node, specs), accelerometer_rate
+
+    def read_plan(node: Node) -> CyclePlan:
+        declare_parameters(node, vfd_controller.PLAN_PARAMETERS + vfd_controller.TRAVEL_PARAMETERS)
+        travel = rig_parameters_from_node(node, vfd_controller.TRAVEL_PARAMETERS).travel
+        return build_cycle_plan(
+            travel,
+            kind=str(node.get_parameter('profile').value),  # type: ignore[arg-type]
+            initial_wait=float(node.get_parameter('initial_wait').value),
+            pause=float(node.get_parameter('pause').value),
+            cycles=int(node.get_parameter('cycles').value),
+        )
+
+    params, imu_rate = with_node('rig_simulator', read_rig)  # type: ignore[misc]
+    overrides = [Parameter(name, value=value) for name, value in controller_overrides().items()]
+    plan = with_node('vfd_controller', read_plan, parameter_overrides=overrides)
+    assert isinstance(plan, CyclePlan)
     names = [segment.name for segment in plan.segments]
     between_cycles = plan.segments[names.index('up') + 1]  # the pause at the top
     return Scenario(
-        plan_duration=plan.duration,
+        plan=plan,
         excitation_end=between_cycles.start_time + 0.5 * PAUSE_S,
         excitation_frequency=crossing_frequency(params),
         excitation_amplitude=amplitude,
+        imu_rate=imu_rate,
     )
 
 
-def create_nodes(options: argparse.Namespace, bag: Path) -> tuple[list[Node], Scenario]:
-    """The four nodes, configured for one demonstration run."""
-    sim_time = options.real_time_factor != 1.0
-    common = [Parameter('use_sim_time', value=sim_time)]
-    simulator = RigSimulator(
-        parameter_overrides=[
-            Parameter('real_time_factor', value=options.real_time_factor),
+def node_arguments(name: str, scenario: Scenario, bag: Path) -> dict[str, object]:
+    """What the demonstration sets on node `name`, after (so over) the user's ROS arguments."""
+    if name == 'mcap_recorder':
+        return {'bag_path': str(bag)}
+    if name == 'rig_simulator':
+        return {'start_paused': True}  # resumed once the recorder listens
+    if name == 'vfd_controller':
+        return controller_overrides()
+    return {  # signal_generator: off until the plan starts (the demo switches it)
+        'waveform': 'off',
+        'amplitude': scenario.excitation_amplitude,
+        'frequency': scenario.excitation_frequency,
+        'publish_rate': GENERATOR_RATE_HZ,
+    }
+
+
+class Observer:
+    """The demo's own node: watches the graph and the drive, and drives the scenario."""
+
+    def __init__(self, context: Context) -> None:
+        from sensor_msgs.msg import JointState
+
+        self.context = context
+        self.node = Node('demo', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.first_stamp_ns: int | None = None
+        self.last_stamp_ns: int | None = None
+        self.last_arrival = time.monotonic()
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, 100)
+
+    def _on_joint_states(self, message: object) -> None:
+        stamp = message.header.stamp  # type: ignore[attr-defined]
+        stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
+        self.last_stamp_ns = stamp_ns
+        self.last_arrival = time.monotonic()
+
+    def spin_once(self) -> None:
+        """Take what has arrived, waiting at most one spin period."""
+        self.executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+
+    def plan_time(self) -> float | None:
+        """Seconds of rig time since the first joint state (the plan's start), or None."""
+        if self.first_stamp_ns is None or self.last_stamp_ns is None:
+            return None
+        return (self.last_stamp_ns - self.first_stamp_ns) / NS_PER_S
+
+    def missing_nodes(self, names: Sequence[str]) -> list[str]:
+        """Which of `names` are not in the graph yet."""
+        present = set(self.node.get_node_names())
+        return [name for name in names if name not in present]
+
+    def unrecorded_topics(self, recorder: str, wanted: Sequence[str]) -> list[str]:
+        """Which of `wanted` the recorder has no subscription on yet."""
+        return [
+            topic
+            for topic in wanted
+            if not any(
+                info.node_name == recorder
+                for info in self.node.get_subscriptions_info_by_topic(topic)
+            )
         ]
-    )
-    scenario = plan_scenario(simulator, options.excitation_amplitude)
-    controller = VfdController(
-        parameter_overrides=[
-            *common,
-            Parameter('cycles', value=CYCLES),
-            Parameter('initial_wait', value=INITIAL_WAIT_S),
-            Parameter('pause', value=PAUSE_S),
+
+    def trigger(self, service: str, timeout_s: float) -> str | None:
+        """Call a std_srvs/Trigger service; None on success, else why it failed."""
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return f'service {service} is not available'
+            future = client.call_async(Trigger.Request())
+            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+            response = future.result()
+            if response is None:
+                return f'service {service} did not answer within {timeout_s:g} s'
+            return None if response.success else f'{service}: {response.message}'
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node: str, values: dict[str, object], timeout_s: float) -> str | None:
+        """Set parameters of another node; None on success, else why it failed."""
+        from rcl_interfaces.srv import SetParameters
+
+        client = self.node.create_client(SetParameters, f'/{node}/set_parameters')
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return f'{node} offers no set_parameters service'
+            request = SetParameters.Request()
+            request.parameters = [
+                Parameter(name, value=value).to_parameter_msg() for name, value in values.items()
+            ]
+            future = client.call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+            response = future.result()
+            if response is None:
+                return f'{node} did not answer a parameter change within {timeout_s:g} s'
+            refused = [r.reason for r in response.results if not r.successful]
+            return f'{node} refused {values}: {refused[0]}' if refused else None
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        """Leave the graph."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+class Demonstration:
+    """The four processes and the observer, through one demonstration."""
+
+    def __init__(self, scenario: Scenario, bag: Path, user_ros_args: list[str]) -> None:
+        self.scenario = scenario
+        self.bag = bag
+        self.user_ros_args = user_ros_args
+        self.logs = bag.with_name(bag.name + '_logs')
+        self.processes: dict[str, NodeProcess] = {}
+        self.results: dict[str, StopResult] = {}
+
+    def start(self, env: dict[str, str]) -> None:
+        """Start the four nodes; raises DemoError naming one that is missing."""
+        for name in START_ORDER:
+            command = [
+                installed_executable(name),
+                *self.user_ros_args,
+                *parameter_arguments(node_arguments(name, self.scenario, self.bag)),
+            ]
+            self.processes[name] = NodeProcess(
+                name, command, env=env, log_path=self.logs / f'{name}.log'
+            )
+
+    def check_alive(self) -> None:
+        """Raise DemoError if a node has ended on its own."""
+        for name, process in self.processes.items():
+            code = process.poll()
+            if code is not None:
+                tail = process.log_tail()
+                raise DemoError(
+                    f'{name} exited with code {code} before the plan ended; '
+                    f'its log ({process.log_path}) ends:\n{tail}'
+                )
+
+    def wait_until(self, observer: Observer, ready: Callable[[], bool], deadline: float) -> bool:
+        """Spin until `ready()` or the monotonic `deadline`, checking the nodes live."""
+        while not ready():
+            self.check_alive()
+            if time.monotonic() > deadline:
+                return False
+            observer.spin_once()
+        return True
+
+    def drive(self, observer: Observer) -> None:
+        """From start-up to the plan's end; raises DemoError saying what went wrong."""
+        deadline = time.monotonic() + START_TIMEOUT_S
+        if not self.wait_until(
+            observer, lambda: not observer.missing_nodes(START_ORDER), deadline
+        ):
+            missing = observer.missing_nodes(START_ORDER)
+            raise DemoError(f'{", ".join(missing)} did not start within {START_TIMEOUT_S:g} s')
+        ready = self.wait_until(
+            observer,
+            lambda: not observer.unrecorded_topics('mcap_recorder', RECORDED_BEFORE_START),
+            deadline,
+        )
+        if not ready:
+            missing = observer.unrecorded_topics('mcap_recorder', RECORDED_BEFORE_START)
+            raise DemoError(f'mcap_recorder did not subscribe to {missing}')
+        settle = time.monotonic() + MATCH_SETTLE_S
+        self.wait_until(observer, lambda: time.monotonic() > settle, settle + 1.0)
+        error = observer.trigger('/rig_simulator/resume', timeout_s=10.0)
+        if error:
+            raise DemoError(f'rig_simulator did not start running: {error}')
+        self._follow_plan(observer)
+
+    def _follow_plan(self, observer: Observer) -> None:
+        scenario = self.scenario
+        switches = [
+            (0.0, {'waveform': 'sine'}),
+            (scenario.excitation_end, {'waveform': 'off'}),
         ]
-    )
-    generator = SignalGenerator(
-        parameter_overrides=[
-            *common,
-            Parameter('amplitude', value=scenario.excitation_amplitude),
-            Parameter('frequency', value=scenario.excitation_frequency),
-            Parameter('duration', value=scenario.excitation_end),
-            Parameter('publish_rate', value=GENERATOR_RATE_HZ),
+        end = scenario.duration + END_MARGIN_S
+        observer.last_arrival = time.monotonic()
+        while True:
+            self.check_alive()
+            observer.spin_once()
+            now = observer.plan_time()
+            if time.monotonic() - observer.last_arrival > STALL_TIMEOUT_S:
+                at = 'before the first' if now is None else f'at t = {now:.2f} s after the last'
+                raise DemoError(
+                    f'rig_simulator published no joint state for {STALL_TIMEOUT_S:g} s ({at} one)'
+                )
+            if now is None:
+                continue
+            while switches and now >= switches[0][0]:
+                _, values = switches.pop(0)
+                error = observer.set_parameters('signal_generator', values, timeout_s=5.0)
+                if error:
+                    raise DemoError(error)
+            if now >= end:
+                return
+
+    def stop(self) -> list[str]:
+        """SIGINT to each node in STOP_ORDER; returns what went wrong (empty: all clean)."""
+        problems = []
+        for name in STOP_ORDER:
+            process = self.processes.get(name)
+            if process is None:
+                continue
+            result = process.stop()
+            self.results[name] = result
+            if result.killed:
+                problems.append(f'{name} did not stop within 10 s of SIGINT and was killed')
+            elif result.code != 0:
+                problems.append(
+                    f'{name} exited with code {result.code}; its log ({process.log_path}) '
+                    f'ends:\n{process.log_tail()}'
+                )
+        return problems
+
+    def exit_codes(self) -> str:
+        """One line: each node's exit code."""
+        parts = [
+            f'{name} {self.results[name].code}' for name in START_ORDER if name in self.results
         ]
+        return 'exit codes: ' + ', '.join(parts)
+
+
+def check_imu(stamps_ns: NDArray[np.int64], start_ns: int, scenario: Scenario) -> ImuCheck:
+    """Every IMU sample of the plan's span (start, start + duration] against the recording."""
+    period_ns = round(NS_PER_S / scenario.imu_rate)
+    expected = round(scenario.duration * scenario.imu_rate)
+    end_ns = start_ns + expected * period_ns
+    in_span = stamps_ns[(stamps_ns > start_ns) & (stamps_ns <= end_ns)]
+    spacing = np.diff(stamps_ns)
+    return ImuCheck(
+        expected=expected,
+        recorded=len(np.unique(in_span)),
+        gaps=int(np.count_nonzero(spacing != period_ns)),
+        longest_gap_s=float(spacing.max()) / NS_PER_S if len(spacing) else float('inf'),
+        spacing_min_s=float(spacing.min()) / NS_PER_S if len(spacing) else float('inf'),
     )
-    recorder = McapRecorder(parameter_overrides=[*common, Parameter('bag_path', value=str(bag))])
-    return [recorder, simulator, controller, generator], scenario
 
 
-def run_until(executor: SingleThreadedExecutor, clock_node: Node, end_time: float) -> None:
-    """Spin until the clock of `clock_node` has advanced `end_time` seconds from now."""
-    done = Future()
-    start_ns: list[int] = []
+def check_end_lengths(
+    rope: dict[str, FloatArray], start_s: float, plan: CyclePlan
+) -> list[EndLength]:
+    """The length at rest after each move of the plan, just before the next move starts.
 
-    def check() -> None:
-        now_ns = clock_node.get_clock().now().nanoseconds
-        if not start_ns:
-            start_ns.append(now_ns)
-        if now_ns - start_ns[0] >= end_time * 1e9:
-            done.set_result(True)
+    The rope state's 'stamp' (s) minus `start_s` is the plan's clock. After the last move the
+    last recorded length counts.
+    """
+    plan_time = rope['stamp'] - start_s
+    segments = plan.segments
+    ends: list[EndLength] = []
+    counts: dict[str, int] = {}
+    for k, segment in enumerate(segments):
+        if segment.name not in ('down', 'up'):
+            continue
+        counts[segment.name] = counts.get(segment.name, 0) + 1
+        later_moves = [s for s in segments[k + 1 :] if s.name in ('down', 'up')]
+        until = later_moves[0].start_time if later_moves else float('inf')
+        before = np.flatnonzero(plan_time < until)
+        measured = float(rope['l'][before[-1]]) if len(before) else float('nan')
+        planned = segment.profile.sample(segment.profile.duration).length
+        ends.append(EndLength(f'{segment.name} {counts[segment.name]}', planned, measured))
+    return ends
 
-    timer = clock_node.create_timer(0.05, check)
-    executor.spin_until_future_complete(done)
-    clock_node.destroy_timer(timer)
 
-
-def summarise(recording: Recording, scenario: Scenario) -> list[str]:
-    """What the bag holds: counts, sample spacing, energy per run, resonance passages."""
+def summarise(recording: Recording, scenario: Scenario, start_s: float) -> list[str]:
+    """What the bag holds: counts, energy per run, resonance passages (t on the plan's clock)."""
     lines = ['messages recorded:']
     lines += [f'  {topic:32s} {count:7d}' for topic, count in sorted(recording.counts.items())]
-    spacing = np.diff(recording.imu_stamp_ns)
-    if len(spacing):
-        lines.append(
-            f'IMU: {len(recording.imu_stamp_ns)} samples, stamp spacing '
-            f'{spacing.min() / 1e6:.3f} .. {spacing.max() / 1e6:.3f} ms'
-        )
     rope = recording.rope
-    t, energy, speed = rope['t'], rope['energy'], rope['v']
+    t, energy, speed = rope['stamp'] - start_s, rope['energy'], rope['v']
     displacement = rope['y_sensor']
     first_frequency = rope['f_1']
     travel = float(np.ptp(rope['l']))
@@ -197,39 +551,115 @@ def resonance_line(
     )
 
 
+def verify(recording: Recording, start_ns: int, scenario: Scenario) -> tuple[list[str], list[str]]:
+    """Check the recording against the plan: (summary lines, failures)."""
+    lines: list[str] = []
+    failures: list[str] = []
+    imu = check_imu(recording.imu_stamp_ns, start_ns, scenario)
+    lines.append(
+        f'IMU: {imu.recorded} of {imu.expected} samples of the {scenario.duration:.3f} s plan '
+        f'recorded ({scenario.imu_rate:g} Hz); stamp spacing {imu.spacing_min_s * 1e3:.3f} .. '
+        f'{imu.longest_gap_s * 1e3:.3f} ms, {imu.gaps} gaps'
+    )
+    if not imu.complete:
+        failures.append(
+            f'the bag misses {imu.expected - imu.recorded} of {imu.expected} IMU samples of the '
+            f'plan ({imu.gaps} gaps, the longest {imu.longest_gap_s * 1e3:.1f} ms)'
+        )
+    if not len(recording.rope.get('l', ())):
+        failures.append(f'the bag holds no {topics.ROPE_STATE}: the end lengths are unknown')
+        return lines, failures
+    ends = check_end_lengths(recording.rope, start_ns / NS_PER_S, scenario.plan)
+    lines.append(
+        'end lengths: '
+        + ', '.join(f'{e.move} {e.measured:.4f} m ({e.error * 1e3:+.1f} mm)' for e in ends)
+        + f'; tolerance {LENGTH_TOLERANCE_M * 1e3:g} mm'
+    )
+    failures += [
+        f"{e.move} ended at {e.measured:.4f} m, {e.error * 1e3:+.1f} mm from the plan's "
+        f'{e.planned:.4f} m (tolerance {LENGTH_TOLERANCE_M * 1e3:g} mm)'
+        for e in ends
+        if not abs(e.error) <= LENGTH_TOLERANCE_M
+    ]
+    return lines, failures
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim demo`."""
     args = list(sys.argv if argv is None else argv)
     parser = build_parser()
     options = parser.parse_args(remove_ros_args(args)[1:])
-    if not 0.0 < options.real_time_factor <= 1.0:
-        parser.error(f'--real-time-factor must lie in (0, 1], got {options.real_time_factor}')
-    bag = options.bag or Path('bags') / datetime.now().strftime('demo_%Y%m%d-%H%M%S')
-    rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
-    nodes: list[Node] = []
-    code = 0
+    if not 0.0 < options.excitation_amplitude <= 0.05:
+        parser.error(
+            f'--excitation-amplitude must lie in (0, 0.05] m, got {options.excitation_amplitude}'
+        )
+    bag = (options.bag or Path('bags') / datetime.now().strftime('demo_%Y%m%d-%H%M%S')).absolute()
+    if bag.exists():
+        parser.error(f'--bag {bag} exists already: the recorder writes a new bag')
+    user_ros_args = ros_arguments(args[1:])
+    env = ros_environment()
+    context = Context()
     try:
-        nodes, scenario = create_nodes(options, bag)
-        for node in nodes:
-            executor.add_node(node)
-        print(f'demo: {CYCLES} cycles, {scenario.plan_duration:.1f} s of simulated time, '
-              f'recording into {bag}', flush=True)  # fmt: skip
-        run_until(executor, nodes[1], scenario.plan_duration + END_MARGIN_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    except HoistRigSimError as error:
-        print(f'ERROR: {error}', file=sys.stderr)
-        code = 1
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as error:  # rclpy's parse errors have no common public base
+        parser.error(f'bad ROS arguments: {error}')
+    try:
+        try:
+            scenario = resolve_scenario(context, options.excitation_amplitude)
+        except (HoistRigSimError, ParameterException) as error:
+            parser.error(str(error))
+        return run_demo(scenario, bag, user_ros_args, env, context)
     finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()  # the recorder finishes the bag here
-        executor.shutdown()
-        rclpy.try_shutdown()
-    if code == 0:
-        print('\n'.join(summarise(read_recording(bag), scenario)))
-    return code
+        context.try_shutdown()
+
+
+def run_demo(
+    scenario: Scenario, bag: Path, user_ros_args: list[str], env: dict[str, str], context: Context
+) -> int:
+    """Start, drive, stop, check and summarise; the exit code."""
+    print(f'demo: {CYCLES} cycles, {scenario.duration:.1f} s of plan, recording into {bag}, '
+          f'node logs in {bag.name}_logs/', flush=True)  # fmt: skip
+    run = Demonstration(scenario, bag, user_ros_args)
+    observer = Observer(context)
+    failure: str | None = None
+    interrupted = False
+    try:
+        run.start(env)
+        run.drive(observer)
+    except DemoError as error:
+        failure = str(error)
+    except FileNotFoundError as error:
+        failure = f'cannot start the nodes: {error}'
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        start_ns = observer.first_stamp_ns
+        observer.close()
+        problems = run.stop()
+    print(run.exit_codes(), flush=True)
+    if interrupted:
+        print('demo: interrupted', file=sys.stderr)
+        return 130
+    # After a failure the others were stopped early: their exit codes tell nothing more.
+    failures = [failure] if failure else problems
+    if not failures and start_ns is not None:
+        try:
+            recording = read_recording(bag)
+        except RecordingError as error:
+            failures.append(str(error))
+        else:
+            lines, failed = verify(recording, start_ns, scenario)
+            if len(recording.rope.get('l', ())):
+                lines += summarise(recording, scenario, start_ns / NS_PER_S)
+            print('\n'.join(lines), flush=True)
+            failures += failed
+    for message in failures:
+        print(f'demo: FAILED: {message}', file=sys.stderr)
+    if failures:
+        return 1
+    print('demo: complete: every node stopped cleanly, every IMU sample recorded, end lengths '
+          'within tolerance')  # fmt: skip
+    return 0
 
 
 if __name__ == '__main__':
