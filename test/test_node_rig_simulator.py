@@ -456,3 +456,121 @@ def test_the_simulator_records_its_own_run_losslessly_and_its_inputs_replay_it_e
     setpoints = {m.data[1] for _, m in applied}
     assert len(setpoints) > 3  # the commands did change during the run
     assert got == replayed
+
+
+class Participant(GraphProbe):
+    """A lockstep participant: one speed command per new joint-state stamp, until `last_s`."""
+
+    def __init__(self, last_s: float) -> None:
+        super().__init__('lockstep_participant')
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import QoSProfile
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        self.last_ns = round(last_s * 1e9)
+        self.answered = -1
+        self.answers = 0
+        self.diagnostics: list[tuple[int, str, dict[str, str]]] = []
+        qos = QoSProfile(depth=100)  # reliable, keep last 100: the protocol's QoS
+        # the joint-state subscription first, then the output publisher (the protocol's order)
+        self.node.create_subscription(JointState, '/hoist/drive/joint_states', self._on_joint, qos)
+        self._speed = self.node.create_publisher(Float64, '/hoist/motor/speed_command', qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self._float = Float64
+
+    def _on_joint(self, message: Any) -> None:
+        stamp = stamp_ns(message)
+        if stamp <= self.answered or stamp >= self.last_ns:
+            return  # a repeat, or the participant has stalled on purpose
+        self.answered = stamp
+        self.answers += 1
+        t = stamp / 1e9  # its time is the joint state's stamp
+        position = message.position[0]
+        self._speed.publish(self._float(data=60.0 * math.sin(3.0 * t) - 2.0 * position))
+
+    def _on_diagnostics(self, message: Any) -> None:
+        for status in message.status:
+            if status.name == NODE:
+                values = {item.key: item.value for item in status.values}
+                self.diagnostics.append((status.level[0], status.message, values))
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+
+def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_reported(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    from hoist_rig_sim import topics
+
+    stall_s = 0.6  # the participant answers the joint states of t < 0.6 s only
+    runs = []
+    for on_timeout in ('wait', 'stop'):
+        bag = tmp_path / f'lockstep_{on_timeout}'
+        parameters = {
+            'lockstep': True,
+            'lockstep.period': 0.01,
+            'lockstep.timeout': 0.5,
+            'lockstep.on_timeout': on_timeout,
+            'seed': 5,  # noise on, seeded
+            'initial_length': 1.5,
+            'record.bag_path': str(bag),
+        }
+        with (
+            NodeProcess(NODE, ros_arguments(parameters), ros_env) as node,
+            Participant(stall_s) as participant,
+        ):
+            assert participant.spin_until(lambda: participant.answers, 30.0), node.output()
+            participant.spin_until(
+                lambda: any(level == 2 for level, _, _ in participant.diagnostics), 20.0
+            )
+            if on_timeout == 'wait':
+                _, message, values = next(d for d in participant.diagnostics if d[0] == 2)
+                assert 'lockstep: waiting for /hoist/motor/speed_command' in message
+                assert values['lockstep_waiting_for'] == '/hoist/motor/speed_command'
+                assert int(values['lockstep_periods']) == round(stall_s / 0.01)
+                assert int(values['samples_since_start']) == round(stall_s * 1000)
+                code, _ = node.interrupt(timeout_s=20.0)
+                assert code == 0, node.output()
+            else:
+                code = node.process.wait(timeout=20.0)
+                output = node.output()
+                assert code == 1, output
+                assert 'no answer on /hoist/motor/speed_command' in output
+        assert participant.answers == round(stall_s / 0.01)
+        runs.append(read_bag(bag))
+
+    first, second = runs
+    samples = round(stall_s * 1000)
+    imu = first[topics.IMU]
+    # nothing was advanced on a guess: exactly the answered periods' samples
+    assert [stamp_ns(m) for _, m in imu] == [k * PERIOD_NS for k in range(1, samples + 1)]
+    joints = first[topics.JOINT_STATES]
+    assert stamp_ns(joints[0][1]) == 0  # the t = 0 joint state of the handshake
+    assert sorted({stamp_ns(m) for _, m in joints}) == [k * 10 * PERIOD_NS for k in range(61)]
+
+    def content(messages: list[tuple[int, Any]], topic: str) -> list[tuple[Any, ...]]:
+        if topic == topics.IMU:
+            return [
+                (stamp_ns(m), m.linear_acceleration.x, m.linear_acceleration.y)
+                for _, m in messages
+            ]
+        if topic == topics.JOINT_STATES:
+            return [
+                (stamp_ns(m), tuple(m.position), tuple(m.velocity), tuple(m.effort))
+                for _, m in messages
+            ]
+        return [tuple(m.data.tolist()) for _, m in messages]
+
+    for topic in (topics.IMU, topics.JOINT_STATES, topics.ROPE_STATE):
+        if topic == topics.JOINT_STATES:  # the 'wait' run republished the last one
+            a = sorted(set(content(first[topic], topic)))
+            b = sorted(set(content(second[topic], topic)))
+        else:
+            a, b = content(first[topic], topic), content(second[topic], topic)
+        assert a == b, topic
+    speeds = {m.data[1] for _, m in first[topics.APPLIED_INPUTS]}
+    assert len(speeds) > 10  # the participant's answers were applied

@@ -34,7 +34,6 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
-import rclpy.utilities
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -531,6 +530,7 @@ class RigSimulator(Node):
             lockstep_ready=self._lockstep_matched,
             on_stop=self._stop_node,
         )
+        self._stopped_guard = self.create_guard_condition(self._on_engine_stopped)
         self._create_services()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self.engine.run, name='rig_stepping', daemon=True)
@@ -604,8 +604,15 @@ class RigSimulator(Node):
         return publishers and self._outputs.joint_publisher.get_subscription_count() > 0
 
     def _stop_node(self) -> None:
-        """The engine stopped by itself (lockstep timeout, stop): end the process (exit 1)."""
-        rclpy.utilities.try_shutdown(context=self.context)
+        """Stepping thread: the engine stopped by itself (lockstep timeout, stop).
+
+        The executor is woken through a guard condition and ends the spin (exit code 1).
+        """
+        self._stopped_guard.trigger()
+
+    def _on_engine_stopped(self) -> None:
+        """Executor: shut the context down, so that the spin returns and the process ends."""
+        self.context.try_shutdown()
 
     def destroy_node(self) -> None:
         """Stop the stepping thread at a sample boundary, close the bag, destroy the node."""
