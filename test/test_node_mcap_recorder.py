@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+import os
 from pathlib import Path
+import re
+import signal
+import subprocess
 import time
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from ros_support import GraphProbe, NodeProcess
-from rosbags.rosbag2 import Reader
+import pytest
+from ros_support import GraphProbe, NodeProcess, installed_executable
+from rosbags.rosbag2 import Reader, ReaderError
 
 AMPLITUDE = 2e-4  # m
 FREQUENCY = 5.0  # Hz
@@ -79,3 +85,130 @@ def test_an_existing_bag_is_refused_and_left_untouched(
     assert code == 1
     assert str(bag) in output and 'exists' in output
     assert (bag / 'metadata.yaml').read_text() == 'previous recording\n'
+
+
+IMU_TOPIC = '/hoist/sensor/imu'
+
+
+def publish_imu(probe: GraphProbe, indices: list[int]) -> None:
+    """Publish sensor_msgs/Imu stamped START + k ms for k in indices, reliable, as the rig does."""
+    from rclpy.qos import QoSProfile
+    from recording_support import imu_bytes
+    from sensor_msgs.msg import Imu
+
+    publisher = probe.node.create_publisher(Imu, IMU_TOPIC, QoSProfile(depth=len(indices)))
+    matched = probe.spin_until(lambda: publisher.get_subscription_count() > 0, 20.0)
+    assert matched, 'the recorder never subscribed to the IMU'
+    for k in indices:
+        publisher.publish(imu_bytes(k))  # serialised, as the simulator publishes
+
+
+def diagnostic_values(probe: GraphProbe) -> Callable[[], dict[str, str]]:
+    """The latest /diagnostics values of the recorder, as they arrive."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    latest: dict[str, str] = {}
+
+    def on_status(array: DiagnosticArray) -> None:
+        for status in array.status:
+            if status.name == 'mcap_recorder':
+                latest.clear()
+                latest.update({v.key: v.value for v in status.values})
+                latest['level'] = str(status.level[0] if status.level else 0)
+                latest['message'] = status.message
+
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_status, 10)
+    return lambda: latest
+
+
+def recorded_custom_data(bag: Path) -> dict[str, str]:
+    with Reader(bag) as reader:
+        custom = reader.custom_data if hasattr(reader, 'custom_data') else None
+    if custom is None:
+        import yaml
+
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        custom = info['rosbag2_bagfile_information']['custom_data']
+    return dict(custom)
+
+
+@pytest.mark.parametrize('gap', [False, True], ids=['gapless', 'ten_missing'])
+def test_imu_loss_is_counted_reported_and_written_into_the_bag(
+    tmp_path: Path, ros_env: dict[str, str], gap: bool
+) -> None:
+    indices = [k for k in range(3000) if not (gap and 1500 <= k < 1510)]
+    bag = tmp_path / 'imu'
+    arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{IMU_TOPIC}]']
+    arguments += ['-p', 'imu.rate:=1000.0', '-p', 'fail_on_loss:=true']
+    with GraphProbe() as probe, NodeProcess('mcap_recorder', arguments, ros_env) as recorder:
+        values = diagnostic_values(probe)
+        publish_imu(probe, indices)
+        arrived = probe.spin_until(
+            lambda: values().get(f'messages {IMU_TOPIC}') == str(len(indices)), 30.0
+        )
+        assert arrived, f'the recorder did not report every message: {values()}'
+        if gap:
+            assert values()['imu samples lost'] == '10'
+            assert values()['message'].startswith('lost messages')
+        code, _ = recorder.interrupt(timeout_s=20.0)
+        output = recorder.output()
+    assert code == (1 if gap else 0), output  # fail_on_loss:=true
+    custom = recorded_custom_data(bag)
+    assert custom['recorded./hoist/sensor/imu'] == str(len(indices))
+    assert custom['loss.imu.samples_lost'] == ('10' if gap else '0')
+    assert custom['loss.total'] == ('10' if gap else '0')
+    assert custom['loss.topic./hoist/sensor/imu'] == custom['loss.total']
+    assert custom['recording.complete'] == 'true'
+    assert custom['ros_distro'] == os.environ['ROS_DISTRO']
+    if os.environ['ROS_DISTRO'] != 'jazzy':
+        assert custom['loss.sequence_numbers'] == 'per publisher (publisher_gid)'
+    if gap:
+        assert 'LOST /hoist/sensor/imu' in output and '10 samples missing' in output
+    with Reader(bag) as reader:
+        log_times = [t for _, t, _ in reader.messages()]
+    assert len(log_times) == len(indices)
+    now_ns = time.time_ns()
+    assert all(now_ns - 600e9 < t <= now_ns for t in log_times), 'log time = reception time'
+
+
+def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_bag_recovers(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    bag = tmp_path / 'killed'
+    generator = ['--ros-args', '-p', f'amplitude:={AMPLITUDE}', '-p', f'frequency:={FREQUENCY}']
+    with (
+        NodeProcess('signal_generator', generator, ros_env),
+        GraphProbe() as probe,
+        NodeProcess('mcap_recorder', ['--ros-args', '-p', f'bag_path:={bag}'], ros_env) as rec,
+    ):
+        values = diagnostic_values(probe)
+        recorded = probe.spin_until(
+            lambda: int(values().get('messages /hoist/exciter/command', '0')) > 1500, 30.0
+        )
+        assert recorded, f'the recorder never recorded 1500 commands: {values()}'
+        os.killpg(rec.process.pid, signal.SIGKILL)
+        rec.process.wait(timeout=10.0)
+    with pytest.raises(ReaderError):
+        Reader(bag).open()
+    result = subprocess.run(
+        [str(installed_executable('repair_bag')), str(bag), '--out', str(tmp_path / 'out')],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    found = re.search(r'/hoist/exciter/command\s+(\d+)', result.stdout)
+    assert found is not None, result.stdout
+    printed = int(found[1])
+    assert printed > 500
+    with Reader(tmp_path / 'out') as reader:
+        count = sum(1 for c, _, _ in reader.messages() if c.topic == '/hoist/exciter/command')
+    assert count == printed
+    with (tmp_path / 'out' / 'killed_0.mcap').open('rb') as stream:
+        indexed = sum(
+            1 for _ in make_reader(stream).iter_messages(topics=['/hoist/exciter/command'])
+        )
+    assert indexed == printed
+    assert recorded_custom_data(tmp_path / 'out')['recording.complete'] == 'false'

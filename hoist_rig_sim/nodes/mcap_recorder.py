@@ -1,21 +1,31 @@
 """`mcap_recorder`: records the rig's topics into a rosbag2 bag with MCAP storage.
 
-Subscribes to each topic of `topics` as soon as a publisher of it appears (with the publisher's
-reliability, so best-effort topics such as /clock are received too), takes the messages as
-serialised CDR and writes them with their receive time on the node clock. The bag is finished
-when the node stops (SIGINT); `ros2 bag info`, Foxglove and PlotJuggler read it.
+Subscribes to each topic of `topics` as soon as a publisher of it appears (with the publishers'
+reliability and durability, as rosbag2 adapts its request to the offers) and takes the messages
+itself, serialised, in a loop on its own thread: no executor callback per message. Each message
+is written with its receive time (the middleware's reception stamp, or the node clock with
+`use_sim_time`, as rosbag2) into a BagWriter, whose own thread compresses and writes.
+
+Loss is never silent: per topic, gaps in the publishers' sequence numbers and, for the IMU,
+gaps in the header stamps (exactly 1/rate apart) are counted, reported in /diagnostics, warned
+about while recording, written into the bag's custom_data and summarised at the exit.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from datetime import datetime
 import importlib
 from pathlib import Path
 import sys
+import threading
+import time
+from typing import Any
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
@@ -23,11 +33,15 @@ from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
 from hoist_rig_sim.recording import BagWriter, RecordingError
+from hoist_rig_sim.recording.loss import SequenceGaps, StampGaps, cdr_header_stamp_ns
 
 NODE_NAME = 'mcap_recorder'
 RIG_TOPICS = list(topics.RIG_TOPICS)
+IMU_TOPIC = topics.IMU
 DISCOVERY_PERIOD_S = 0.2
-QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream: rides out a busy executor
+QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream between two takes, in the DDS reader
+IDLE_SLEEP_S = 0.001  # the take loop sleeps this long after a pass that found nothing
+WARNING_PERIOD_S = 1.0  # loss is warned about at most this often
 
 PARAMETERS = (
     ParameterSpec(
@@ -37,10 +51,64 @@ PARAMETERS = (
         read_only=True,
     ),
     ParameterSpec('topics', RIG_TOPICS, 'topics to record (string array)', read_only=True),
+    ParameterSpec(
+        'metadata_version',
+        9,
+        'rosbag2 metadata version: 9 (Jazzy, Kilted) or 8 (read by Humble too)',
+        minimum=8,
+        maximum=9,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'compression',
+        'zstd',
+        'MCAP chunk compression',
+        choices=('zstd', 'lz4', 'none'),
+        read_only=True,
+    ),
+    ParameterSpec(
+        'split.max_size',
+        0,
+        'start the next storage file at this size [bytes]; 0 = never',
+        minimum=0,
+        maximum=2**62,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'split.max_duration',
+        0.0,
+        'start the next storage file when one spans this long [s]; 0 = never',
+        minimum=0.0,
+        maximum=1e9,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'imu.rate',
+        0.0,
+        'IMU sample rate whose stamp spacing (exactly 1/rate) is checked [Hz]; 0 = from the '
+        'stamps',
+        minimum=0.0,
+        maximum=1e6,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'fail_on_loss',
+        False,
+        'exit with code 1 when any message was lost (the bag is written either way)',
+        read_only=True,
+    ),
+    ParameterSpec(
+        'scenario',
+        '',
+        "what the run is, stored in the bag's custom_data as `scenario`",
+        read_only=True,
+    ),
 )
 DESCRIPTION = (
     'Records the rig topics into a new rosbag2 bag with MCAP storage; stop it with Ctrl-C\n'
-    '(SIGINT) to finish the bag. It refuses to overwrite an existing bag.'
+    '(SIGINT) to finish the bag. It refuses to overwrite an existing bag. Lost messages are\n'
+    'counted per topic, reported and summarised; a bag cut off by a crash is recovered with\n'
+    'repair_bag.'
 )
 
 
@@ -55,80 +123,316 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
+class PolledCallbackGroup(CallbackGroup):
+    """A callback group that no executor runs: the take loop takes its messages itself."""
+
+    def can_execute(self, entity: object) -> bool:
+        """Never: an executor does not wait on these entities."""
+        return False
+
+    def beginning_execution(self, entity: object) -> bool:
+        """Never starts an execution."""
+        return False
+
+    def ending_execution(self, entity: object) -> None:
+        """Nothing to end."""
+        return None
+
+
+def _ignored(message: object) -> None:
+    """The callback of a polled subscription: never called."""
+
+
+@dataclass
+class RecordedTopic:
+    """One recorded topic: its subscription and what was received and lost."""
+
+    name: str
+    msgtype: str
+    subscription: Subscription
+    message_class: type
+    received: int = 0
+    sequences: SequenceGaps = field(default_factory=SequenceGaps)
+    stamps: StampGaps | None = None
+    single_publisher: bool = False  # Jazzy: sequence numbers usable without publisher ids
+    warned_lost: int = 0
+
+    @property
+    def lost(self) -> int:
+        """Messages lost by either witness (they see the same losses, so the larger)."""
+        return max(self.sequences.lost, self.stamps.lost if self.stamps else 0)
+
+
 class McapRecorder(Node):
     """Subscribes to the wanted topics as they appear and writes everything to one bag."""
 
-    def __init__(self, **node_options: object) -> None:
-        super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__(NODE_NAME, **node_options)
         declare_parameters(self, PARAMETERS)
-        path = self.get_parameter('bag_path').value or str(default_bag_path())
-        self._wanted = list(self.get_parameter('topics').value)
-        self._bag = BagWriter(path)
-        self._recorded: dict[str, Subscription] = {}
+        value = self._value
+        path = value('bag_path') or str(default_bag_path())
+        self._wanted = list(value('topics'))
+        self._imu_rate = float(value('imu.rate'))
+        self._fail_on_loss = bool(value('fail_on_loss'))
+        self._sim_time = bool(value('use_sim_time'))
+        context: dict[str, object] = {
+            f'parameters.{self.get_fully_qualified_name()}': {
+                spec.name: value(spec.name) for spec in PARAMETERS
+            },
+            'recording.complete': False,
+            'loss.sequence_numbers': 'not yet known',
+        }
+        if value('scenario'):
+            context['scenario'] = value('scenario')
+        self._bag = BagWriter(
+            path,
+            metadata_version=int(value('metadata_version')),  # type: ignore[arg-type]
+            compression=value('compression'),
+            split_size=int(value('split.max_size')),
+            split_duration_s=float(value('split.max_duration')),
+            custom_data=context,
+        )
+        self.exit_code = 0
+        self._recorded: dict[str, RecordedTopic] = {}
+        self._lock = threading.Lock()  # guards _recorded against the take loop
+        self._sequence_kind = 'not yet known'
+        self._failure: str | None = None
+        self._stop = threading.Event()
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
+        self._thread = threading.Thread(target=self._take_loop, name='take', daemon=True)
+        self._thread.start()
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
+    def _value(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    # -- discovery (executor thread) ------------------------------------------------------
+
     def _discover(self) -> None:
-        """Subscribe to every wanted topic that has a publisher now."""
+        """Subscribe to every wanted topic that has a publisher now; follow publisher counts."""
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
                 self._subscribe(topic, types[0])
+        for recorded in list(self._recorded.values()):
+            single = self.count_publishers(recorded.name) == 1
+            if single != recorded.single_publisher:
+                recorded.single_publisher = single
+                recorded.sequences.forget()
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
         publishers = self.get_publishers_info_by_topic(topic)
         hashes = {str(info.topic_type_hash) for info in publishers}
         hashes = {h for h in hashes if h.startswith('RIHS01_')}  # rosbag2 skips unset hashes
         try:
+            cls = message_class(msgtype)
             self._bag.add_topic(
                 topic,
                 msgtype,
                 offered_qos=[info.qos_profile for info in publishers],
                 type_hash=hashes.pop() if len(hashes) == 1 else None,
             )
-        except RecordingError as error:
-            self.get_logger().error(str(error))
+        except (RecordingError, ImportError, AttributeError, ValueError) as error:
+            self.get_logger().error(f'{topic} ({msgtype}) is not recorded: {error}')
             self._wanted.remove(topic)
             return
-        best_effort = any(
-            info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for info in publishers
+        subscription = self.create_subscription(
+            cls, topic, _ignored, requested_qos(publishers), callback_group=PolledCallbackGroup()
         )
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=QUEUE_DEPTH,
-            reliability=ReliabilityPolicy.BEST_EFFORT
-            if best_effort
-            else ReliabilityPolicy.RELIABLE,
-        )
-        self._recorded[topic] = self.create_subscription(
-            message_class(msgtype),
-            topic,
-            lambda data, t=topic: self._bag.write(t, self.get_clock().now().nanoseconds, data),
-            qos,
-            raw=True,
-        )
+        recorded = RecordedTopic(topic, msgtype, subscription, cls)
+        recorded.single_publisher = len(publishers) == 1
+        if topic == IMU_TOPIC:
+            recorded.stamps = StampGaps(rate_hz=self._imu_rate)
+        with self._lock:
+            self._recorded[topic] = recorded
+
+    # -- the take loop (its own thread) ---------------------------------------------------
+
+    def _take_loop(self) -> None:
+        try:
+            while not self._stop.is_set():
+                if not self.take_all():
+                    time.sleep(IDLE_SLEEP_S)
+        except RecordingError as error:  # the disk failed: report it, stop recording
+            self._failure = str(error)
+            self.get_logger().error(str(error))
+        except Exception as error:
+            self._failure = f'the take loop stopped: {error!r}'
+            self.get_logger().error(self._failure)
+
+    def take_all(self) -> int:
+        """Take every message waiting on every subscription; returns how many."""
+        with self._lock:
+            recorded = list(self._recorded.values())
+        taken = 0
+        write = self._bag.write
+        sim_time = self._sim_time
+        clock = self.get_clock()
+        for topic in recorded:
+            handle = topic.subscription.handle
+            name = topic.name
+            while True:
+                with handle:
+                    message = handle.take_message(topic.message_class, True)
+                if message is None:
+                    break
+                data, info = message
+                received = (
+                    clock.now().nanoseconds
+                    if sim_time
+                    else info.get('received_timestamp') or time.time_ns()
+                )
+                write(name, received, data, publish_time_ns=info.get('source_timestamp'))
+                topic.received += 1
+                self._count_sequence(topic, info)
+                if topic.stamps is not None:
+                    stamp = cdr_header_stamp_ns(data)
+                    if stamp is not None:
+                        topic.stamps.observe(stamp)
+                taken += 1
+        return taken
+
+    def _count_sequence(self, topic: RecordedTopic, info: Mapping[str, Any]) -> None:
+        sequence = info.get('publication_sequence_number')
+        if not sequence or sequence <= 0:
+            self._sequence_kind = 'unavailable (the middleware does not number samples)'
+            return
+        gid = info.get('publisher_gid')  # Kilted's rclpy gives it; Jazzy's does not
+        if gid is not None:
+            self._sequence_kind = 'per publisher (publisher_gid)'
+            topic.sequences.observe(bytes(gid['data']), sequence)
+        elif topic.single_publisher:
+            self._sequence_kind = 'single-publisher topics only (no publisher_gid)'
+            topic.sequences.observe(b'', sequence)
+
+    # -- reports (executor thread) --------------------------------------------------------
+
+    def loss_report(self) -> dict[str, object]:
+        """The loss figures, as written into the bag's custom_data (msg_docs/mcap_recorder.md)."""
+        with self._lock:
+            recorded = list(self._recorded.values())
+        report: dict[str, object] = {
+            'loss.total': sum(t.lost for t in recorded),
+            'loss.sequence_numbers': self._sequence_kind,
+        }
+        for topic in recorded:
+            report[f'loss.topic.{topic.name}'] = topic.lost
+            report[f'recorded.{topic.name}'] = topic.received
+            if topic.stamps is not None:
+                report.update(
+                    {
+                        'loss.imu.samples_lost': topic.stamps.lost,
+                        'loss.imu.gaps': topic.stamps.gaps,
+                        'loss.imu.largest_gap_s': topic.stamps.largest_gap_ns / 1e9,
+                        'loss.imu.out_of_order': topic.stamps.out_of_order,
+                        'loss.imu.irregular': topic.stamps.irregular,
+                        'loss.imu.rate_hz': topic.stamps.rate_hz,
+                    }
+                )
+        return report
 
     def _on_diagnostics(self) -> None:
+        with self._lock:
+            recorded = list(self._recorded.values())
         values: dict[str, object] = {'bag': self._bag.path}
-        values.update({f'messages {topic}': self._bag.counts[topic] for topic in self._wanted})
+        for topic in recorded:
+            values[f'messages {topic.name}'] = topic.received
+            values[f'lost {topic.name}'] = topic.lost
+            if topic.stamps is not None:
+                values['imu samples lost'] = topic.stamps.lost
+                values['imu largest gap (s)'] = topic.stamps.largest_gap_ns / 1e9
+        values['sequence numbers'] = self._sequence_kind
+        lost = {t.name: t.lost for t in recorded if t.lost}
         missing = [topic for topic in self._wanted if topic not in self._recorded]
-        level, message = (
-            (diag.WARN, f'no publisher yet: {missing}')
-            if missing
-            else (
-                diag.OK,
-                'recording',
-            )
-        )
+        if self._failure is not None:
+            level, message = diag.ERROR, f'not recording: {self._failure}'
+        elif lost:
+            level, message = diag.WARN, f'lost messages: {lost}'
+        elif missing:
+            level, message = diag.WARN, f'no publisher yet: {missing}'
+        else:
+            level, message = diag.OK, 'recording'
         diag.publish_status(
             self, self._diagnostics, diag.diagnostic_status(self, level, message, values)
         )
+        for topic in recorded:
+            if topic.lost > topic.warned_lost:
+                self.get_logger().warning(self._loss_text(topic, topic.lost - topic.warned_lost))
+                topic.warned_lost = topic.lost
+
+    @staticmethod
+    def _loss_text(topic: RecordedTopic, new: int) -> str:
+        text = f'{topic.name}: {new} messages lost (total {topic.lost} of {topic.received})'
+        if topic.stamps is not None and topic.stamps.lost:
+            text += (
+                f'; IMU stamps: {topic.stamps.lost} samples missing in {topic.stamps.gaps} '
+                f'gaps, the longest {topic.stamps.largest_gap_ns / 1e9:.4f} s'
+            )
+        if topic.sequences.lost:
+            text += f'; sequence numbers: {topic.sequences.lost} skipped'
+        return text
 
     def destroy_node(self) -> None:
-        """Finish the bag, then tear the node down."""
-        self._bag.close()
+        """Take what is still queued, finish the bag, print the summary, tear the node down."""
+        self._stop.set()
+        self._thread.join(timeout=10.0)
+        if self._failure is None:
+            try:
+                while self.take_all():
+                    pass
+            except RecordingError as error:
+                self._failure = str(error)
+        report = self.loss_report()
+        report['recording.complete'] = self._failure is None
+        try:
+            self._bag.update_custom_data(report)
+            self._bag.close()
+        except RecordingError as error:
+            self._failure = self._failure or str(error)
+        self._summarise(report)
         super().destroy_node()
+
+    def _summarise(self, report: dict[str, object]) -> None:
+        logger = self.get_logger()
+        with self._lock:
+            recorded = list(self._recorded.values())
+        for topic in recorded:
+            logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+        total = int(report['loss.total'])  # type: ignore[call-overload]
+        if self._failure is not None:
+            logger.error(f'the bag is incomplete: {self._failure}')
+            self.exit_code = 1
+        elif total:
+            for topic in recorded:
+                if topic.lost:
+                    logger.warning('LOST ' + self._loss_text(topic, topic.lost))
+            logger.warning(
+                f'{total} messages were lost; the bag {self._bag.path} holds the rest '
+                '(custom_data loss.* says where)'
+            )
+            self.exit_code = 1 if self._fail_on_loss else 0
+        else:
+            logger.info(f'bag {self._bag.path} complete, nothing lost')
+
+
+def requested_qos(publishers: Sequence[Any]) -> QoSProfile:
+    """What rosbag2 requests (qos.cpp `adapt_request_to_offers`), with a deep reader queue.
+
+    Reliable only when every publisher offers reliable, transient local only when every one
+    does; keep last QUEUE_DEPTH.
+    """
+    offers = [info.qos_profile for info in publishers]
+    reliable = bool(offers) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
+    transient = bool(offers) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=QUEUE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -136,7 +440,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     _, ros_args = parse_node_arguments(
         argv, description=DESCRIPTION, epilog=parameters_help(PARAMETERS)
     )
-    return spin_node(McapRecorder, ros_args)
+    made: list[McapRecorder] = []
+
+    def factory() -> McapRecorder:
+        made.append(McapRecorder())
+        return made[-1]
+
+    code = spin_node(factory, ros_args)
+    return code or (made[0].exit_code if made else 0)
 
 
 if __name__ == '__main__':
