@@ -1,11 +1,46 @@
-"""ROS-free logic of the frequency-converter controller: motion plans, speed commands."""
+"""ROS-free logic of the rig's devices: motion plans and the controller, waveforms, gating."""
 
+from hoist_rig_sim.control.controller import Braking, ControllerState, ControllerStatus, VfdCore
 from hoist_rig_sim.control.motion_plan import (
+    PROFILE_KINDS,
     CyclePlan,
+    MotionPlan,
+    MoveStep,
+    PlanError,
     PlanSegment,
+    PlanSpec,
+    ProfileKind,
     Rest,
+    RestStep,
     SpeedCommander,
     build_cycle_plan,
+    build_plan,
+    cycle_spec,
+    load_plan_file,
+    move_spec,
+    plan_spec_from_mapping,
 )
 
-__all__ = ['CyclePlan', 'PlanSegment', 'Rest', 'SpeedCommander', 'build_cycle_plan']
+__all__ = [
+    'PROFILE_KINDS',
+    'Braking',
+    'ControllerState',
+    'ControllerStatus',
+    'CyclePlan',
+    'MotionPlan',
+    'MoveStep',
+    'PlanError',
+    'PlanSegment',
+    'PlanSpec',
+    'ProfileKind',
+    'Rest',
+    'RestStep',
+    'SpeedCommander',
+    'VfdCore',
+    'build_cycle_plan',
+    'build_plan',
+    'cycle_spec',
+    'load_plan_file',
+    'move_spec',
+    'plan_spec_from_mapping',
+]

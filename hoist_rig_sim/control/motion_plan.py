@@ -1,19 +1,31 @@
-"""The paper's motion curves (Fig. 5) as a plan: wait, down, pause, up, repeated.
+"""Motion plans of the frequency-converter controller: rests and moves strung together in time.
 
-A `CyclePlan` strings rest-to-rest profiles of `hoist_rig_sim.model.profiles` together in time;
-a `SpeedCommander` turns the planned rope speed into the motor speed setpoint of the frequency
-converter, with an optional proportional correction of the length error from drive feedback.
+A plan is written as steps (`PlanSpec`): rest for a time, or move to a target length with a
+trapezoidal or jerk-limited (S-curve) speed curve of `hoist_rig_sim.model.profiles`, the whole
+sequence repeated `repeat` times. `build_plan` turns the steps into a `MotionPlan` from the
+length the car stands at, and refuses, before anything moves, a plan that would leave the travel
+limits (a target beyond travel.min_length or travel.max_length, a speed, acceleration or jerk
+above travel.max_speed, travel.max_acceleration, travel.max_jerk), naming the limit.
+
+The paper's motion curves (Fig. 5) are one such plan (`paper_cycle_spec`, and the file
+config/plans/paper_cycle.yaml): wait at the top, down to travel.max_length, pause, up to
+travel.min_length. A `SpeedCommander` turns the planned rope speed into the motor speed
+setpoint of the frequency converter, with a correction of the length error at rest.
 """
 
 from __future__ import annotations
 
 from bisect import bisect_right
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+import math
+from pathlib import Path
+from typing import Literal, cast
 
 from numpy.typing import ArrayLike
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model import checks
+from hoist_rig_sim.model.errors import ParameterError, ParameterFileError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import (
     ConstantLength,
@@ -24,89 +36,189 @@ from hoist_rig_sim.model.profiles import (
     TrapezoidalProfile,
 )
 
+__all__ = [
+    'PROFILE_KINDS',
+    'CyclePlan',
+    'MotionPlan',
+    'MoveStep',
+    'PlanError',
+    'PlanSegment',
+    'PlanSpec',
+    'ProfileKind',
+    'Rest',
+    'RestStep',
+    'SpeedCommander',
+    'build_cycle_plan',
+    'build_plan',
+    'cycle_spec',
+    'load_plan_file',
+    'move_spec',
+    'plan_spec_from_mapping',
+]
+
 ProfileKind = Literal['trapezoidal', 's_curve']
 PROFILE_KINDS: tuple[ProfileKind, ...] = ('trapezoidal', 's_curve')
+# Symbolic targets of a move: the travel limits themselves.
+NAMED_TARGETS = {'top': 'travel.min_length', 'bottom': 'travel.max_length'}
+MAX_REPEAT = 100000
+
+
+class PlanError(ParameterError):
+    """A plan is malformed or would leave the travel limits; the message names the limit."""
+
+
+def require_real(name: str, value: object) -> float:
+    """Return value as a finite float, or raise PlanError naming it."""
+    try:
+        return checks.require_real(name, value)
+    except ParameterError as error:
+        raise PlanError(error.name, str(error)) from None
+
+
+def require_positive(name: str, value: object) -> float:
+    """Return value as a finite float > 0, or raise PlanError naming it."""
+    if require_real(name, value) <= 0.0:
+        raise PlanError(name, f'{name} must be > 0, got {value!r}')
+    return float(value)  # type: ignore[arg-type]
+
+
+def require_non_negative(name: str, value: object) -> float:
+    """Return value as a finite float >= 0, or raise PlanError naming it."""
+    if require_real(name, value) < 0.0:
+        raise PlanError(name, f'{name} must be >= 0, got {value!r}')
+    return float(value)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class RestStep:
+    """Stay at rest where the previous step ended.
+
+    Attributes:
+        duration: time at rest (s), >= 0.
+        name: segment name in the status (default 'rest').
+    """
+
+    duration: float
+    name: str = 'rest'
+
+
+@dataclass(frozen=True)
+class MoveStep:
+    """Move to a target length, from rest to rest.
+
+    Attributes:
+        target: rope length to reach (m), or 'top' / 'bottom' for travel.min_length /
+            travel.max_length.
+        name: segment name in the status; empty = 'down' or 'up' by the direction.
+        speed: speed limit of this move (m/s); None = the plan's.
+        acceleration: acceleration limit of this move (m/s^2); None = the plan's.
+        jerk: jerk limit of this move (m/s^3, S-curve only); None = the plan's.
+        profile: speed curve of this move; None = the plan's.
+    """
+
+    target: float | str
+    name: str = ''
+    speed: float | None = None
+    acceleration: float | None = None
+    jerk: float | None = None
+    profile: ProfileKind | None = None
+
+
+Step = RestStep | MoveStep
+
+
+@dataclass(frozen=True)
+class PlanSpec:
+    """A plan as written: steps, repeated, with default limits of every move.
+
+    Attributes:
+        name: the plan's name (status, logs).
+        steps: the steps of one repetition.
+        repeat: how many times the steps run (>= 1).
+        profile: speed curve of the moves.
+        speed: speed limit of the moves (m/s); None = travel.max_speed.
+        acceleration: acceleration limit (m/s^2); None = travel.max_acceleration.
+        jerk: jerk limit of S-curve moves (m/s^3); None = travel.max_jerk.
+    """
+
+    name: str
+    steps: tuple[Step, ...]
+    repeat: int = 1
+    profile: ProfileKind = 'trapezoidal'
+    speed: float | None = None
+    acceleration: float | None = None
+    jerk: float | None = None
 
 
 @dataclass(frozen=True)
 class PlanSegment:
-    """One piece of a plan: a profile that starts at `start_time` (s) on the plan's clock."""
+    """One piece of a plan: a profile that starts at `start_time` (s) on the plan's clock.
+
+    Attributes:
+        name: 'down', 'up', 'rest', 'wait', 'pause' or the step's own name.
+        start_time: when the segment starts on the plan's clock (s).
+        profile: the segment's motion (`Rest` for a rest).
+        is_move: True for a move, False for a rest.
+    """
 
     name: str
     start_time: float
     profile: MotionProfile
+    is_move: bool = False
+
+    @property
+    def end_time(self) -> float:
+        """When the segment ends on the plan's clock (s)."""
+        return self.start_time + self.profile.duration
+
+    @property
+    def end_length(self) -> float:
+        """Rope length at the end of the segment (m)."""
+        return self.profile.sample(self.profile.duration).length
 
 
-class CyclePlan:
+class MotionPlan:
     """Consecutive segments; at rest at the last segment's end length once they are over."""
 
-    def __init__(self, segments: list[PlanSegment]) -> None:
+    def __init__(self, segments: list[PlanSegment], *, name: str = 'plan') -> None:
         """Keep segments ordered by start time; each must start when the previous one ends."""
         if not segments:
-            raise ParameterError('plan', 'a plan needs at least one segment')
+            raise PlanError('plan', 'a plan needs at least one segment')
+        self.name = name
         self.segments = segments
         self._starts = [segment.start_time for segment in segments]
-        last = segments[-1]
-        self.duration = last.start_time + last.profile.duration
+        self.duration = segments[-1].end_time
+
+    def segment_index(self, t: float) -> int:
+        """Index of the segment in force at plan time t (s)."""
+        return min(max(bisect_right(self._starts, t) - 1, 0), len(self.segments) - 1)
 
     def segment_at(self, t: float) -> PlanSegment:
         """The segment in force at plan time t (s)."""
-        index = max(bisect_right(self._starts, t) - 1, 0)
-        return self.segments[index]
+        return self.segments[self.segment_index(t)]
 
     def sample(self, t: float) -> MotionSample:
         """Planned kinematics at plan time t (s)."""
         segment = self.segment_at(t)
         return segment.profile.sample(t - segment.start_time)
 
+    @property
+    def start_length(self) -> float:
+        """Rope length at the start (m)."""
+        return self.sample(0.0).length
 
-def build_cycle_plan(
-    travel: TravelParameters,
-    *,
-    kind: ProfileKind = 'trapezoidal',
-    initial_wait: float = 1.0,
-    pause: float = 2.0,
-    cycles: int = 1,
-) -> CyclePlan:
-    """Plan `cycles` of: down from travel.min_length to travel.max_length, pause, up again.
+    @property
+    def end_length(self) -> float:
+        """Rope length once the plan is over (m)."""
+        return self.segments[-1].end_length
 
-    Args:
-        travel: lengths (m) and limits of speed, acceleration and jerk.
-        kind: 'trapezoidal' (the paper) or 's_curve' (jerk-limited by travel.max_jerk).
-        initial_wait: rest at the top before the first run (s).
-        pause: rest at the bottom, and at the top between cycles (s).
-        cycles: number of down-pause-up cycles (>= 1).
-    """
-    if kind not in PROFILE_KINDS:
-        raise ParameterError('profile', f'must be one of {PROFILE_KINDS}, got {kind!r}')
-    if cycles < 1:
-        raise ParameterError('cycles', f'must be >= 1, got {cycles}')
-    for name, value in (('initial_wait', initial_wait), ('pause', pause)):
-        if not value >= 0.0:
-            raise ParameterError(name, f'must be >= 0 s, got {value}')
+    def move_targets(self) -> list[tuple[float, float]]:
+        """(end time s, target length m) of every move, in order."""
+        return [(s.end_time, s.end_length) for s in self.segments if s.is_move]
 
-    def run(start: float, end: float) -> MotionProfile:
-        if kind == 'trapezoidal':
-            return TrapezoidalProfile(start, end, travel.max_speed, travel.max_acceleration)
-        return SCurveProfile(
-            start, end, travel.max_speed, travel.max_acceleration, travel.max_jerk
-        )
 
-    top, bottom = travel.min_length, travel.max_length
-    segments = [PlanSegment('wait', 0.0, Rest(top, initial_wait))]
-    t = initial_wait
-    for cycle in range(cycles):
-        for name, profile in (
-            ('down', run(top, bottom)),
-            ('pause', Rest(bottom, pause)),
-            ('up', run(bottom, top)),
-        ):
-            segments.append(PlanSegment(name, t, profile))
-            t += profile.duration
-        if cycle < cycles - 1:
-            segments.append(PlanSegment('pause', t, Rest(top, pause)))
-            t += pause
-    return CyclePlan(segments)
+# The name the first plan of the package had; a cycle plan is a MotionPlan.
+CyclePlan = MotionPlan
 
 
 class Rest:
@@ -129,6 +241,261 @@ class Rest:
     def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Vectorised sample: arrays (length, speed, acceleration, jerk) at the times t (s)."""
         return self._still.sample_many(t)
+
+
+def _limit(
+    what: str, value: float | None, default: float | None, limit: float, limit_name: str
+) -> float:
+    """The limit a move uses: its own, else the plan's, else travel's; refused above travel's."""
+    chosen = value if value is not None else default if default is not None else limit
+    number = require_positive(what, chosen)
+    if number > limit * (1.0 + 1e-12):
+        raise PlanError(
+            limit_name, f'{what} {number!r} would exceed {limit_name} ({limit!r}): refused'
+        )
+    return number
+
+
+def _target_length(step: MoveStep, travel: TravelParameters, label: str) -> float:
+    if isinstance(step.target, str):
+        if step.target not in NAMED_TARGETS:
+            raise PlanError(
+                'plan',
+                f'{label}: target must be a length in m or one of {", ".join(NAMED_TARGETS)}, '
+                f'got {step.target!r}',
+            )
+        return float(getattr(travel, NAMED_TARGETS[step.target].split('.')[1]))
+    target = require_real(f'{label} target', step.target)
+    if target < travel.min_length:
+        raise PlanError(
+            'travel.min_length',
+            f'{label}: target {target!r} m would leave the travel limits: above the top, '
+            f'travel.min_length = {travel.min_length!r} m; refused',
+        )
+    if target > travel.max_length:
+        raise PlanError(
+            'travel.max_length',
+            f'{label}: target {target!r} m would leave the travel limits: below the bottom, '
+            f'travel.max_length = {travel.max_length!r} m; refused',
+        )
+    return target
+
+
+def build_plan(spec: PlanSpec, travel: TravelParameters, start_length: float) -> MotionPlan:
+    """Lay the steps of `spec` out in time from rest at `start_length` (m).
+
+    Raises:
+        PlanError: a target beyond travel.min_length / travel.max_length, a limit above the
+            travel limit of the same name, a negative rest, no steps; the message names it.
+    """
+    if not spec.steps:
+        raise PlanError('plan', f'plan {spec.name!r} has no steps')
+    if isinstance(spec.repeat, bool) or not isinstance(spec.repeat, int):
+        raise PlanError('plan', f'repeat must be an integer, got {spec.repeat!r}')
+    if not 1 <= spec.repeat <= MAX_REPEAT:
+        raise PlanError('plan', f'repeat must lie within [1, {MAX_REPEAT}], got {spec.repeat}')
+    length = require_real('start_length', start_length)
+    segments: list[PlanSegment] = []
+    t = 0.0
+    for repetition in range(spec.repeat):
+        for index, step in enumerate(spec.steps, start=1):
+            label = f'plan {spec.name!r} step {index}'
+            if spec.repeat > 1:
+                label += f' (repetition {repetition + 1})'
+            if isinstance(step, RestStep):
+                duration = require_non_negative(f'{label} rest', step.duration)
+                profile: MotionProfile = Rest(length, duration)
+                segments.append(PlanSegment(step.name, t, profile))
+            else:
+                profile = _move_profile(spec, step, travel, length, label)
+                target = profile.sample(profile.duration).length
+                name = step.name or ('down' if target >= length else 'up')
+                segments.append(PlanSegment(name, t, profile, is_move=True))
+                length = target
+            t += profile.duration
+    return MotionPlan(segments, name=spec.name)
+
+
+def _move_profile(
+    spec: PlanSpec, step: MoveStep, travel: TravelParameters, start: float, label: str
+) -> MotionProfile:
+    target = _target_length(step, travel, label)
+    kind = step.profile or spec.profile
+    if kind not in PROFILE_KINDS:
+        raise PlanError(
+            'profile', f'{label}: profile must be one of {PROFILE_KINDS}, got {kind!r}'
+        )
+    speed = _limit(f'{label} speed', step.speed, spec.speed, travel.max_speed, 'travel.max_speed')
+    acceleration = _limit(
+        f'{label} acceleration',
+        step.acceleration,
+        spec.acceleration,
+        travel.max_acceleration,
+        'travel.max_acceleration',
+    )
+    if kind == 'trapezoidal':
+        return TrapezoidalProfile(start, target, speed, acceleration)
+    jerk = _limit(f'{label} jerk', step.jerk, spec.jerk, travel.max_jerk, 'travel.max_jerk')
+    return SCurveProfile(start, target, speed, acceleration, jerk)
+
+
+def cycle_spec(
+    *,
+    kind: ProfileKind = 'trapezoidal',
+    initial_wait: float = 1.0,
+    pause: float = 2.0,
+    cycles: int = 1,
+    name: str = 'paper_cycle',
+) -> PlanSpec:
+    """The paper's cycle (Fig. 5): wait at the top, then `cycles` x (down, pause, up, pause).
+
+    The pause after the last up run is left out: the plan ends when the car is back at the top.
+    """
+    for what, value in (('initial_wait', initial_wait), ('pause', pause)):
+        if not value >= 0.0:
+            raise PlanError(what, f'{what} must be >= 0 s, got {value}')
+    if cycles < 1:
+        raise PlanError('cycles', f'cycles must be >= 1, got {cycles}')
+    steps: list[Step] = [RestStep(initial_wait, 'wait')]
+    for cycle in range(cycles):
+        steps += [MoveStep('bottom', 'down'), RestStep(pause, 'pause'), MoveStep('top', 'up')]
+        if cycle < cycles - 1:
+            steps.append(RestStep(pause, 'pause'))
+    return PlanSpec(name=name, steps=tuple(steps), profile=kind)
+
+
+def move_spec(target_length: float, *, kind: ProfileKind = 'trapezoidal') -> PlanSpec:
+    """A single move to `target_length` (m)."""
+    return PlanSpec(name='move', steps=(MoveStep(target_length),), profile=kind)
+
+
+def build_cycle_plan(
+    travel: TravelParameters,
+    *,
+    kind: ProfileKind = 'trapezoidal',
+    initial_wait: float = 1.0,
+    pause: float = 2.0,
+    cycles: int = 1,
+) -> MotionPlan:
+    """Plan `cycles` of: down from travel.min_length to travel.max_length, pause, up again.
+
+    Args:
+        travel: lengths (m) and limits of speed, acceleration and jerk.
+        kind: 'trapezoidal' (the paper) or 's_curve' (jerk-limited by travel.max_jerk).
+        initial_wait: rest at the top before the first run (s).
+        pause: rest at the bottom, and at the top between cycles (s).
+        cycles: number of down-pause-up cycles (>= 1).
+    """
+    spec = cycle_spec(kind=kind, initial_wait=initial_wait, pause=pause, cycles=cycles)
+    return build_plan(spec, travel, travel.min_length)
+
+
+# -- plan files ------------------------------------------------------------------------------
+
+_PLAN_KEYS = {'name', 'steps', 'repeat', 'profile', 'speed', 'acceleration', 'jerk'}
+_MOVE_KEYS = {'to', 'name', 'speed', 'acceleration', 'jerk', 'profile'}
+_REST_KEYS = {'duration', 'name'}
+
+
+def _optional_number(mapping: Mapping[str, object], key: str, where: str) -> float | None:
+    value = mapping.get(key)
+    if value is None:
+        return None
+    return require_real(f'{where} {key}', value)
+
+
+def _check_keys(mapping: Mapping[str, object], allowed: set[str], where: str) -> None:
+    unknown = sorted(set(mapping) - allowed)
+    if unknown:
+        raise PlanError(
+            'plan', f'{where}: unknown key(s) {unknown}; allowed: {", ".join(sorted(allowed))}'
+        )
+
+
+def _step_from(entry: object, where: str) -> Step:
+    if not isinstance(entry, Mapping) or len(entry) != 1:
+        raise PlanError('plan', f'{where}: a step is a mapping with one key, rest or move')
+    ((kind, body),) = entry.items()
+    if kind == 'rest':
+        if isinstance(body, Mapping):
+            _check_keys(body, _REST_KEYS, where)
+            return RestStep(
+                require_real(f'{where} duration', body.get('duration')),
+                str(body.get('name', 'rest')),
+            )
+        return RestStep(require_real(f'{where} rest', body))
+    if kind == 'move':
+        if not isinstance(body, Mapping):
+            body = {'to': body}
+        _check_keys(body, _MOVE_KEYS, where)
+        target = body.get('to')
+        if not isinstance(target, str):
+            target = require_real(f'{where} to', target)
+        profile = body.get('profile')
+        if profile is not None and profile not in PROFILE_KINDS:
+            raise PlanError(
+                'profile', f'{where}: profile must be one of {PROFILE_KINDS}, got {profile!r}'
+            )
+        return MoveStep(
+            target,
+            str(body.get('name', '')),
+            speed=_optional_number(body, 'speed', where),
+            acceleration=_optional_number(body, 'acceleration', where),
+            jerk=_optional_number(body, 'jerk', where),
+            profile=cast(ProfileKind | None, profile),
+        )
+    raise PlanError('plan', f'{where}: a step is rest or move, got {kind!r}')
+
+
+def plan_spec_from_mapping(data: object, *, source: str = 'plan') -> PlanSpec:
+    """A `PlanSpec` from the mapping of a plan file (see config/plans/paper_cycle.yaml).
+
+    Raises:
+        PlanError: naming the key or step that is wrong.
+    """
+    if not isinstance(data, Mapping):
+        raise PlanError('plan', f'{source}: a plan is a mapping with a list of steps')
+    _check_keys(data, _PLAN_KEYS, source)
+    steps = data.get('steps')
+    if not isinstance(steps, Sequence) or isinstance(steps, str) or not steps:
+        raise PlanError('plan', f'{source}: steps must be a non-empty list')
+    profile = data.get('profile', 'trapezoidal')
+    if profile not in PROFILE_KINDS:
+        raise PlanError(
+            'profile', f'{source}: profile must be one of {PROFILE_KINDS}, got {profile!r}'
+        )
+    repeat = data.get('repeat', 1)
+    if isinstance(repeat, bool) or not isinstance(repeat, int):
+        raise PlanError('plan', f'{source}: repeat must be an integer, got {repeat!r}')
+    return PlanSpec(
+        name=str(data.get('name', Path(source).stem)),
+        steps=tuple(_step_from(entry, f'{source} step {i}') for i, entry in enumerate(steps, 1)),
+        repeat=repeat,
+        profile=cast(ProfileKind, profile),
+        speed=_optional_number(data, 'speed', source),
+        acceleration=_optional_number(data, 'acceleration', source),
+        jerk=_optional_number(data, 'jerk', source),
+    )
+
+
+def load_plan_file(path: str | Path) -> PlanSpec:
+    """Read a plan file (YAML).
+
+    Raises:
+        ParameterFileError: the file cannot be read or is not YAML (named by its path).
+        PlanError: the plan in it is malformed.
+    """
+    import yaml
+
+    file = Path(path)
+    try:
+        data = yaml.safe_load(file.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterFileError(str(file), f'cannot read plan file {file}: {error}') from error
+    return plan_spec_from_mapping(data, source=str(file))
+
+
+# -- setpoints -------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -164,3 +531,12 @@ class SpeedCommander:
             bound = self.max_correction
             rope_speed = max(-bound, min(bound, self.position_gain * error))
         return self.gear_ratio * rope_speed / self.sheave_radius
+
+    def rope_speed(self, motor_speed: float) -> float:
+        """Rope speed (m/s) of a motor speed (rad/s)."""
+        return motor_speed * self.sheave_radius / self.gear_ratio
+
+
+def braking_distance(speed: float, deceleration: float) -> float:
+    """Distance (m) to rest from speed (m/s) at a constant deceleration (m/s^2)."""
+    return speed * speed / (2.0 * deceleration) if deceleration > 0.0 else math.inf

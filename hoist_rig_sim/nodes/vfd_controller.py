@@ -1,35 +1,50 @@
 """`vfd_controller`: the frequency-converter controller of the rig.
 
-Runs the paper's motion curves (Fig. 5): wait at the top, down to travel.max_length, pause, up
-to travel.min_length, for `cycles` cycles, and publishes the motor shaft speed setpoint (rad/s,
-positive lowers the car) on /hoist/motor/speed_command. With drive feedback on
-/hoist/drive/joint_states it corrects the length error; without it, it is pure feed-forward.
+Plays motion plans - the paper's down - pause - up cycle (Fig. 5), a single move to a target
+length, or a plan file (config/plans/paper_cycle.yaml) - and publishes the motor shaft speed
+setpoint (rad/s, positive lowers the car) on /hoist/motor/speed_command. The logic is
+`hoist_rig_sim.control.VfdCore`; this node feeds it the drive's feedback from
+/hoist/drive/joint_states and its time: the node clock on a timer, or, with `lockstep:=true`,
+the stamp of each joint-state message, answered with exactly one setpoint.
 Swap it for your own controller publishing std_msgs/Float64 on the same topic.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import json
+import math
 import sys
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.control.motion_plan import (
+from hoist_rig_sim.control import (
     PROFILE_KINDS,
-    CyclePlan,
+    ControllerState,
+    PlanSpec,
     SpeedCommander,
-    build_cycle_plan,
+    VfdCore,
+    cycle_spec,
+    load_plan_file,
+    move_spec,
 )
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
-from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
+from hoist_rig_sim.nodes._params import (
+    ParameterSpec,
+    check_choice,
+    declare_parameters,
+    parameters_help,
+)
 from hoist_rig_sim.nodes._plant_parameters import drive_geometry_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
 from hoist_rig_sim.plant import DriveParameters
@@ -37,12 +52,33 @@ from hoist_rig_sim.plant import DriveParameters
 NODE_NAME = 'vfd_controller'
 COMMAND_TOPIC = topics.SPEED_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
+STATUS_TOPIC = '~/status'
+PLAN_TYPES = ('cycle', 'move', 'file')
+LOCKSTEP_DEPTH = 100
 
 PLAN_PARAMETERS = (
-    ParameterSpec('profile', 'trapezoidal', 'speed profile of each run', choices=PROFILE_KINDS),
-    ParameterSpec('initial_wait', 1.0, 'rest at the top before the first run [s]', 0.0, 3600.0),
-    ParameterSpec('pause', 2.0, 'rest at the bottom and between cycles [s]', 0.0, 3600.0),
-    ParameterSpec('cycles', 1, 'number of down-pause-up cycles', 1, 100000),
+    ParameterSpec(
+        'plan.type',
+        'cycle',
+        'plan a start plays: cycle (the paper), move (to plan.target_length), file (plan.file)',
+        choices=PLAN_TYPES,
+    ),
+    ParameterSpec('plan.file', '', 'plan file (YAML) for plan.type file; loaded when set'),
+    ParameterSpec(
+        'plan.target_length',
+        0.0,
+        'target of plan.type move [m]; 0 = travel.max_length',
+        0.0,
+        100.0,
+    ),
+    ParameterSpec(
+        'profile', 'trapezoidal', 'speed curve of cycle and move', choices=PROFILE_KINDS
+    ),
+    ParameterSpec(
+        'initial_wait', 1.0, 'cycle: rest at the top before the first run [s]', 0.0, 3600.0
+    ),
+    ParameterSpec('pause', 2.0, 'cycle: rest at the bottom and between cycles [s]', 0.0, 3600.0),
+    ParameterSpec('cycles', 1, 'cycle: number of down-pause-up cycles', 1, 100000),
     ParameterSpec(
         'position_gain', 1.0, 'length error feedback at rest [1/s]; 0 = open loop', 0.0, 50.0
     ),
@@ -53,135 +89,234 @@ PLAN_PARAMETERS = (
         0.0,
         1.0,
     ),
+    ParameterSpec('tolerance', 1e-3, 'end-of-move tolerance at rest [m]', 1e-6, 1.0),
     ParameterSpec(
-        'command_rate', 100.0, 'setpoint publication rate [Hz]', 1.0, 2000.0, read_only=True
+        'rest_speed', 5e-3, 'rope speed below which the car counts as at rest [m/s]', 1e-6, 1.0
     ),
-    ParameterSpec('autostart', True, 'start the plan once the drive reports (or at once)'),
     ParameterSpec(
-        'wait_for_drive', True, 'hold the plan until the first joint_states message arrives'
+        'settle_timeout', 10.0, 'longest wait at the plan end for the tolerance [s]', 0.0, 3600.0
+    ),
+    ParameterSpec(
+        'command_rate', 100.0, 'setpoint rate without lockstep [Hz]', 1.0, 2000.0, read_only=True
+    ),
+    ParameterSpec('status_rate', 10.0, f'{STATUS_TOPIC} rate [Hz]', 0.1, 1000.0, read_only=True),
+    ParameterSpec('autostart', True, 'start the plan at launch (else on ~/start)', read_only=True),
+    ParameterSpec(
+        'wait_for_drive', True, 'hold a started plan until the first joint_states message'
+    ),
+    ParameterSpec(
+        'lockstep',
+        False,
+        f'answer each {FEEDBACK_TOPIC} message with one setpoint (no timer)',
+        read_only=True,
     ),
 )
 TRAVEL_PARAMETERS = rig_parameter_specs(prefixes=('travel.',))
 PARAMETERS = PLAN_PARAMETERS + TRAVEL_PARAMETERS + drive_geometry_specs()
+SPECS = {spec.name: spec for spec in PARAMETERS}
 DESCRIPTION = (
-    'Frequency-converter controller of the hoisting rig: plays the down - pause - up motion\n'
-    f'plan and publishes the motor speed setpoint [rad/s] on {COMMAND_TOPIC}. Services:\n'
-    '~/start (std_srvs/Trigger) restarts the plan now, ~/stop holds the car (setpoint 0).'
+    "Frequency-converter controller of the hoisting rig: plays a motion plan (the paper's\n"
+    'cycle, a move to a length, or a plan file) and publishes the motor speed setpoint\n'
+    f'[rad/s] on {COMMAND_TOPIC}; status (JSON) on {STATUS_TOPIC}. Services\n'
+    '(std_srvs/Trigger): ~/start the configured plan, ~/stop (ramped to rest),\n'
+    '~/emergency_stop (setpoint 0 at once). See msg_docs/vfd_controller.md.'
 )
 
 
+def plan_spec_from_values(values: dict[str, object], travel: TravelParameters) -> PlanSpec:
+    """The plan the parameter values select (raises ParameterError / PlanError)."""
+    kind = str(values['profile'])
+    plan_type = values['plan.type']
+    if plan_type == 'file':
+        path = str(values['plan.file'])
+        if not path:
+            raise ParameterError('plan.file', 'plan.type is file but plan.file is empty')
+        return load_plan_file(path)
+    if plan_type == 'move':
+        target = float(values['plan.target_length']) or travel.max_length  # type: ignore[arg-type]
+        return move_spec(target, kind=kind)  # type: ignore[arg-type]
+    return cycle_spec(
+        kind=kind,  # type: ignore[arg-type]
+        initial_wait=float(values['initial_wait']),  # type: ignore[arg-type]
+        pause=float(values['pause']),  # type: ignore[arg-type]
+        cycles=int(values['cycles']),  # type: ignore[call-overload]
+    )
+
+
+def status_json(core: VfdCore) -> str:
+    """The status as a JSON object; NaN (unknown) as null."""
+    status = vars(core.status())
+    return json.dumps(
+        {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in status.items()}
+    )
+
+
 class VfdController(Node):
-    """Publishes the speed setpoint of the current plan on a timer."""
+    """Feeds a `VfdCore` with time and feedback, publishes its setpoints and status."""
 
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
-        self._plan, self._commander = self._build(self._values())
-        self._plan_start_ns: int | None = None
-        self._running = bool(self.get_parameter('autostart').value)
-        self._measured_length: float | None = None
+        self._core = self._build_core(self._values())
+        self._lockstep = bool(self.get_parameter('lockstep').value)
+        self._last_stamp_ns = -1
+        self._length: float | None = None
+        self._speed: float | None = None
         self._published = 0
-        self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
-        self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
+        self._status_period = 1.0 / float(self.get_parameter('status_rate').value)
+        self._last_status: tuple[float, str] | None = None
+        if self._lockstep:
+            # Protocol of msg_docs/rig_simulator.md: subscribe before creating the publisher.
+            qos = QoSProfile(depth=LOCKSTEP_DEPTH)
+            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_state_step, qos)
+            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, qos)
+        else:
+            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
+            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+            rate = float(self.get_parameter('command_rate').value)
+            self.create_timer(1.0 / rate, self._on_tick)
+        self._status = self.create_publisher(String, STATUS_TOPIC, 10)
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
-        rate = self.get_parameter('command_rate').value
-        self.create_timer(1.0 / rate, self._on_tick)
+        self.create_service(Trigger, '~/emergency_stop', self._on_emergency_stop)
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        if self.get_parameter('autostart').value:
+            self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
+
+    # -- configuration -----------------------------------------------------------------------
 
     def _values(self) -> dict[str, object]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
-    def _build(self, values: dict[str, object]) -> tuple[CyclePlan, SpeedCommander]:
-        """Validated plan and commander from parameter values; raises HoistRigSimError."""
+    def _build_core(self, values: dict[str, object]) -> VfdCore:
+        """A core for the parameter values, with the selected plan loaded (HoistRigSimError)."""
         travel_values = {spec.name: values[spec.name] for spec in TRAVEL_PARAMETERS}
         travel = rig_parameters_from_node(self, TRAVEL_PARAMETERS, travel_values).travel
-        plan = build_cycle_plan(
-            travel,
-            kind=str(values['profile']),  # type: ignore[arg-type]
-            initial_wait=float(values['initial_wait']),
-            pause=float(values['pause']),
-            cycles=int(values['cycles']),
-        )
         commander = SpeedCommander(
-            sheave_radius=float(values['drive.sheave_radius']),
-            gear_ratio=float(values['drive.gear_ratio']),
-            position_gain=float(values['position_gain']),
-            lag_compensation=float(values['lag_compensation']),
+            sheave_radius=float(values['drive.sheave_radius']),  # type: ignore[arg-type]
+            gear_ratio=float(values['drive.gear_ratio']),  # type: ignore[arg-type]
+            position_gain=float(values['position_gain']),  # type: ignore[arg-type]
+            lag_compensation=float(values['lag_compensation']),  # type: ignore[arg-type]
         )
-        return plan, commander
+        core = VfdCore(
+            commander,
+            travel,
+            tolerance=float(values['tolerance']),  # type: ignore[arg-type]
+            rest_speed=float(values['rest_speed']),  # type: ignore[arg-type]
+            settle_timeout=float(values['settle_timeout']),  # type: ignore[arg-type]
+            wait_for_drive=bool(values['wait_for_drive']),
+        )
+        core.load(plan_spec_from_values(values, travel))
+        return core
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate a change; plan changes apply at the next ~/start, tuning at once."""
         values = self._values()
-        values.update({parameter.name: parameter.value for parameter in parameters})
+        for parameter in parameters:
+            spec = SPECS.get(parameter.name)
+            reason = check_choice(spec, parameter.value) if spec else None
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            values[parameter.name] = parameter.value
         try:
-            self._plan, self._commander = self._build(values)
+            new = self._build_core(values)
         except HoistRigSimError as error:
             return SetParametersResult(successful=False, reason=str(error))
+        core = self._core
+        core.commander, core.travel = new.commander, new.travel
+        core.tolerance, core.rest_speed = new.tolerance, new.rest_speed
+        core.settle_timeout, core.wait_for_drive = new.settle_timeout, new.wait_for_drive
+        assert new.spec is not None
+        core.load(new.spec)
         return SetParametersResult(successful=True)
 
+    # -- feedback and setpoints --------------------------------------------------------------
+
+    def _feedback(self, message: JointState) -> None:
+        radius = self._core.commander.sheave_radius
+        if message.position:
+            self._length = self._core.travel.min_length + message.position[0] * radius
+        if message.velocity:
+            self._speed = message.velocity[0] * radius
+
     def _on_joint_states(self, message: JointState) -> None:
-        if not message.position:
+        self._feedback(message)
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:  # sim time before the first /clock message
             return
-        travel_top = float(self.get_parameter('travel.min_length').value)
-        self._measured_length = travel_top + message.position[0] * self._commander.sheave_radius
+        self._step(now_ns * 1e-9)
+
+    def _on_joint_state_step(self, message: JointState) -> None:
+        """Lockstep: one setpoint per joint state, at its stamp; a repeated stamp is ignored."""
+        stamp_ns = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        if stamp_ns <= self._last_stamp_ns:
+            return
+        self._last_stamp_ns = stamp_ns
+        self._feedback(message)
+        self._step(stamp_ns * 1e-9)
+
+    def _step(self, t: float) -> None:
+        setpoint = self._core.update(t, self._length, self._speed)
+        self._publisher.publish(Float64(data=setpoint))
+        self._published += 1
+        for event in self._core.take_events():
+            if 'missed' in event or 'refused' in event:
+                self.get_logger().error(event)
+            else:
+                self.get_logger().info(event)
+        state = self._core.state.value
+        last = self._last_status
+        if last is None or last[1] != state or t - last[0] >= self._status_period:
+            self._last_status = (t, state)
+            self._status.publish(String(data=status_json(self._core)))
+
+    # -- services ----------------------------------------------------------------------------
 
     def _on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._running = True
-        self._plan_start_ns = None
-        response.success, response.message = True, 'plan restarted'
+        try:
+            self._core.request_start()
+        except HoistRigSimError as error:
+            response.success, response.message = False, f'refused: {error}'
+            return response
+        name = self._core.spec.name if self._core.spec else ''
+        response.success, response.message = True, f'plan {name!r} starts'
         return response
 
     def _on_stop(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._running = False
-        response.success, response.message = True, 'holding: setpoint 0 rad/s'
+        response.success, response.message = True, self._core.stop()
         return response
 
-    def _plan_time_s(self) -> float | None:
-        """Seconds into the plan, or None while it has not started."""
-        if not self._running or self._plan_start_ns is None:
-            return None
-        return (self.get_clock().now().nanoseconds - self._plan_start_ns) * 1e-9
-
-    def _start_when_ready(self) -> None:
-        """Start the plan clock once the clock runs and, if asked, the drive has reported."""
-        now_ns = self.get_clock().now().nanoseconds
-        if not self._running or self._plan_start_ns is not None or now_ns == 0:
-            return  # not asked to run, already running, or sim time before the first /clock
-        if self.get_parameter('wait_for_drive').value and self._measured_length is None:
-            return
-        self._plan_start_ns = now_ns
-
-    def _on_tick(self) -> None:
-        self._start_when_ready()
-        plan_time = self._plan_time_s()
-        setpoint = 0.0
-        if plan_time is not None:
-            planned = self._plan.sample(plan_time)
-            setpoint = self._commander.motor_speed(planned, self._measured_length)
-        self._publisher.publish(Float64(data=setpoint))
-        self._published += 1
+    def _on_emergency_stop(
+        self, _request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        response.success, response.message = True, self._core.emergency_stop()
+        self.get_logger().warning(response.message)
+        return response
 
     def _on_diagnostics(self) -> None:
-        plan_time = self._plan_time_s()
-        if plan_time is None:
-            state = 'holding' if not self._running else 'waiting for the drive'
-        elif plan_time >= self._plan.duration:
-            state = 'plan finished'
-        else:
-            state = f'running: {self._plan.segment_at(plan_time).name}'
+        status = self._core.status()
+        level = diag.OK
+        if status.targets_missed or status.state == ControllerState.OFF_TARGET.value:
+            level = diag.ERROR
+        elif status.state == ControllerState.EMERGENCY_STOP.value:
+            level = diag.WARN
         values = {
-            'plan_time_s': plan_time if plan_time is not None else 'not started',
-            'plan_duration_s': self._plan.duration,
-            'measured_length_m': self._measured_length
-            if self._measured_length is not None
-            else 'none',
+            'plan': status.plan,
+            'segment': status.segment,
+            'progress': status.progress,
+            'position_error_m': status.position_error,
+            'targets_reached': status.targets_reached,
+            'targets_missed': status.targets_missed,
             'setpoints_published': self._published,
+            'lockstep': self._lockstep,
         }
-        status = diag.diagnostic_status(self, diag.OK, state, values)
-        diag.publish_status(self, self._diagnostics, status)
+        diag.publish_status(
+            self, self._diagnostics, diag.diagnostic_status(self, level, status.state, values)
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
