@@ -9,8 +9,8 @@ from __future__ import annotations
 import itertools
 import json
 
+from lockstep_fake import FakeLockstepSimulator
 import pytest
-from rclpy.qos import QoSProfile
 from ros_support import GraphProbe, NodeProcess
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
@@ -102,43 +102,11 @@ def test_a_plan_beyond_the_travel_is_refused_at_start_up_naming_the_limit(
     assert 'travel.max_length' in output and 'refused' in output
 
 
-class FakeLockstepSimulator:
-    """Publishes joint states at stamps k P and waits for one answer to each (no physics)."""
-
-    def __init__(self, probe: GraphProbe, period: float = 0.01) -> None:
-        self.probe = probe
-        self.period = period
-        qos = QoSProfile(depth=100)
-        self.answers: list[float] = []
-        probe.node.create_subscription(Float64, SPEED_TOPIC, self._on_answer, qos)
-        self.joints = probe.node.create_publisher(JointState, JOINT_TOPIC, qos)
-        self.length = 0.0  # sheave-side rope paid out since the start (m)
-        self.k = 0
-
-    def _on_answer(self, message: Float64) -> None:
-        self.answers.append(message.data)
-
-    def publish(self, k: int) -> None:
-        stamp_ns = round(k * self.period * 1e9)
-        message = JointState(name=['sheave_joint'], position=[self.length / DRIVE.sheave_radius])
-        message.velocity = [0.0]
-        message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        self.joints.publish(message)
-
-    def run(self, periods: int) -> list[float]:
-        """Advance `periods` periods: one joint state, then exactly one answer, each."""
-        assert self.probe.spin_until(lambda: self.joints.get_subscription_count() > 0, 20.0)
-        assert self.probe.spin_until(
-            lambda: self.probe.node.count_publishers(SPEED_TOPIC) > 0, 20.0
-        )
-        for _ in range(periods):
-            answered = len(self.answers)
-            self.publish(self.k)
-            assert self.probe.spin_until(lambda n=answered: len(self.answers) > n, 10.0), self.k
-            # An ideal drive: the rope follows the setpoint held over the period.
-            self.length += self.answers[-1] * DRIVE.rope_per_motor_radian * self.period
-            self.k += 1
-        return self.answers
+def ideal_sheave(t: float, answers: list[float]) -> tuple[float, float]:
+    """A sheave that follows every setpoint exactly over its period of 0.01 s."""
+    rope = sum(answers) * DRIVE.rope_per_motor_radian * 0.01
+    speed = answers[-1] if answers else 0.0
+    return rope / DRIVE.sheave_radius, speed / DRIVE.gear_ratio
 
 
 def test_lockstep_answers_each_joint_state_once_deterministically(
@@ -148,7 +116,7 @@ def test_lockstep_answers_each_joint_state_once_deterministically(
     runs = []
     for _ in range(2):
         with NodeProcess('vfd_controller', args, ros_env), GraphProbe() as probe:
-            fake = FakeLockstepSimulator(probe)
+            fake = FakeLockstepSimulator(probe, SPEED_TOPIC, sheave=ideal_sheave)
             # Nothing before the t = 0 joint state: no timer drives the output.
             probe.spin_until(lambda: False, 1.0)
             assert fake.answers == []

@@ -1,7 +1,11 @@
-"""`signal_generator`: the rig's signal generator, driving the exciter at the rope's top.
+"""`signal_generator`: the rig's function generator, driving the exciter at the rope's top.
 
-Publishes the commanded exciter displacement e(t) (m) on /hoist/exciter/command at a fixed
-rate, on the node's clock (so it follows /clock with use_sim_time). Swap it for your own node
+Publishes the commanded exciter displacement (m) on /hoist/exciter/command: sine, square,
+triangle, linear or logarithmic chirp, burst or band-limited white noise
+(`hoist_rig_sim.control.waveforms`), gated on, off or only while the rope moves, with raised
+cosine fades (`hoist_rig_sim.control.GeneratorCore`). Its time is the node clock on a timer at
+`publish_rate` (sim time with use_sim_time), or, with `lockstep:=true`, the stamp of each
+/hoist/drive/joint_states message, answered with exactly one command. Swap it for your own node
 publishing std_msgs/Float64 on the same topic.
 """
 
@@ -13,10 +17,14 @@ import sys
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.model.excitation import SineExcitation
+from hoist_rig_sim.control.generator import GATE_MODES, GateSettings, GeneratorCore
+from hoist_rig_sim.control.waveforms import WAVEFORMS, Waveform, WaveformSettings, make_waveform
+from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import (
@@ -25,99 +33,201 @@ from hoist_rig_sim.nodes._params import (
     declare_parameters,
     parameters_help,
 )
+from hoist_rig_sim.plant import DriveParameters, ExciterParameters
 
 NODE_NAME = 'signal_generator'
 COMMAND_TOPIC = topics.EXCITER_COMMAND
-WAVEFORMS = ('sine', 'off')
+FEEDBACK_TOPIC = topics.JOINT_STATES
+LOCKSTEP_DEPTH = 100
 
+# Ranges are checked by the node itself (make_waveform, GateSettings), so that a refusal says
+# why (beyond the stroke, above half the output rate, negative); rcl only enforces types here.
 PARAMETERS = (
     ParameterSpec('waveform', 'sine', 'output waveform; off publishes 0 m', choices=WAVEFORMS),
-    ParameterSpec('amplitude', 5e-4, 'sine amplitude A [m] (paper: 5e-4)', 0.0, 0.05),
-    ParameterSpec('frequency', 0.5, 'sine frequency F [Hz] (paper: pi t -> 0.5)', 0.0, 500.0),
-    ParameterSpec('start_delay', 0.0, 'output stays 0 for this long after start [s]', 0.0, 3600.0),
     ParameterSpec(
-        'duration', 0.0, 'output returns to 0 this long after t0 [s]; 0 = forever', 0.0, 1e6
+        'amplitude', 5e-4, 'peak A [m] (paper: 5e-4); A + |offset| <= exciter.stroke_limit'
+    ),
+    ParameterSpec('frequency', 0.5, 'f [Hz] (paper: 0.5); chirp start f0; burst sine'),
+    ParameterSpec('phase', 0.0, 'phase phi of sine, square, triangle, chirp, burst [rad]'),
+    ParameterSpec('offset', 0.0, 'offset o [m]'),
+    ParameterSpec('chirp.end_frequency', 20.0, 'chirp end f1 [Hz] (<= publish_rate / 2)'),
+    ParameterSpec('chirp.sweep_time', 10.0, 'chirp sweep time T [s], f1 after it'),
+    ParameterSpec('burst.cycles', 5, 'burst: sine cycles n per burst'),
+    ParameterSpec('burst.period', 2.0, 'burst: a burst starts every T_b [s]'),
+    ParameterSpec('noise.bandwidth', 20.0, 'noise: band edge B [Hz] (<= publish_rate / 2)'),
+    ParameterSpec('noise.seed', 0, 'noise: seed of the phases'),
+    ParameterSpec('noise.period', 100.0, 'noise: repeats after this [s]; lines 1 / period apart'),
+    ParameterSpec(
+        'gate.mode', 'on', 'on, off, or moving (while the rope moves)', choices=GATE_MODES
+    ),
+    ParameterSpec('gate.fade_time', 0.2, 'raised-cosine fade in and out [s]; 0 = step'),
+    ParameterSpec('gate.speed_threshold', 0.02, '|rope speed| above which the rope moves [m/s]'),
+    ParameterSpec('start_delay', 0.0, 'waveform starts this long after the first tick [s]'),
+    ParameterSpec('duration', 0.0, 'window closes this long after t0 [s]; 0 = forever'),
+    ParameterSpec(
+        'publish_rate',
+        1000.0,
+        'output rate [Hz]; in lockstep set it to 1 / lockstep.period',
+        1.0,
+        10000.0,
+        read_only=True,
     ),
     ParameterSpec(
-        'publish_rate', 1000.0, 'command publication rate [Hz]', 1.0, 10000.0, read_only=True
+        'exciter.stroke_limit',
+        ExciterParameters().stroke_limit,
+        'the exciter stroke +/- [m]; must match the simulator',
+    ),
+    ParameterSpec(
+        'drive.sheave_radius',
+        DriveParameters().sheave_radius,
+        'traction sheave radius [m], for the rope speed; must match the simulator',
+    ),
+    ParameterSpec(
+        'lockstep',
+        False,
+        f'answer each {FEEDBACK_TOPIC} message with one command (no timer)',
+        read_only=True,
     ),
 )
+SPECS = {spec.name: spec for spec in PARAMETERS}
 DESCRIPTION = (
-    'Signal generator of the hoisting rig: publishes e(t) = A sin(2 pi F (t - t0)) [m] on\n'
-    f'{COMMAND_TOPIC} (std_msgs/Float64) at publish_rate, where t0 is the first tick plus\n'
-    'start_delay on the node clock (sim time with use_sim_time:=true), for duration seconds\n'
-    '(0 = forever); 0 m before and after.'
+    'Function generator of the hoisting rig: publishes the exciter command [m] on\n'
+    f'{COMMAND_TOPIC} (std_msgs/Float64): sine, square, triangle, linear or log chirp,\n'
+    'burst, band-limited noise; gated on, off or while the rope moves, with raised-cosine\n'
+    'fades. Real time: on a timer at publish_rate (node clock); lockstep: one command per\n'
+    f'{FEEDBACK_TOPIC} message at its stamp. See msg_docs/signal_generator.md.'
 )
+
+
+def settings_from_values(values: dict[str, object]) -> tuple[Waveform, GateSettings]:
+    """The checked waveform and gate of parameter values; ParameterError with the reason."""
+    waveform = make_waveform(
+        WaveformSettings(
+            waveform=str(values['waveform']),
+            amplitude=values['amplitude'],  # type: ignore[arg-type]
+            frequency=values['frequency'],  # type: ignore[arg-type]
+            phase=values['phase'],  # type: ignore[arg-type]
+            offset=values['offset'],  # type: ignore[arg-type]
+            chirp_end_frequency=values['chirp.end_frequency'],  # type: ignore[arg-type]
+            chirp_sweep_time=values['chirp.sweep_time'],  # type: ignore[arg-type]
+            burst_cycles=values['burst.cycles'],  # type: ignore[arg-type]
+            burst_period=values['burst.period'],  # type: ignore[arg-type]
+            noise_bandwidth=values['noise.bandwidth'],  # type: ignore[arg-type]
+            noise_seed=values['noise.seed'],  # type: ignore[arg-type]
+            noise_period=values['noise.period'],  # type: ignore[arg-type]
+        ),
+        stroke_limit=_positive_stroke(values['exciter.stroke_limit']),
+        output_rate=float(values['publish_rate']),  # type: ignore[arg-type]
+    )
+    gate = GateSettings(
+        mode=str(values['gate.mode']),
+        fade_time=values['gate.fade_time'],  # type: ignore[arg-type]
+        speed_threshold=values['gate.speed_threshold'],  # type: ignore[arg-type]
+        start_delay=values['start_delay'],  # type: ignore[arg-type]
+        duration=values['duration'],  # type: ignore[arg-type]
+    )
+    return waveform, gate
+
+
+def _positive_stroke(value: object) -> float:
+    return ExciterParameters(stroke_limit=value).stroke_limit  # type: ignore[arg-type]
 
 
 class SignalGenerator(Node):
-    """Publishes the exciter command on a timer; waveform changes apply at the next tick."""
+    """Feeds a `GeneratorCore` with time and rope speed and publishes its output."""
 
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
-        self._waveform = self._build_waveform(self._current_values())
-        self._duration_s = float(self.get_parameter('duration').value)
-        self._start_ns: int | None = None
+        self._core = GeneratorCore(*settings_from_values(self._values()))
+        self._lockstep = bool(self.get_parameter('lockstep').value)
+        self._rate = float(self.get_parameter('publish_rate').value)
+        self._rope_speed: float | None = None
+        self._last_stamp_ns = -1
+        self._stamp_period: float | None = None
         self._published = 0
-        self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+        if self._lockstep:
+            # Protocol of msg_docs/rig_simulator.md: subscribe before creating the publisher.
+            qos = QoSProfile(depth=LOCKSTEP_DEPTH)
+            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_state_step, qos)
+            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, qos)
+        else:
+            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
+            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+            self.create_timer(1.0 / self._rate, self._on_tick)
         self._diagnostics = diag.create_diagnostics_publisher(self)
-        rate = self.get_parameter('publish_rate').value
-        self._timer = self.create_timer(1.0 / rate, self._on_tick)
-        self._diag_timer = self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
+        self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-    def _current_values(self) -> dict[str, object]:
+    def _values(self) -> dict[str, object]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
-    @staticmethod
-    def _build_waveform(values: dict[str, object]) -> SineExcitation | None:
-        if values['waveform'] == 'off':
-            return None
-        return SineExcitation(
-            amplitude=float(values['amplitude']), frequency=float(values['frequency'])
-        )
-
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        values = self._current_values()
+        """Validate the changed set as a whole; a refusal says why and changes nothing."""
+        values = self._values()
         for parameter in parameters:
-            spec = next((s for s in PARAMETERS if s.name == parameter.name), None)
+            spec = SPECS.get(parameter.name)
             reason = check_choice(spec, parameter.value) if spec else None
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
             values[parameter.name] = parameter.value
         try:
-            self._waveform = self._build_waveform(values)
-            self._duration_s = float(values['duration'])
-        except ValueError as error:
+            waveform, gate = settings_from_values(values)
+        except (HoistRigSimError, TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
+        self._core.configure(waveform, gate)
         return SetParametersResult(successful=True)
 
-    def _elapsed_s(self) -> float | None:
-        """Seconds since t0 on the node clock, or None while the clock has not started."""
-        now_ns = self.get_clock().now().nanoseconds
-        if now_ns == 0:  # sim time before the first /clock message
-            return None
-        if self._start_ns is None:
-            delay_s = self.get_parameter('start_delay').value
-            self._start_ns = now_ns + int(delay_s * 1e9)
-        return (now_ns - self._start_ns) * 1e-9
+    def _rope_speed_of(self, message: JointState) -> None:
+        if message.velocity:
+            radius = float(self.get_parameter('drive.sheave_radius').value)
+            self._rope_speed = message.velocity[0] * radius
+
+    def _on_joint_states(self, message: JointState) -> None:
+        self._rope_speed_of(message)
 
     def _on_tick(self) -> None:
-        elapsed_s = self._elapsed_s()
-        if elapsed_s is None:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:  # sim time before the first /clock message
             return
-        value = 0.0
-        ended = 0.0 < self._duration_s <= elapsed_s
-        if self._waveform is not None and elapsed_s >= 0.0 and not ended:
-            value = self._waveform.sample(elapsed_s).displacement
-        self._publisher.publish(Float64(data=value))
+        self._publish(now_ns * 1e-9)
+
+    def _on_joint_state_step(self, message: JointState) -> None:
+        """Lockstep: one command per joint state, at its stamp; a repeated stamp is ignored."""
+        stamp_ns = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        if stamp_ns <= self._last_stamp_ns:
+            return
+        if self._last_stamp_ns >= 0 and self._stamp_period is None:
+            self._check_lockstep_rate((stamp_ns - self._last_stamp_ns) * 1e-9)
+        self._last_stamp_ns = stamp_ns
+        self._rope_speed_of(message)
+        self._publish(stamp_ns * 1e-9)
+
+    def _check_lockstep_rate(self, period: float) -> None:
+        """The lockstep output rate is the simulator's: warn if the waveform exceeds it."""
+        self._stamp_period = period
+        top = self._core.waveform.max_frequency
+        if top > 0.5 / period:
+            self.get_logger().error(
+                f'the waveform reaches {top:g} Hz, above half the lockstep output rate '
+                f'({1.0 / period:g} Hz / 2): it is aliased; set publish_rate to '
+                f'1 / lockstep.period to have such settings refused'
+            )
+
+    def _publish(self, t: float) -> None:
+        self._publisher.publish(Float64(data=self._core.output(t, self._rope_speed)))
         self._published += 1
 
     def _on_diagnostics(self) -> None:
-        values = self._current_values()
+        values = self._values()
         values['messages_published'] = self._published
-        status = diag.diagnostic_status(self, diag.OK, 'publishing', values)
+        values['gate_open'] = self._core.gate_open
+        values['gain'] = self._core.gain
+        rms = getattr(self._core.waveform, 'rms', None)
+        if rms is not None:
+            values['noise_rms_m'] = rms
+        state = 'publishing' if self._published else 'waiting for the clock or joint states'
+        status = diag.diagnostic_status(self, diag.OK, state, values)
         diag.publish_status(self, self._diagnostics, status)
 
 

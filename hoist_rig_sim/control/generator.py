@@ -1,0 +1,131 @@
+"""The signal generator's logic, ROS-free: waveform, output window, gating and fades.
+
+`GeneratorCore.output(t, rope_speed)` gives the exciter command (m) at the generator's time t
+(s): the node clock in real time, the joint-state stamp in lockstep. It keeps no clock of its
+own, so the same calls give the same outputs.
+
+- Output window: t0 = the first call's t + `start_delay`; the waveform runs on tau = t - t0
+  and the window is open for 0 <= tau < `duration` (`duration` 0: for ever).
+- Gate (`gate.mode`): `on` (open within the window), `off` (closed), or `moving`: open within
+  the window while the rope moves, |rope speed| > `gate.speed_threshold` (m/s), from the drive's
+  joint states; closed while no speed has been received.
+- Fades: the output is g x w(tau). The gain g = (1 - cos(pi p)) / 2 is a raised cosine of the
+  fade position p, which runs from 0 to 1 at the rate 1 / `gate.fade_time` while the gate is
+  open and back while it is closed, so a gate that opens or closes mid-fade turns around
+  smoothly; `gate.fade_time` 0 steps. The position at a call moves by the time since the
+  previous call in the gate state of the previous call: the gain is 0 at the call that finds
+  the gate open and rises from there as (1 - cos(pi (t - t_open) / fade_time)) / 2.
+  The waveform runs on through the closed gate (a free
+  running generator with its output gated), so reopening continues it where it is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from hoist_rig_sim.control.waveforms import Off, Waveform
+from hoist_rig_sim.model.checks import require_non_negative
+from hoist_rig_sim.model.errors import ParameterError
+
+__all__ = ['GATE_MODES', 'GateSettings', 'GeneratorCore', 'raised_cosine']
+
+GATE_MODES = ('on', 'off', 'moving')
+
+
+def raised_cosine(p: float) -> float:
+    """Gain (1 - cos(pi p)) / 2 of a fade position p in [0, 1]."""
+    return 0.5 - 0.5 * math.cos(math.pi * min(max(p, 0.0), 1.0))
+
+
+@dataclass(frozen=True, kw_only=True)
+class GateSettings:
+    """When the output is on (ROS names in brackets).
+
+    Attributes:
+        mode: 'on', 'off' or 'moving' (`gate.mode`).
+        fade_time: raised-cosine fade in and out (s), 0 = step (`gate.fade_time`).
+        speed_threshold: |rope speed| above which the rope counts as moving (m/s)
+            (`gate.speed_threshold`).
+        start_delay: t0 - first call (s) (`start_delay`).
+        duration: window length from t0 (s), 0 = for ever (`duration`).
+    """
+
+    mode: str = 'on'
+    fade_time: float = 0.2
+    speed_threshold: float = 0.02
+    start_delay: float = 0.0
+    duration: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in GATE_MODES:
+            raise ParameterError(
+                'gate.mode', f'gate.mode must be one of {", ".join(GATE_MODES)}, got {self.mode!r}'
+            )
+        require_non_negative('gate.fade_time', self.fade_time)
+        require_non_negative('gate.speed_threshold', self.speed_threshold)
+        require_non_negative('start_delay', self.start_delay)
+        require_non_negative('duration', self.duration)
+
+
+class GeneratorCore:
+    """Waveform x gate x fade; see the module docstring."""
+
+    def __init__(self, waveform: Waveform | None = None, gate: GateSettings | None = None) -> None:
+        """Set up before the first call (no t0 yet, gate closed, gain 0)."""
+        self.waveform: Waveform = waveform if waveform is not None else Off()
+        self.gate = gate if gate is not None else GateSettings()
+        self._t0: float | None = None
+        self._last_t: float | None = None
+        self._fade = 0.0
+        self._open = False
+        self.outputs = 0
+
+    @property
+    def t0(self) -> float | None:
+        """Start of the waveform on the caller's time (s), None before the first call."""
+        return self._t0
+
+    @property
+    def gate_open(self) -> bool:
+        """Whether the gate was open at the last call."""
+        return self._open
+
+    @property
+    def gain(self) -> float:
+        """Fade gain g at the last call, in [0, 1]."""
+        return raised_cosine(self._fade)
+
+    def configure(self, waveform: Waveform, gate: GateSettings) -> None:
+        """New settings from the next call on; t0, the fade position and the time stay."""
+        self.waveform = waveform
+        self.gate = gate
+
+    def _window_open(self, tau: float) -> bool:
+        duration = self.gate.duration
+        return tau >= 0.0 and (duration == 0.0 or tau < duration)
+
+    def output(self, t: float, rope_speed: float | None) -> float:
+        """Exciter command (m) at time t (s), with the rope speed (m/s) or None if unknown."""
+        if self._t0 is None:
+            self._t0 = t + self.gate.start_delay
+        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        self._last_t = t
+        tau = t - self._t0
+        gate = self.gate
+        if gate.mode == 'moving':
+            moving = rope_speed is not None and abs(rope_speed) > gate.speed_threshold
+        else:
+            moving = gate.mode == 'on'
+        was_open = self._open
+        self._open = moving and self._window_open(tau)
+        if gate.fade_time == 0.0:
+            self._fade = 1.0 if self._open else 0.0
+        else:  # the fade moves by the time the gate has been open (closed) since the last call
+            step = dt / gate.fade_time
+            self._fade = min(self._fade + step, 1.0) if was_open else max(self._fade - step, 0.0)
+        self.outputs += 1
+        gain = raised_cosine(self._fade)
+        if gain == 0.0:
+            return 0.0
+        return gain * self.waveform.value(tau)
