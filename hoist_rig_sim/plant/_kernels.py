@@ -68,8 +68,9 @@ DS_SHEAVE_SPEED = 11  # rad/s
 DS_SHEAVE_TORQUE = 12  # N m
 DS_STATE = 13  # DriveState code
 DS_REFUSED = 14  # 1.0 if the setpoint was refused
-DRIVE_STATE = 15
-DRIVE_OUTPUTS = slice(DS_LENGTH, DRIVE_STATE)
+DS_PLAN = 15  # 9 entries: work space of the ramp plan (3 segments x 3)
+DRIVE_STATE = 24
+DRIVE_OUTPUTS = slice(DS_LENGTH, DS_PLAN)
 
 
 @njit(cache=True)
@@ -161,7 +162,7 @@ def _drive_motor_acceleration(p: Array, s: Array) -> float:
 @njit(cache=True)
 def _drive_advance(p: Array, s: Array, target: float, dt: float) -> tuple[float, float]:
     """Run ramp generator and motor over dt; return (motor angle travelled, motor jerk)."""
-    plan = np.empty((3, 3))
+    plan = s[DS_PLAN : DS_PLAN + 9].reshape((3, 3))
     segments = _drive_plan(p, s, target, plan)
     remaining = dt
     angle = 0.0

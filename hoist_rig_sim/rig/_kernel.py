@@ -1,16 +1,17 @@
 """The rig's sample in compiled code: drive, exciter, rope and accelerometer in one call.
 
 Private: `RigSimulation` validates the commands and calls `step` (one sample) or `step_block`
-(many samples with the commands held). Everything the sample needs travels in five float64
+(many samples with the commands held). Everything the sample needs travels in three float64
 arrays, so that a call from Python costs a few hundred nanoseconds:
 
-- ``params``: the constants of drive, exciter (and its coefficients for dt), the ideal
-  exciter's derivative estimator, accelerometer and the rig (offsets P_*);
+- ``constants``: those of drive, exciter (and its coefficients for dt), the ideal exciter's
+  derivative estimator, accelerometer and the rig (offsets P_*), then from PARAMS on the rope
+  model's (`pack_constants`);
 - ``state``: the states of those models, the sample count and the last sample's outputs
-  (offsets S_* and O_*); the plant classes are views of their slices;
-- ``normals``: the accelerometer's block of pre-drawn normal variates (CHUNK, 6);
-- ``model``: the rope model's constants (`pack_model`);
-- ``rope``: the rope's state q, q' and its work space (`rope_buffer`).
+  (offsets S_* and O_*; the plant classes are views of their slices), then from STATE on the
+  rope's state q, q', its inputs at the start of the step and its work space
+  (`state_buffer`, `rope_views`);
+- ``normals``: the accelerometer's block of pre-drawn normal variates (CHUNK, 6).
 
 The models are the plant kernels (`hoist_rig_sim.plant._kernels`) and the rope kernels
 (`hoist_rig_sim.model._kernels`); nothing is implemented twice.
@@ -95,8 +96,8 @@ _M_MIN_COUNT = 6
 _M_HEADER = 7
 
 
-def pack_model(model: RopeModel, dt: float) -> Array:
-    """The rope model's constants for steps of dt (s) in one vector (its kernels' arrays)."""
+def pack_constants(params: Array, model: RopeModel, dt: float) -> Array:
+    """The rig's params (PARAMS,) followed by the rope model's constants for steps of dt (s)."""
     # The model's private arrays are exactly what its own compiled kernels take.
     tableau = model._tableau
     stability, accuracy, accuracy_high = model._factors
@@ -110,6 +111,7 @@ def pack_model(model: RopeModel, dt: float) -> Array:
         model._min_count(dt),
     ]
     parts = [
+        params,
         np.array(header, dtype=float),
         model._mats.ravel(),
         model._vecs.ravel(),
@@ -121,15 +123,16 @@ def pack_model(model: RopeModel, dt: float) -> Array:
     return np.ascontiguousarray(np.concatenate(parts))
 
 
-def rope_buffer(model: RopeModel) -> Array:
-    """Zeroed state and work space of the rope for `step` (see `_rope_views`)."""
+def state_buffer(model: RopeModel) -> Array:
+    """Zeroed state of the rig: STATE entries, then the rope's (see `rope_views`)."""
     n, stages, points = model.modes, model._tableau.shape[1], model.quadrature_points
-    return np.zeros(5 * n + 12 + (2 * stages + 2) * n + points + n)
+    return np.zeros(STATE + 5 * n + 12 + (2 * stages + 2) * n + points + n)
 
 
-def rope_views(rope: Array, modes: int) -> tuple[Array, Array, Array, Array]:
-    """q, q', and the rope's input rows at the start and end of a step, as views of rope."""
+def rope_views(state: Array, modes: int) -> tuple[Array, Array, Array, Array]:
+    """q, q', and the rope's input rows at the start and end of a step, as views of state."""
     n = modes
+    rope = state[STATE:]
     return rope[:n], rope[n : 2 * n], rope[5 * n : 5 * n + 6], rope[5 * n + 6 : 5 * n + 12]
 
 
@@ -163,10 +166,10 @@ def _sample(
     params: Array,
     state: Array,
     normals: Array,
-    model: Array,
-    rope: Array,
 ) -> int:
     """Advance the rig by one sample period with the commands held; returns a status."""
+    model = params[PARAMS:]
+    rope = state[STATE:]
     sensor_state = state[S_SENSOR : S_SENSOR + plant.ACCELEROMETER_STATE]
     if int(sensor_state[plant.AS_NEXT_ROW]) >= normals.shape[0]:
         return NEED_NORMALS
@@ -299,14 +302,12 @@ def step(
     setpoint: float,
     command: float,
     command_age: float,
-    params: Array,
+    constants: Array,
     state: Array,
     normals: Array,
-    model: Array,
-    rope: Array,
 ) -> int:
     """One sample (see `_sample`); the outputs are state[O_TIME : O_TIME + OUTPUTS]."""
-    return _sample(setpoint, command, command_age, params, state, normals, model, rope)
+    return _sample(setpoint, command, command_age, constants, state, normals)
 
 
 @njit(cache=True)
@@ -315,11 +316,9 @@ def step_block(
     setpoint: float,
     command: float,
     command_age: float,
-    params: Array,
+    constants: Array,
     state: Array,
     normals: Array,
-    model: Array,
-    rope: Array,
     out: Array,
     done: int,
 ) -> tuple[int, int]:
@@ -328,7 +327,7 @@ def step_block(
     Returns (samples done, status of the sample that stopped the block or OK).
     """
     for k in range(done, count):
-        status = _sample(setpoint, command, command_age, params, state, normals, model, rope)
+        status = _sample(setpoint, command, command_age, constants, state, normals)
         if status != OK:
             return k, status
         for field in range(OUTPUTS):

@@ -369,8 +369,8 @@ class RigSimulation:
         params[k.P_SENSOR_DISTANCE] = self._sensor_distance
         params[k.P_TRAVEL_TOP] = config.rig.travel.min_length
         params[k.P_SHEAVE_RADIUS] = config.drive.sheave_radius
-        self._params = params
-        state = self._state = np.zeros(k.STATE)
+        self._constants = k.pack_constants(params, self._model, dt)
+        state = self._state = k.state_buffer(self._model)
         self._drive._adopt(state[k.S_DRIVE : k.S_EXCITER])
         self._exciter._adopt(state[k.S_EXCITER : k.S_ESTIMATOR])
         if self._estimator is not None:
@@ -378,10 +378,8 @@ class RigSimulation:
         self._sensor._adopt(state[k.S_SENSOR : k.S_INDEX])
         self._normals = self._sensor._normals
         self._outputs = state[k.O_TIME : k.STATE]
-        self._packed_model = _kernel.pack_model(self._model, dt)
-        self._rope = _kernel.rope_buffer(self._model)
-        self._q, self._q_dot, self._inputs_row, self._end_row = _kernel.rope_views(
-            self._rope, self._model.modes
+        self._q, self._q_dot, self._inputs_row, self._end_row = k.rope_views(
+            state, self._model.modes
         )
 
     # -- state -------------------------------------------------------------------------------
@@ -492,14 +490,8 @@ class RigSimulation:
             exciter_command = self.validate_exciter_command(exciter_command)
         if type(motor_setpoint) is not float or not abs(motor_setpoint) <= self._max_speed:
             motor_setpoint = self._drive.validate_setpoint(motor_setpoint)
-        if type(command_age) is not float:
-            if isinstance(command_age, bool) or not isinstance(command_age, int | float):
-                raise ParameterError(
-                    'command_age', f'command_age must be a number, got {command_age!r}'
-                )
-            command_age = float(command_age)
-        if not command_age >= 0.0:  # also refuses NaN
-            raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
+        if type(command_age) is not float or not command_age >= 0.0:
+            command_age = _checked_age(command_age)
         return motor_setpoint, exciter_command, command_age
 
     # -- stepping ----------------------------------------------------------------------------
@@ -523,42 +515,50 @@ class RigSimulation:
             ModelDivergenceError: the rope model diverged in this sample or earlier (FAULT
                 until reset()).
         """
-        setpoint, command, age = self._checked_inputs(motor_setpoint, exciter_command, command_age)
-        while status := _kernel.step(
-            setpoint,
-            command,
-            age,
-            self._params,
-            self._state,
-            self._normals,
-            self._packed_model,
-            self._rope,
-        ):
+        # The checks of _checked_inputs, inline: this runs at 1 kHz and more.
+        if self._fault is not None:
+            raise ModelDivergenceError(f'the rig is in FAULT until reset: {self._fault}')
+        command = exciter_command
+        if type(command) is not float or not abs(command) <= self._stroke_limit:
+            command = self.validate_exciter_command(command)
+        setpoint = motor_setpoint
+        if type(setpoint) is not float or not abs(setpoint) <= self._max_speed:
+            setpoint = self._drive.validate_setpoint(setpoint)
+        age = command_age
+        if type(age) is not float or not age >= 0.0:
+            age = _checked_age(age)
+        constants, state, normals = self._constants, self._state, self._normals
+        status = _step(setpoint, command, age, constants, state, normals)
+        while status:
             self._handle(status)
+            status = _step(setpoint, command, age, constants, state, normals)
         self._index = index = self._index + 1
         o = self._outputs.tolist()
-        sample = RigSample(
-            index,
-            o[0],
-            (o[1], o[2], o[3]),
-            (o[4], o[5], 0.0),
-            o[5],
-            o[6],
-            o[7],
-            o[8],
-            o[9],
-            o[10],
-            o[11],
-            o[12],
-            o[13],
-            o[14],
-            o[15],
-            o[16],
-            DRIVE_STATES[int(o[17])],
-            o[18] != 0.0,
-            o[19] != 0.0,
-            motor_setpoint,
-            command,
+        sample: RigSample = _new_tuple(
+            RigSample,
+            (
+                index,
+                o[0],
+                (o[1], o[2], o[3]),
+                (o[4], o[5], 0.0),
+                o[5],
+                o[6],
+                o[7],
+                o[8],
+                o[9],
+                o[10],
+                o[11],
+                o[12],
+                o[13],
+                o[14],
+                o[15],
+                o[16],
+                DRIVE_STATES[int(o[17])],
+                o[18] != 0.0,
+                o[19] != 0.0,
+                motor_setpoint,
+                command,
+            ),
         )
         self._last_sample = sample
         return sample
@@ -598,11 +598,9 @@ class RigSimulation:
                 setpoint,
                 command,
                 age,
-                self._params,
+                self._constants,
                 self._state,
                 self._normals,
-                self._packed_model,
-                self._rope,
                 out,
                 done,
             )
@@ -684,6 +682,20 @@ class RigSimulation:
         zeta = 1.0 - self._sensor_distance / inputs.length
         phi = math.sqrt(2.0) * np.sin(self._mode_numbers * zeta)
         return float(phi @ self._q) + inputs.excitation * (1.0 - zeta)
+
+
+_step = _kernel.step
+_new_tuple = tuple.__new__  # RigSample(...) without the Python-level __new__ of NamedTuple
+
+
+def _checked_age(value: object) -> float:
+    """command_age (s) as a float >= 0 (inf allowed), or raise ParameterError."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError('command_age', f'command_age must be a number, got {value!r}')
+    age = float(value)
+    if not age >= 0.0:  # also refuses NaN
+        raise ParameterError('command_age', f'command_age must be >= 0, got {age!r}')
+    return age
 
 
 def _triple(values: FloatArray) -> tuple[float, float, float]:
