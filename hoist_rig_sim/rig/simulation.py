@@ -32,7 +32,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
-from typing import NamedTuple, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -228,11 +228,12 @@ class RopeSnapshot(NamedTuple):
     natural_frequencies: tuple[float, ...]
 
 
-class RigBlock(NamedTuple):
+class RigBlock:
     """Samples advanced by one `RigSimulation.step_block` call, as arrays (one entry per sample).
 
-    The fields after `fault` are those of RigSample for the samples done, in order; the arrays
-    are read-only.
+    The fields after `fault` are those of RigSample for the samples done, in order: read-only
+    views of the kernel's output rows, made when first read (a block costs nothing it is not
+    asked for).
 
     Attributes:
         done: samples done (fewer than asked when the rope diverged).
@@ -260,55 +261,114 @@ class RigBlock(NamedTuple):
         exciter_command: m (the held command).
     """
 
-    done: int
-    fault: str | None
-    number: NDArray[np.int64]
-    time: FloatArray
-    measured: FloatArray
-    specific_force: FloatArray
-    transverse_acceleration: FloatArray
-    length: FloatArray
-    speed: FloatArray
-    acceleration: FloatArray
-    jerk: FloatArray
-    excitation: FloatArray
-    excitation_velocity: FloatArray
-    excitation_acceleration: FloatArray
-    sheave_angle: FloatArray
-    sheave_speed: FloatArray
-    sheave_torque: FloatArray
-    motor_speed: FloatArray
-    drive_state: NDArray[np.int8]
-    setpoint_refused: NDArray[np.bool_]
-    at_stroke_limit: NDArray[np.bool_]
-    motor_setpoint: FloatArray
-    exciter_command: FloatArray
+    __slots__ = ('_first', '_rows', 'done', 'fault')
+
+    def __init__(self, rows: FloatArray, first: int, fault: str | None) -> None:
+        """Wrap the kernel's rows (OUTPUTS, done) of samples first, first + 1, ..."""
+        rows.setflags(write=False)
+        self._rows = rows
+        self._first = first
+        self.done: int = rows.shape[1]
+        self.fault = fault
+
+    def _row(self, offset: int) -> FloatArray:
+        return self._rows[offset - _kernel.O_TIME]
+
+    @property
+    def number(self) -> NDArray[np.int64]:  # noqa: D102
+        return _read_only(np.arange(self._first, self._first + self.done, dtype=np.int64))
+
+    @property
+    def time(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_TIME)
+
+    @property
+    def measured(self) -> FloatArray:  # noqa: D102
+        row = _kernel.O_MEASURED - _kernel.O_TIME
+        return self._rows[row : row + 3].T
+
+    @property
+    def specific_force(self) -> FloatArray:  # noqa: D102
+        force = np.zeros((self.done, 3))
+        force[:, 0] = self._row(_kernel.O_FORCE_X)
+        force[:, 1] = self._row(_kernel.O_TRANSVERSE)
+        return _read_only(force)
+
+    @property
+    def transverse_acceleration(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_TRANSVERSE)
+
+    @property
+    def length(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_LENGTH)
+
+    @property
+    def speed(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_SPEED)
+
+    @property
+    def acceleration(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_ACCELERATION)
+
+    @property
+    def jerk(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_JERK)
+
+    @property
+    def excitation(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_EXCITATION)
+
+    @property
+    def excitation_velocity(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_EXCITATION_VELOCITY)
+
+    @property
+    def excitation_acceleration(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_EXCITATION_ACCELERATION)
+
+    @property
+    def sheave_angle(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_SHEAVE_ANGLE)
+
+    @property
+    def sheave_speed(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_SHEAVE_SPEED)
+
+    @property
+    def sheave_torque(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_SHEAVE_TORQUE)
+
+    @property
+    def motor_speed(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_MOTOR_SPEED)
+
+    @property
+    def drive_state(self) -> NDArray[np.int8]:  # noqa: D102
+        return _read_only(self._row(_kernel.O_DRIVE_STATE).astype(np.int8))
+
+    @property
+    def setpoint_refused(self) -> NDArray[np.bool_]:  # noqa: D102
+        return _read_only(self._row(_kernel.O_REFUSED) != 0.0)
+
+    @property
+    def at_stroke_limit(self) -> NDArray[np.bool_]:  # noqa: D102
+        return _read_only(self._row(_kernel.O_AT_STROKE_LIMIT) != 0.0)
+
+    @property
+    def motor_setpoint(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_MOTOR_SETPOINT)
+
+    @property
+    def exciter_command(self) -> FloatArray:  # noqa: D102
+        return self._row(_kernel.O_EXCITER_COMMAND)
 
     def sample(self, k: int) -> RigSample:
         """Sample k of the block (0 <= k < done; negative from the end) as a RigSample."""
-        return RigSample(
-            int(self.number[k]),
-            float(self.time[k]),
-            _triple(self.measured[k]),
-            _triple(self.specific_force[k]),
-            float(self.transverse_acceleration[k]),
-            float(self.length[k]),
-            float(self.speed[k]),
-            float(self.acceleration[k]),
-            float(self.jerk[k]),
-            float(self.excitation[k]),
-            float(self.excitation_velocity[k]),
-            float(self.excitation_acceleration[k]),
-            float(self.sheave_angle[k]),
-            float(self.sheave_speed[k]),
-            float(self.sheave_torque[k]),
-            float(self.motor_speed[k]),
-            DRIVE_STATES[int(self.drive_state[k])],
-            bool(self.setpoint_refused[k]),
-            bool(self.at_stroke_limit[k]),
-            float(self.motor_setpoint[k]),
-            float(self.exciter_command[k]),
-        )
+        if not -self.done <= k < self.done:
+            raise IndexError(f'sample {k} of a block of {self.done}')
+        o = self._rows[:, k].tolist()
+        number = self._first + (k if k >= 0 else self.done + k)
+        return _sample_of(number, o, o[_kernel.OUTPUTS - 2], o[_kernel.OUTPUTS - 1])
 
 
 class RigSimulation:
@@ -323,6 +383,10 @@ class RigSimulation:
         >>> sample = rig.step_sample(motor_setpoint=50.0, exciter_command=1e-4, command_age=0.0)
         >>> block = rig.step_block(100, motor_setpoint=50.0, exciter_command=0.0, command_age=0.0)
     """
+
+    _fault: str | None
+    _last_sample: RigSample | None
+    _last_block: RigBlock | None  # gives last_sample after a step_block, when asked for
 
     def __init__(self, config: RigConfig | None = None) -> None:
         """Build every model from `config` and put the rig in its initial state.
@@ -417,6 +481,8 @@ class RigSimulation:
     @property
     def last_sample(self) -> RigSample | None:
         """The last sample returned by step_sample (or step_block), or None since the reset."""
+        if self._last_sample is None and self._last_block is not None:
+            self._last_sample = self._last_block.sample(-1)  # made when asked for
         return self._last_sample
 
     @property
@@ -452,8 +518,9 @@ class RigSimulation:
         self._state[_kernel.S_INDEX] = 0.0
         self._state[_kernel.S_JERK] = 0.0
         self._index = 0
-        self._fault: str | None = None
-        self._last_sample: RigSample | None = None
+        self._fault = None
+        self._last_sample = None
+        self._last_block = None
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -533,34 +600,9 @@ class RigSimulation:
             self._handle(status)
             status = _step(setpoint, command, age, constants, state, normals)
         self._index = index = self._index + 1
-        o = self._outputs.tolist()
-        sample: RigSample = _new_tuple(
-            RigSample,
-            (
-                index,
-                o[0],
-                (o[1], o[2], o[3]),
-                (o[4], o[5], 0.0),
-                o[5],
-                o[6],
-                o[7],
-                o[8],
-                o[9],
-                o[10],
-                o[11],
-                o[12],
-                o[13],
-                o[14],
-                o[15],
-                o[16],
-                DRIVE_STATES[int(o[17])],
-                o[18] != 0.0,
-                o[19] != 0.0,
-                motor_setpoint,
-                command,
-            ),
-        )
+        sample = _sample_of(index, self._outputs.tolist(), motor_setpoint, command)
         self._last_sample = sample
+        self._last_block = None
         return sample
 
     def step_block(
@@ -609,11 +651,11 @@ class RigSimulation:
                 break
             if status != _kernel.OK:
                 self._handle(status)
-        first = self._index + 1
+        block = RigBlock(out[:, :done], self._index + 1, fault)
         self._index += done
-        block = _block(out[:, :done], first, done, fault)
         if done:
-            self._last_sample = block.sample(-1)
+            self._last_sample = None
+            self._last_block = block
         return block
 
     def _handle(self, status: int) -> None:
@@ -698,50 +740,41 @@ def _checked_age(value: object) -> float:
     return age
 
 
-def _triple(values: FloatArray) -> tuple[float, float, float]:
-    x, y, z = values.tolist()
-    return x, y, z
+def _read_only(array: NDArray[Any]) -> NDArray[Any]:
+    array.setflags(write=False)
+    return array
 
 
-def _block(out: FloatArray, first: int, count: int, fault: str | None) -> RigBlock:
-    """The block's arrays from the kernel's rows (OUTPUTS, count), see _kernel.O_*."""
-    k = _kernel
-    row = k.O_TIME
-
-    def field(offset: int) -> FloatArray:
-        return out[offset - row]
-
-    force = np.zeros((count, 3))
-    force[:, 0] = field(k.O_FORCE_X)
-    force[:, 1] = field(k.O_TRANSVERSE)
-    block = RigBlock(
-        count,
-        fault,
-        np.arange(first, first + count, dtype=np.int64),
-        field(k.O_TIME),
-        out[k.O_MEASURED - row : k.O_MEASURED - row + 3].T,
-        force,
-        field(k.O_TRANSVERSE),
-        field(k.O_LENGTH),
-        field(k.O_SPEED),
-        field(k.O_ACCELERATION),
-        field(k.O_JERK),
-        field(k.O_EXCITATION),
-        field(k.O_EXCITATION_VELOCITY),
-        field(k.O_EXCITATION_ACCELERATION),
-        field(k.O_SHEAVE_ANGLE),
-        field(k.O_SHEAVE_SPEED),
-        field(k.O_SHEAVE_TORQUE),
-        field(k.O_MOTOR_SPEED),
-        field(k.O_DRIVE_STATE).astype(np.int8),
-        field(k.O_REFUSED) != 0.0,
-        field(k.O_AT_STROKE_LIMIT) != 0.0,
-        field(k.O_MOTOR_SETPOINT),
-        field(k.O_EXCITER_COMMAND),
+def _sample_of(
+    index: int, o: list[float], motor_setpoint: float, exciter_command: float
+) -> RigSample:
+    """The RigSample of the kernel's outputs o (O_TIME .., as a list of floats)."""
+    return _new_tuple(
+        RigSample,
+        (
+            index,
+            o[0],
+            (o[1], o[2], o[3]),
+            (o[4], o[5], 0.0),
+            o[5],
+            o[6],
+            o[7],
+            o[8],
+            o[9],
+            o[10],
+            o[11],
+            o[12],
+            o[13],
+            o[14],
+            o[15],
+            o[16],
+            DRIVE_STATES[int(o[17])],
+            o[18] != 0.0,
+            o[19] != 0.0,
+            motor_setpoint,
+            exciter_command,
+        ),
     )
-    for value in block[2:]:
-        value.setflags(write=False)
-    return block
 
 
 def _clamped_length(length: float, model: RopeModel) -> float:
