@@ -137,9 +137,13 @@ def rope_views(state: Array, modes: int) -> tuple[Array, Array, Array, Array]:
 
 
 @njit(cache=True)
-def _model_views(
-    model: Array,
-) -> tuple[Array, Array, Array, Array, Array, Array]:
+def _views(params: Array, state: Array) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+    """The rope model's matrices and the stepper's work space as N-d views (one reshape each).
+
+    Returns (mats, vecs, phi, dphi, consts, tableau, work), made once per call of step or
+    step_block (a reshape costs about 20 ns).
+    """
+    model = params[PARAMS:]
     n = int(model[_M_MODES])
     stages = int(model[_M_STAGES])
     points = int(model[_M_POINTS])
@@ -155,7 +159,9 @@ def _model_views(
     consts = model[o : o + 5]
     o += 5
     tableau = model[o : o + (stages + 2) * stages].reshape((stages + 2, stages))
-    return mats, vecs, phi, dphi, consts, tableau
+    o = STATE + 5 * n + 12
+    work = state[o : o + (2 * stages + 2) * n].reshape((2 * stages + 2, n))
+    return mats, vecs, phi, dphi, consts, tableau, work
 
 
 @njit(cache=True)
@@ -166,8 +172,18 @@ def _sample(
     params: Array,
     state: Array,
     normals: Array,
+    mats: Array,
+    vecs: Array,
+    phi: Array,
+    dphi: Array,
+    consts: Array,
+    tableau: Array,
+    work: Array,
 ) -> int:
-    """Advance the rig by one sample period with the commands held; returns a status."""
+    """Advance the rig by one sample period with the commands held; returns a status.
+
+    The arrays after normals are the views of `_views`.
+    """
     model = params[PARAMS:]
     rope = state[STATE:]
     sensor_state = state[S_SENSOR : S_SENSOR + plant.ACCELEROMETER_STATE]
@@ -208,7 +224,6 @@ def _sample(
     n = int(model[_M_MODES])
     stages = int(model[_M_STAGES])
     points = int(model[_M_POINTS])
-    mats, vecs, phi, dphi, consts, tableau = _model_views(model)
     q = rope[:n]
     qd = rope[n : 2 * n]
     q_saved = rope[2 * n : 3 * n]
@@ -216,9 +231,7 @@ def _sample(
     qdd = rope[4 * n : 5 * n]
     start = rope[5 * n : 5 * n + 6]
     end = rope[5 * n + 6 : 5 * n + 12]
-    o = 5 * n + 12
-    work = rope[o : o + (2 * stages + 2) * n].reshape((2 * stages + 2, n))
-    o += (2 * stages + 2) * n
+    o = 5 * n + 12 + (2 * stages + 2) * n  # after the work space
     grid = rope[o : o + points + n]
     length = drive[plant.DS_LENGTH]
     end[0] = length
@@ -307,7 +320,11 @@ def step(
     normals: Array,
 ) -> int:
     """One sample (see `_sample`); the outputs are state[O_TIME : O_TIME + OUTPUTS]."""
-    return _sample(setpoint, command, command_age, constants, state, normals)
+    mats, vecs, phi, dphi, consts, tableau, work = _views(constants, state)
+    return _sample(
+        setpoint, command, command_age, constants, state, normals, mats, vecs, phi, dphi,
+        consts, tableau, work,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -326,8 +343,12 @@ def step_block(
 
     Returns (samples done, status of the sample that stopped the block or OK).
     """
+    mats, vecs, phi, dphi, consts, tableau, work = _views(constants, state)
     for k in range(done, count):
-        status = _sample(setpoint, command, command_age, constants, state, normals)
+        status = _sample(
+            setpoint, command, command_age, constants, state, normals, mats, vecs, phi, dphi,
+            consts, tableau, work,
+        )  # fmt: skip
         if status != OK:
             return k, status
         for field in range(OUTPUTS):
