@@ -1,22 +1,73 @@
 """Command line and lifecycle shared by every node executable.
 
-The shutdown idiom (try spin / except KeyboardInterrupt, ExternalShutdownException / finally
-destroy and try_shutdown) works the same on Jazzy and Kilted.
+Written once here so that every node behaves alike:
+
+- A user's error never shows a traceback: bad options, bad ROS arguments (`--params-file` of a
+  missing file or of invalid YAML, `-r badremap`, unknown `--ros-args` flags) and refused
+  parameters print one line `ERROR: ...` and exit 2 (usage) or 1 (the node refused to start).
+- SIGINT and SIGTERM stop the node cleanly with exit 0. rclpy's own handlers would shut the
+  context down inside the signal handler, while threads still publish ("publisher's context is
+  invalid", "Failed to publish log message to rosout"); here the handler only asks the spin loop
+  to end, and the node is stopped (its `stop()` hook, then `destroy_node`) while the context is
+  still valid; only then is rclpy shut down.
+
+The shutdown idiom (spin / except KeyboardInterrupt, ExternalShutdownException / finally destroy
+and try_shutdown) works the same on Jazzy and Kilted.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+import os
+import re
+import signal
 import sys
+from types import FrameType
+from typing import NoReturn
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from hoist_rig_sim.model.errors import HoistRigSimError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+SPIN_PERIOD_S = 0.1  # the spin loop looks at the stop request at least this often
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+# rcl's errors end in ', at /path/file.c:123' (once per layer): not for the user.
+_RCL_LOCATION = re.compile(r',? at [^,]*?:\d+')
+_ROS_ARGUMENT_ERRORS: tuple[type[BaseException], ...] = tuple(
+    error
+    for error in (
+        getattr(rclpy_implementation, 'RCLInvalidROSArgsError', None),
+        getattr(rclpy_implementation, 'UnknownROSArgsError', None),
+    )
+    if isinstance(error, type)
+)
+_RCL_ERRORS: tuple[type[BaseException], ...] = (rclpy_implementation.RCLError,)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (`ERROR: ...`) and exits 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print `ERROR: <message> (see <prog> --help)` on stderr and exit 2."""
+        self.exit(EXIT_USAGE, f'ERROR: {message} (see {self.prog} --help)\n')
+
+
+def rcl_message(error: BaseException) -> str:
+    """The text of an rcl error on one line, without rcl's source locations."""
+    text = ' '.join(_RCL_LOCATION.sub('', str(error)).split())
+    text = text.removeprefix('Failed to parse ROS arguments: ')
+    if type(error).__name__ == 'UnknownROSArgsError':
+        text = f'unknown ROS arguments {text}'
+    return text
 
 
 def parse_node_arguments(
@@ -24,44 +75,103 @@ def parse_node_arguments(
 ) -> tuple[argparse.Namespace, list[str]]:
     """Parse the node's own options; ROS arguments after `--ros-args` are left to rclpy.
 
+    Malformed ROS arguments (a params file that is missing or not valid YAML, a bad remap
+    rule, ...) end the process here with one line and exit 2.
+
     Returns:
         The parsed options and the full argument list for `rclpy.init`.
     """
     args = list(sys.argv if argv is None else argv)
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=args[0].rsplit('/', 1)[-1] if args else None,
         description=description,
         epilog=epilog + '\n\nROS arguments: --ros-args [-p NAME:=VALUE] [--params-file FILE] '
         '[-r FROM:=TO] ...',
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    options = parser.parse_args(remove_ros_args(args)[1:])
+    try:
+        own = remove_ros_args(args)[1:]
+    except _ROS_ARGUMENT_ERRORS as error:
+        parser.exit(EXIT_USAGE, f'ERROR: invalid ROS arguments: {rcl_message(error)}\n')
+    options = parser.parse_args(own)
     return options, args
 
 
+class _StopRequest:
+    """SIGINT / SIGTERM while spinning: ask the spin loop to end (a second one exits at once)."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self._wake: Callable[[], None] | None = None
+        self._previous = {number: signal.getsignal(number) for number in STOP_SIGNALS}
+        for number in STOP_SIGNALS:
+            signal.signal(number, self._handle)
+
+    def wake_with(self, wake: Callable[[], None]) -> None:
+        self._wake = wake
+
+    def _handle(self, number: int, _frame: FrameType | None) -> None:
+        if self.signal is not None:  # asked twice: the clean stop hangs, leave now
+            os.write(2, b'ERROR: stopped again while stopping: exiting at once\n')
+            os._exit(128 + number)
+        self.signal = number
+        if self._wake is not None:
+            self._wake()
+
+    def restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
 def spin_node(node_factory: Callable[[], Node], ros_args: list[str]) -> int:
-    """Initialise rclpy, spin the node until SIGINT or shutdown, tear down cleanly.
+    """Initialise rclpy, spin the node until SIGINT, SIGTERM or shutdown, tear down cleanly.
+
+    A node may define `stop()`: it is called first at the end (the context still valid), to
+    stop the threads that publish; then the node is destroyed and rclpy shut down.
 
     Returns:
-        The process exit code: 0 on a clean stop, 1 when the node refused its parameters.
+        The process exit code: 0 on a clean stop (also on SIGINT and SIGTERM), 1 when the node
+        refused its parameters or could not be created, 2 for unknown ROS arguments.
     """
-    rclpy.init(args=ros_args)
-    node = None
-    executor = SingleThreadedExecutor()
-    code = 0
+    stop = _StopRequest()
     try:
-        node = node_factory()
-        executor.add_node(node)
-        executor.spin()
+        rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    except _ROS_ARGUMENT_ERRORS + _RCL_ERRORS as error:
+        stop.restore()
+        print(f'ERROR: invalid ROS arguments: {rcl_message(error)}', file=sys.stderr)
+        return EXIT_USAGE
+    node: Node | None = None
+    executor = SingleThreadedExecutor()
+    code = EXIT_OK
+    try:
+        if stop.signal is None:
+            node = node_factory()
+            executor.add_node(node)
+            wake = node.create_guard_condition(lambda: None)
+            stop.wake_with(wake.trigger)
+            while stop.signal is None and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (HoistRigSimError, ParameterException) as error:  # bad parameters at start-up
+    except (HoistRigSimError, ParameterException) as error:  # refused at start-up
         print(f'ERROR: {error}', file=sys.stderr)
-        code = 1
+        code = EXIT_FAILED
+    except _RCL_ERRORS as error:  # e.g. a remapped node name that rcl refuses
+        print(f'ERROR: {rcl_message(error)}', file=sys.stderr)
+        code = EXIT_FAILED
     finally:
         if node is not None:
-            executor.remove_node(node)
-            node.destroy_node()
+            _stop_and_destroy(node, executor)
         executor.shutdown()
         rclpy.try_shutdown()
+        stop.restore()
     return code
+
+
+def _stop_and_destroy(node: Node, executor: SingleThreadedExecutor) -> None:
+    """The node's `stop()` hook, then destroy it: publishing ends before the context does."""
+    stop_hook = getattr(node, 'stop', None)
+    if callable(stop_hook):
+        stop_hook()
+    executor.remove_node(node)
+    node.destroy_node()
