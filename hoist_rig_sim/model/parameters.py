@@ -326,7 +326,9 @@ def load_parameter_file(path: str | Path) -> dict[str, object]:
     except OSError as err:
         raise ParameterFileError(file_name, f'{file_name}: cannot read: {err}') from err
     except yaml.YAMLError as err:
-        raise ParameterFileError(file_name, f'{file_name}: invalid YAML: {err}') from err
+        raise ParameterFileError(
+            file_name, f'{file_name}: invalid YAML{_yaml_where(err)}'
+        ) from err
     if not isinstance(document, dict) or not document:
         raise ParameterFileError(
             file_name, f'{file_name}: expected a mapping of node names to ros__parameters'
@@ -344,6 +346,15 @@ def load_parameter_file(path: str | Path) -> dict[str, object]:
             )
         _flatten_into(flat, parameters, prefix='')
     return flat
+
+
+def _yaml_where(error: Exception) -> str:
+    """' at line L, column C: problem' of a YAML error, on one line."""
+    mark = getattr(error, 'problem_mark', None)
+    problem = getattr(error, 'problem', None) or ' '.join(str(error).split())
+    if mark is None:
+        return f': {problem}'
+    return f' at line {mark.line + 1}, column {mark.column + 1}: {problem}'
 
 
 def _flatten_into(

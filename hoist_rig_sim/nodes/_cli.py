@@ -24,7 +24,6 @@ import re
 import signal
 import sys
 from types import FrameType
-from typing import NoReturn
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -34,9 +33,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from hoist_rig_sim._usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
 from hoist_rig_sim.model.errors import HoistRigSimError
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 SPIN_PERIOD_S = 0.1  # the spin loop looks at the stop request at least this often
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -51,14 +50,6 @@ _ROS_ARGUMENT_ERRORS: tuple[type[BaseException], ...] = tuple(
     if isinstance(error, type)
 )
 _RCL_ERRORS: tuple[type[BaseException], ...] = (rclpy_implementation.RCLError,)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse that reports a usage error in one line (`ERROR: ...`) and exits 2."""
-
-    def error(self, message: str) -> NoReturn:
-        """Print `ERROR: <message> (see <prog> --help)` on stderr and exit 2."""
-        self.exit(EXIT_USAGE, f'ERROR: {message} (see {self.prog} --help)\n')
 
 
 def rcl_message(error: BaseException) -> str:
@@ -89,12 +80,20 @@ def parse_node_arguments(
         '[-r FROM:=TO] ...',
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    options = parser.parse_args(own_arguments(parser, args))
+    return options, args
+
+
+def own_arguments(parser: argparse.ArgumentParser, args: Sequence[str]) -> list[str]:
+    """The arguments after the program name that are not ROS arguments, for `parser`.
+
+    Malformed ROS arguments (a params file that is missing or not valid YAML, a bad remap
+    rule, ...) end the process here with one line `ERROR: invalid ROS arguments: ...`, exit 2.
+    """
     try:
-        own = remove_ros_args(args)[1:]
+        return remove_ros_args(list(args))[1:]
     except _ROS_ARGUMENT_ERRORS as error:
         parser.exit(EXIT_USAGE, f'ERROR: invalid ROS arguments: {rcl_message(error)}\n')
-    options = parser.parse_args(own)
-    return options, args
 
 
 class _StopRequest:

@@ -1,19 +1,51 @@
-"""Rig parameters on the command line of the offline tools, spelled as for a ROS node.
+"""Command lines of the tools: rig parameters spelled as for a ROS node, one-line errors.
 
 `--params-file FILE` (a ROS 2 parameter YAML, e.g. config/paper_rig.yaml) and repeated
 `-p NAME:=VALUE` (values parsed as YAML scalars, like `ros2 run ... --ros-args -p`), the later
-overriding the earlier, on top of the paper's defaults.
+overriding the earlier, on top of the paper's defaults; every value is checked by its schema in
+the core, so a tool refuses it exactly as a node does. This module is the one entry point for
+them (`offline`, `paper_figures`, `compare`).
+
+Errors the user made never show a traceback: `OneLineParser` reports a usage error in one line
+(`ERROR: ...`, exit 2), and `check_writable` refuses an output that cannot be written before
+any work is done.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import os
+from pathlib import Path
+import tempfile
+from typing import TYPE_CHECKING
 
 import yaml
 
+from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.parameters import RigParameters, load_parameter_file
+from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, load_parameter_file
+
+if TYPE_CHECKING:
+    from hoist_rig_sim.rig.simulation import RigConfig
+
+__all__ = [
+    'OneLineParser',
+    'add_parameter_arguments',
+    'check_writable',
+    'parameters_from_arguments',
+    'parse_assignment',
+    'rig_config_from_arguments',
+]
+
+# Names of the rig_simulator that make its RigConfig besides the shared ones and drive.* ...
+RIG_OPTION_NAMES = (
+    'initial_length',
+    'initial_amplitude',
+    'seed',
+    'ideal_exciter.derivative_cutoff',
+)
+PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
 
 
 def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +75,9 @@ def parse_assignment(text: str) -> tuple[str, object]:
     try:
         value = yaml.safe_load(raw) if raw else ''
     except yaml.YAMLError as err:
-        raise ParameterError(name, f'{name}: cannot parse value {raw!r}: {err}') from err
+        raise ParameterError(
+            name, f'{name}: cannot parse value {raw!r}: {_one_line(err)}'
+        ) from err
     return name, value
 
 
@@ -60,3 +94,71 @@ def parameters_from_arguments(
         values.update(load_parameter_file(path))
     values.update(parse_assignment(text) for text in assignments)
     return RigParameters.from_flat(values)
+
+
+def is_rig_name(name: str) -> bool:
+    """True for a name that configures the simulated rig (RigConfig)."""
+    return (
+        name in PARAMETER_NAMES or name in RIG_OPTION_NAMES or name.split('.')[0] in PLANT_GROUPS
+    )
+
+
+def rig_config_from_arguments(
+    params_files: Sequence[str], assignments: Sequence[str]
+) -> RigConfig:
+    """The simulator's RigConfig from parameter files (rig names only) then -p assignments.
+
+    Names of other nodes' parameters in a file are ignored (a file may configure the whole
+    rig); every -p name must be a rig name.
+
+    Raises:
+        ParameterError: a file cannot be read, or a name or value is invalid (named).
+    """
+    from hoist_rig_sim.rig.simulation import RigConfig
+
+    values: dict[str, object] = {}
+    for path in params_files:
+        values.update((k, v) for k, v in load_parameter_file(path).items() if is_rig_name(k))
+    values.update(parse_assignment(text) for text in assignments)
+    return RigConfig.from_flat(values)
+
+
+def check_writable(path: str | Path, *, option: str, folder: bool = False) -> None:
+    """Refuse an output that cannot be written, before any work is done.
+
+    The nearest existing folder must accept a new file: this is tried (a temporary file created
+    and removed), so that it holds for root and for read-only mounts alike.
+
+    Args:
+        path: the output file, or folder when `folder`.
+        option: the option that named it, e.g. '--csv', for the message.
+        folder: the output is a folder (created if missing).
+
+    Raises:
+        ParameterError: named `option`; the path is of the wrong kind or cannot be written.
+    """
+    path = Path(path)
+    if path.is_dir() and not folder:
+        raise ParameterError(option, f'{option} {path}: is a folder, expected a file')
+    if path.exists() and folder and not path.is_dir():
+        raise ParameterError(option, f'{option} {path}: exists and is not a folder')
+    target = path if folder and path.is_dir() else path.parent
+    while not target.exists() and target != target.parent:
+        target = target.parent
+    if not target.is_dir():
+        raise ParameterError(option, f'{option} {path}: {target} is not a folder')
+    if path.exists() and not folder and not os.access(path, os.W_OK):
+        raise ParameterError(option, f'{option} {path}: the file is not writable')
+    try:
+        handle, probe = tempfile.mkstemp(dir=target, prefix='.write_check.')
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise ParameterError(
+            option, f'{option} {path}: cannot write in {target}: {reason}'
+        ) from None
+    os.close(handle)
+    os.unlink(probe)
+
+
+def _one_line(error: BaseException) -> str:
+    return ' '.join(str(error).split())

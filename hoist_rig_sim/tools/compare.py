@@ -19,21 +19,19 @@ import argparse
 from collections.abc import Sequence
 import json
 import math
-import os
 from pathlib import Path
 import sys
 import time
 
-from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+from hoist_rig_sim._usage import OneLineParser
+from hoist_rig_sim.model.errors import HoistRigSimError
 
 EXIT_WITHIN, EXIT_OUTSIDE, EXIT_USAGE = 0, 1, 2
-_OPTION_NAMES = ('initial_length', 'initial_amplitude', 'seed', 'ideal_exciter.derivative_cutoff')
-_PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of CONTRACT.md, plus --sensor-noise."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='compare',
         description='Compare the transverse accelerometer signal of a recorded run with the '
         'offline model re-run on its inputs (--against-model) or with a second run aligned by '
@@ -93,48 +91,16 @@ def rig_config(params_files: Sequence[str], assignments: Sequence[str]) -> objec
     Raises:
         ParameterError: a file cannot be read, or a name or value is invalid (named).
     """
-    from hoist_rig_sim.model.parameters import PARAMETER_NAMES, load_parameter_file
-    from hoist_rig_sim.rig.simulation import RigConfig
-    from hoist_rig_sim.tools._arguments import parse_assignment
+    from hoist_rig_sim.tools._arguments import rig_config_from_arguments
 
-    def is_rig_name(name: str) -> bool:
-        return (
-            name in PARAMETER_NAMES
-            or name in _OPTION_NAMES
-            or name.split('.', 1)[0] in _PLANT_GROUPS
-        )
-
-    values: dict[str, object] = {}
-    for path in params_files:
-        values.update(
-            (name, value) for name, value in load_parameter_file(path).items() if is_rig_name(name)
-        )
-    values.update(parse_assignment(text) for text in assignments)
-    return RigConfig.from_flat(values)
+    return rig_config_from_arguments(params_files, assignments)
 
 
 def check_writable(path: Path, *, folder: bool) -> None:
-    """Refuse an output that cannot be written, before any work is done.
+    """Refuse an output that cannot be written, before any work is done (ParameterError)."""
+    from hoist_rig_sim.tools import _arguments
 
-    Raises:
-        ParameterError: the path is of the wrong kind or its nearest existing folder is not
-            writable.
-    """
-    option = '--report' if folder else '--json'
-    if path.exists():
-        if folder and not path.is_dir():
-            raise ParameterError(option, f'{option} {path}: exists and is not a folder')
-        if not folder and path.is_dir():
-            raise ParameterError(option, f'{option} {path}: is a folder, expected a file')
-        target = path if folder else path.parent
-    else:
-        target = path.parent
-        while not target.exists() and target != target.parent:
-            target = target.parent
-        if not target.is_dir():
-            raise ParameterError(option, f'{option} {path}: {target} is not a folder')
-    if not os.access(target, os.W_OK | os.X_OK):
-        raise ParameterError(option, f'{option} {path}: {target} is not writable')
+    _arguments.check_writable(path, option='--report' if folder else '--json', folder=folder)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

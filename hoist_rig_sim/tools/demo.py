@@ -30,14 +30,15 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from hoist_rig_sim import topics
+from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.nodes import vfd_controller
+from hoist_rig_sim.nodes._cli import own_arguments
 from hoist_rig_sim.nodes._params import declare_parameters
 from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
@@ -137,7 +138,7 @@ class EndLength:
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of the demonstration; ROS arguments after --ros-args go to every node."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='demo',
         description=__doc__.split('\n\n')[0] if __doc__ else None,
         epilog='ROS arguments after --ros-args (e.g. --params-file config/steel_rope.yaml) '
@@ -588,7 +589,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim demo`."""
     args = list(sys.argv if argv is None else argv)
     parser = build_parser()
-    options = parser.parse_args(remove_ros_args(args)[1:])
+    options = parser.parse_args(own_arguments(parser, args))
     if not 0.0 < options.excitation_amplitude <= 0.05:
         parser.error(
             f'--excitation-amplitude must lie in (0, 0.05] m, got {options.excitation_amplitude}'

@@ -21,7 +21,12 @@ from hoist_rig_sim.model.profiles import (
     TrapezoidalProfile,
 )
 from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
-from hoist_rig_sim.tools._arguments import add_parameter_arguments, parameters_from_arguments
+from hoist_rig_sim.tools._arguments import (
+    OneLineParser,
+    add_parameter_arguments,
+    check_writable,
+    parameters_from_arguments,
+)
 from hoist_rig_sim.tools._files import write_atomically
 
 REST_AFTER_MOTION_S = 1.0
@@ -29,7 +34,7 @@ REST_AFTER_MOTION_S = 1.0
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of CONTRACT.md, plus --method, --speed-profile and --plot."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='offline',
         description='Run the hoisting-rope model with no ROS graph (prescribed motion, ideal '
         'exciter) and write the samples as CSV with the columns ' + ','.join(CSV_COLUMNS) + '.',
@@ -148,6 +153,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim offline`."""
     options = build_parser().parse_args(argv)
     try:
+        check_writable(options.csv, option='--csv')
+        if options.plot:
+            check_writable(options.plot, option='--plot')
         result = run(options)
         write_atomically(Path(options.csv), result.to_csv)
         if options.plot:
@@ -157,6 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HoistRigSimError, OSError) as error:
         print(f'ERROR: {error}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print('ERROR: interrupted: nothing written', file=sys.stderr)
+        return 130
     print(f'offline: {len(result.t)} samples, t = 0 .. {result.t[-1]:g} s -> {options.csv}')
     return 0
 

@@ -10,7 +10,6 @@ the mid-travel length instead, which the slowly varying first frequency crosses 
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ import sys
 from matplotlib.figure import Figure
 import numpy as np
 
+from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
@@ -26,7 +26,11 @@ from hoist_rig_sim.model.galerkin import RopeModel
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import paper_down, paper_up
 from hoist_rig_sim.model.simulate import SimulationResult, simulate
-from hoist_rig_sim.tools._arguments import add_parameter_arguments, parameters_from_arguments
+from hoist_rig_sim.tools._arguments import (
+    add_parameter_arguments,
+    check_writable,
+    parameters_from_arguments,
+)
 from hoist_rig_sim.tools._files import write_atomically
 
 PAPER_EXCITATION_AMPLITUDE = 5e-4  # m, Table 1
@@ -171,7 +175,7 @@ def write_figures(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim paper_figures`."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='paper_figures',
         description=__doc__.split('\n\n')[0] if __doc__ else None,
         epilog="Runs on the paper's Table 1 (the defaults) unless told otherwise.",
@@ -188,6 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='sample rate (Hz)')
     options = parser.parse_args(argv)
     try:
+        check_writable(options.out_dir, option='--out-dir', folder=True)
         params = parameters_from_arguments(options.params_file, options.param)
         paths = write_figures(
             params, Path(options.out_dir), initial_amplitude=options.initial_amplitude,
@@ -196,6 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HoistRigSimError, OSError) as error:
         print(f'ERROR: {error}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print('ERROR: interrupted', file=sys.stderr)
+        return 130
     for path in paths:
         print(path)
     return 0

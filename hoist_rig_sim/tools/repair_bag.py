@@ -14,6 +14,7 @@ import argparse
 from collections.abc import Sequence
 import sys
 
+from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.recording import RecordingError
 from hoist_rig_sim.recording.repair import RepairReport, RepairUsageError, repair_bag
 
@@ -24,7 +25,7 @@ EXIT_USAGE = 2
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of CONTRACT.md."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='repair_bag',
         description='Recover a rosbag2 bag (MCAP storage) cut off by a crash: rebuild the MCAP '
         'index and summary and metadata.yaml from every complete chunk, and print the messages '
