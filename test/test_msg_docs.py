@@ -88,7 +88,7 @@ def documented_range(cell: str) -> tuple[float | None, float | None, tuple[str, 
         return number(match[1]), number(match[2]), ()
     if match := re.fullmatch(r'>= (.+)', cell):
         return number(match[1]), None, ()
-    if cell in ('-', ''):
+    if cell in ('-', '', 'not empty'):
         return None, None, ()
     return None, None, tuple(part.strip() for part in re.split(r'[,|]', cell))
 
@@ -117,6 +117,7 @@ def test_documented_type_range_and_unit_are_the_schemas(doc, spec) -> None:
     assert row['type'] == spec.type_name
     minimum, maximum, choices = documented_range(row['range'])
     assert choices == spec.choices
+    assert (row['range'] == 'not empty') == (not spec.allow_empty)
     assert minimum == (None if spec.minimum is None else pytest.approx(spec.minimum))
     assert maximum == (None if spec.maximum is None else pytest.approx(spec.maximum))
     if spec.unit:

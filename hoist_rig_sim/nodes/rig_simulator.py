@@ -158,8 +158,10 @@ OUTPUT_PARAMETERS = (
         1.0,
         1e6,
     ),
-    ParameterSpec('frame_id', 'rope_sensor', 'frame_id of the IMU samples'),
-    ParameterSpec('joint_name', 'sheave_joint', 'name of the sheave joint in joint_states'),
+    ParameterSpec('frame_id', 'rope_sensor', 'frame_id of the IMU samples', allow_empty=False),
+    ParameterSpec(
+        'joint_name', 'sheave_joint', 'name of the sheave joint in joint_states', allow_empty=False
+    ),
 )
 LOCKSTEP_PARAMETERS = (
     ParameterSpec(

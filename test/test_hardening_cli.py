@@ -1,0 +1,182 @@
+"""No traceback for a user's error, outputs checked before a run, clean stops on SIGINT/SIGTERM.
+
+Reproductions of issue 10 through the installed executables: `--ros-args --params-file
+/nope.yaml`, a params file with a YAML syntax error and `-r badremap` printed an
+`RCLInvalidROSArgsError` traceback in every node; `offline --plot` into a folder it cannot
+write failed after the CSV was written; `frame_id:=""` was accepted; about 5 of 12 SIGINT stops
+printed "publishing ... failed ... context is invalid" and "Failed to publish log message to
+rosout".
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+import pytest
+from ros_support import GraphProbe, NodeProcess, installed_executable
+
+NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
+# each tool with its required arguments, so that the unknown option is the one error
+TOOLS = {
+    'offline': ['--profile', 'constant', '--csv', 'unused.csv'],
+    'compare': ['unused_bag', '--against-model'],
+    'repair_bag': ['unused_bag'],
+    'paper_figures': [],
+    'demo': [],
+}
+
+
+def run(name: str, *args: str, env: dict[str, str] | None = None, timeout: float = 60.0):
+    return subprocess.run(
+        [str(installed_executable(name)), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
+
+
+def lines(result: subprocess.CompletedProcess[str]) -> list[str]:
+    return [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+
+
+def unwritable_folder(tmp_path: Path) -> Path:
+    """A folder this user cannot create files in (root ignores modes: /proc refuses anyone)."""
+    if os.geteuid() == 0:
+        return Path('/proc')
+    folder = tmp_path / 'read_only'
+    folder.mkdir()
+    folder.chmod(0o555)
+    return folder
+
+
+@pytest.fixture
+def bad_yaml(tmp_path: Path) -> Path:
+    path = tmp_path / 'broken.yaml'
+    path.write_text('rig_simulator:\n  ros__parameters:\n    gravity: [9.81\n')
+    return path
+
+
+@pytest.mark.parametrize('name', (*NODES, 'demo'))
+@pytest.mark.parametrize('case', ['missing params file', 'YAML syntax error', 'bad remap'])
+def test_malformed_ros_arguments_give_one_line_and_exit_2(
+    name: str, case: str, bad_yaml: Path, ros_env: dict[str, str]
+) -> None:
+    ros_args = {
+        'missing params file': ['--params-file', '/nope.yaml'],
+        'YAML syntax error': ['--params-file', str(bad_yaml)],
+        'bad remap': ['-r', 'badremap'],
+    }[case]
+    result = run(name, '--ros-args', *ros_args, env=ros_env)
+    assert result.returncode == 2, result.stderr
+    assert 'Traceback' not in result.stderr
+    (line,) = lines(result)
+    assert line.startswith('ERROR: invalid ROS arguments: ')
+    assert ros_args[-1] in line  # it names what is wrong
+    assert ', at /' not in line  # no rcl source locations
+
+
+@pytest.mark.parametrize('name', NODES)
+def test_an_unknown_ros_flag_and_an_unknown_option_give_one_line_and_exit_2(
+    name: str, ros_env: dict[str, str]
+) -> None:
+    for args, named in (
+        (['--ros-args', '--no-such-flag'], '--no-such-flag'),
+        (['--bogus'], '--bogus'),
+    ):
+        result = run(name, *args, env=ros_env)
+        assert result.returncode == 2
+        (line,) = lines(result)
+        assert line.startswith('ERROR: ') and named in line
+
+
+@pytest.mark.parametrize('name', TOOLS)
+def test_every_tool_reports_a_bad_option_in_one_line_with_exit_2(
+    name: str, ros_env: dict[str, str]
+) -> None:
+    result = run(name, *TOOLS[name], '--no-such-option', env=ros_env)
+    assert result.returncode == 2
+    (line,) = lines(result)
+    assert line.startswith('ERROR: ') and '--no-such-option' in line and '--help' in line
+
+
+def test_a_bad_value_in_a_params_file_is_refused_in_one_line(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    params = tmp_path / 'rig.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    gravity: 1000.0\n')
+    node = run('rig_simulator', '--ros-args', '--params-file', str(params), env=ros_env)
+    offline = run(
+        'offline', '--params-file', str(params), '--profile', 'constant', '--csv',
+        str(tmp_path / 'r.csv'),
+    )  # fmt: skip
+    assert node.returncode == offline.returncode == 1
+    assert (
+        lines(node)
+        == lines(offline)
+        == ['ERROR: gravity must be within [0.1, 30] m/s^2, got 1000']
+    )
+
+
+def test_a_params_file_with_a_yaml_error_is_named_by_offline_in_one_line(
+    tmp_path: Path, bad_yaml: Path
+) -> None:
+    result = run('offline', '--params-file', str(bad_yaml), '--profile', 'constant', '--csv',
+                 str(tmp_path / 'r.csv'))  # fmt: skip
+    assert result.returncode == 1
+    (line,) = lines(result)
+    assert line.startswith(f'ERROR: {bad_yaml}: invalid YAML at line ')
+
+
+def test_offline_checks_the_plot_is_writable_before_it_writes_the_csv(tmp_path: Path) -> None:
+    csv = tmp_path / 'run.csv'
+    plot = unwritable_folder(tmp_path) / 'run.png'
+    result = run('offline', '--profile', 'constant', '--duration', '0.1', '--csv', str(csv),
+                 '--plot', str(plot))  # fmt: skip
+    assert result.returncode == 1
+    (line,) = lines(result)
+    assert line.startswith(f'ERROR: --plot {plot}: cannot write in ')
+    assert not csv.exists()
+
+
+def test_offline_refuses_a_folder_as_its_csv(tmp_path: Path) -> None:
+    result = run('offline', '--profile', 'constant', '--csv', str(tmp_path))
+    assert result.returncode == 1
+    assert lines(result) == [f'ERROR: --csv {tmp_path}: is a folder, expected a file']
+
+
+@pytest.mark.parametrize('name', ['frame_id', 'joint_name'])
+def test_an_empty_frame_or_joint_name_is_refused(name: str, ros_env: dict[str, str]) -> None:
+    result = run('rig_simulator', '--ros-args', '-p', f'{name}:=""', env=ros_env)
+    assert result.returncode == 1
+    assert lines(result) == [f'ERROR: {name} must not be empty']
+
+
+def wait_until_joined(name: str, timeout_s: float = 20.0) -> bool:
+    with GraphProbe() as probe:
+        return bool(probe.spin_until(lambda: name in probe.node_names(), timeout_s))
+
+
+STOPS = [(name, sig) for name in NODES for sig in (signal.SIGINT, signal.SIGTERM)]
+STOPS += [('rig_simulator', signal.SIGINT)] * 4 + [('rig_simulator', signal.SIGTERM)] * 2
+
+
+@pytest.mark.parametrize(('name', 'sig'), STOPS)
+def test_sigint_and_sigterm_stop_every_node_with_exit_0_and_no_error_line(
+    name: str, sig: signal.Signals, tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    args = ['--ros-args', '-p', f'bag_path:={tmp_path / "bag"}'] if name == 'mcap_recorder' else []
+    with NodeProcess(name, args, ros_env) as node:
+        assert wait_until_joined(name), node.output()
+        time.sleep(0.5)  # publishing, its threads running
+        node.process.send_signal(sig)
+        code = node.process.wait(timeout=10.0)
+        output = node.output()
+    assert code == 0, output
+    noisy = [line for line in output.splitlines() if not line.startswith('[INFO]')]
+    assert noisy == [], output
