@@ -1,4 +1,7 @@
-"""Per-call cost of the plant models, measured side by side in one run.
+"""Per-call cost of the plant models called from Python, measured side by side in one run.
+
+Each call validates its inputs and runs the model's compiled kernel (plant/_kernels.py); the
+rig calls those kernels from its own compiled sample instead (bench_rig_step.py).
 
 Run: python bench/bench_plant.py [--calls N]
 """
@@ -66,6 +69,7 @@ def main() -> None:
         sensor.measure(next(samples) * DT, force)
 
     block_sensor = Accelerometer(params, seed=1)
+    Accelerometer(params, seed=1).measure_block([0.0], [force])  # load the compiled block
     t = np.arange(calls) * DT
     forces = np.tile(force, (calls, 1))
     start = time.perf_counter()
