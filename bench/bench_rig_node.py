@@ -14,6 +14,13 @@ Run from a sourced checkout (the installed executables are used, as `ros2 run` f
    (/proc/<pid>/stat), its late (caught-up) samples; and, for reference, the same lag for a
    bare rclpy publisher on a 1 ms timer that stamps with now() (--reference-duration s).
 
+4. Floods (--parts flood): the same real-time rig while another process floods the speed command
+   topic at --flood-rate msg/s (default 20 000): IMU lag p99, samples lost, node CPU, and the
+   node's refusal counts (flood limit) and DDS losses.
+5. References measured in the same run: a plain Python loop's ns per iteration, and a bare
+   rclpy publisher publishing serialized Imu as fast as it can to the same kind of subscriber
+   (messages per second received) beside the rig's IMU messages per second as fast as possible.
+
 Every process started here runs in its own session and is ended by its pid. The ROS domain is
 locked like the test suite's (test/conftest.py), so a bench never shares a domain with a test.
 """
@@ -155,8 +162,13 @@ def step_cost_us(modes: int, samples: int = 20_000) -> float:
     return best * 1e6
 
 
-def as_fast_as_possible(modes: int, seconds: float, *, subscriber: bool) -> tuple[float, float]:
-    """Achieved real-time factor (node diagnostics, mean over the window), and us per sample."""
+def as_fast_as_possible(
+    modes: int, seconds: float, *, subscriber: bool
+) -> tuple[float, float, float]:
+    """Real-time factor achieved, us per sample, IMU msg/s received (0 without a subscriber).
+
+    The factor is the node's own diagnostics figure, the mean over the window.
+    """
     parameters = {'real_time_factor': 0.0, 'model.modes': modes, 'initial_length': 2.8}
     node = Process(node_command('rig_simulator', parameters))
     listener = Listener(imu=subscriber)
@@ -164,14 +176,96 @@ def as_fast_as_possible(modes: int, seconds: float, *, subscriber: bool) -> tupl
         if not listener.wait_for(lambda: len(listener.diagnostics) >= 2, 60.0):
             raise RuntimeError('rig_simulator did not report')
         first = len(listener.diagnostics)
-        listener.spin(seconds)
+        received = received_rate(listener, seconds)
         window = listener.diagnostics[first:]
         factors = [float(values['achieved_real_time_factor']) for values in window]
     finally:
         listener.close()
         node.stop()
     factor = float(np.mean(factors))
-    return factor, 1e3 / factor  # 1 ms of simulated time per sample at 1 kHz
+    return factor, 1e3 / factor, received  # 1 ms of simulated time per sample at 1 kHz
+
+
+def python_loop_ns(iterations: int = 2_000_000) -> float:
+    """A plain Python loop `x += i * 0.5`: ns per iteration, best of three."""
+    best = math.inf
+    for _ in range(3):
+        x = 0.0
+        start = time.perf_counter_ns()
+        for i in range(iterations):
+            x += i * 0.5
+        best = min(best, (time.perf_counter_ns() - start) / iterations)
+    return best
+
+
+BARE_AFAP_PUBLISHER = """
+import sys, time
+import rclpy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Imu
+rclpy.init()
+node = rclpy.create_node('bare_afap_publisher')
+publisher = node.create_publisher(Imu, '/bench/bare_imu', 100)
+data = serialize_message(Imu())
+try:
+    while True:
+        for _ in range(100):
+            publisher.publish(data)
+        time.sleep(0)
+except KeyboardInterrupt:
+    pass
+finally:
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+def received_rate(listener: Listener, seconds: float) -> float:
+    """Messages per second the listener's IMU subscription received over `seconds`."""
+    start_count, start = listener.count, time.monotonic()
+    listener.spin(seconds)
+    return (listener.count - start_count) / (time.monotonic() - start)
+
+
+def bare_afap(seconds: float) -> float:
+    """The reference: a bare rclpy publisher of serialized Imu in a loop; received msg/s."""
+    publisher = Process([sys.executable, '-c', BARE_AFAP_PUBLISHER])
+    listener = Listener(imu=True, imu_topic='/bench/bare_imu')
+    try:
+        if not listener.wait_for(lambda: listener.count > 100, 60.0):
+            raise RuntimeError('no samples from the bare publisher')
+        return received_rate(listener, seconds)
+    finally:
+        listener.close()
+        publisher.stop()
+
+
+FLOODER = """
+import sys, time
+import rclpy
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64
+rate, out = float(sys.argv[1]), sys.argv[2]
+rclpy.init()
+node = rclpy.create_node('bench_flooder')
+publisher = node.create_publisher(Float64, '/hoist/motor/speed_command', 10)
+data = serialize_message(Float64(data=10.0))
+sent, start = 0, time.monotonic()
+try:
+    while True:
+        due = int((time.monotonic() - start) * rate)
+        while sent < due:
+            publisher.publish(data)
+            sent += 1
+        time.sleep(0.0005)
+except KeyboardInterrupt:
+    pass
+finally:
+    with open(out, 'w') as file:
+        file.write(f'{sent} {time.monotonic() - start}')
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
 
 
 def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
@@ -201,11 +295,17 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
     }
 
 
-def real_time(seconds: float, thread_priority: int) -> dict[str, float]:
-    """The rig in real time, driven by signal_generator and vfd_controller."""
+def real_time(
+    seconds: float, thread_priority: int, *, flood_rate: float = 0.0
+) -> dict[str, float]:
+    """The rig in real time, driven by signal_generator and vfd_controller (or a flood)."""
     node = Process(node_command('rig_simulator', {'thread_priority': thread_priority}))
     signal_generator = Process(node_command('signal_generator', {}))
-    controller = Process(node_command('vfd_controller', {'cycles': 100000}))
+    flood_out = Path(f'/tmp/bench_flood_{os.getpid()}.txt')
+    if flood_rate:
+        controller = Process([sys.executable, '-c', FLOODER, str(flood_rate), str(flood_out)])
+    else:
+        controller = Process(node_command('vfd_controller', {'cycles': 100000}))
     listener = Listener(imu=True)
     try:
         if not listener.wait_for(lambda: listener.count > 1000, 60.0):
@@ -227,6 +327,13 @@ def real_time(seconds: float, thread_priority: int) -> dict[str, float]:
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
     figures['drive_moving'] = float(last['drive_state'] == 'running')
     figures['scheduling'] = last['stepping_thread_scheduling']  # type: ignore[assignment]
+    figures['refused_flood'] = float(last['refused_speed_flood'])
+    figures['accepted'] = float(last['speed_commands_accepted'])
+    figures['lost_commands'] = float(last['lost_speed_commands'])
+    if flood_rate and flood_out.exists():
+        sent, span = flood_out.read_text().split()
+        figures['flood_sent_rate'] = int(sent) / float(span)
+        flood_out.unlink()
     return figures
 
 
@@ -273,8 +380,13 @@ def main() -> None:
     parser.add_argument('--afap-duration', type=float, default=10.0, help='each AFAP run (s)')
     parser.add_argument('--reference-duration', type=float, default=60.0, help='bare publisher')
     parser.add_argument(
-        '--parts', nargs='+', choices=('afap', 'realtime'), default=['afap', 'realtime']
+        '--parts',
+        nargs='+',
+        choices=('afap', 'realtime', 'flood'),
+        default=['afap', 'realtime', 'flood'],
     )
+    parser.add_argument('--flood-duration', type=float, default=30.0, help='flood run (s)')
+    parser.add_argument('--flood-rate', type=float, default=20_000.0, help='commands/s')
     parser.add_argument(
         '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
     )
@@ -284,23 +396,35 @@ def main() -> None:
 
     rows: list[tuple[str, str]] = []
     parts = options.parts
+    rows.append(('plain Python loop `x += i * 0.5`', f'{python_loop_ns():.0f} ns per iteration'))
     for modes in (4, 16) if 'afap' in parts else ():
         cost = f'{step_cost_us(modes):.1f} us per sample'
         rows.append((f'RigSimulation.step_sample, n = {modes}, no ROS', cost))
     for modes in (4, 16) if 'afap' in parts else ():
         for subscriber in (False, True):
-            factor, per_sample = as_fast_as_possible(
+            factor, per_sample, received = as_fast_as_possible(
                 modes, options.afap_duration, subscriber=subscriber
             )
             who = 'IMU subscriber in another process' if subscriber else 'no subscriber'
+            got = f', subscriber received {received:.0f} msg/s' if subscriber else ''
             rows.append(
                 (
                     f'as fast as possible, n = {modes}, {who}',
-                    f'{factor:.1f}x real time ({per_sample:.0f} us per 1 kHz sample)',
+                    f'{factor:.1f}x real time ({per_sample:.0f} us per 1 kHz sample){got}',
                 )
             )
+    if 'afap' in parts:
+        rate = bare_afap(options.afap_duration)
+        rows.append(
+            (
+                'bare rclpy publisher of serialized Imu in a loop, same subscriber',
+                f'received {rate:.0f} msg/s',
+            )
+        )
     if 'realtime' in parts:
         rows += real_time_rows(options)
+    if 'flood' in parts:
+        rows += flood_rows(options)
     width = max(len(name) for name, _ in rows)
     print(f'| {"measurement":{width}} | value |')
     print(f'| {"-" * width} | ----- |')
@@ -335,6 +459,35 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
         (
             'IMU samples received / stamped in the window',
             f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
+        ),
+    ]
+
+
+def flood_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
+    figures = real_time(
+        options.flood_duration, options.thread_priority, flood_rate=options.flood_rate
+    )
+    span = f'{figures["span_s"]:.0f} s'
+    sent = figures.get('flood_sent_rate', 0.0)
+    return [
+        (
+            f'real time n = 4 under a {sent:.0f} msg/s speed-command flood, lag p50 / p99 / max '
+            f'({span})',
+            f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
+        ),
+        (
+            'flood: IMU samples received / stamped in the window',
+            f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
+        ),
+        ('flood: node CPU (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        (
+            'flood: commands accepted / refused (flood limit) / lost in DDS (node totals)',
+            f'{figures["accepted"]:.0f} / {figures["refused_flood"]:.0f} / '
+            f'{figures["lost_commands"]:.0f}',
+        ),
+        (
+            'flood: late samples caught up (node) / its max lateness',
+            f'{figures["late_samples"]:.0f} / {figures["node_lag_max_ms"]:.1f} ms',
         ),
     ]
 

@@ -338,10 +338,16 @@ def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -
         assert abs(probe.joints[-1].position[0] - (-1.0)) < 1e-9  # the switch at 0.75 m
         assert probe.joints[-1].velocity[0] == 0.0
 
-        probe.spin_for(0.7)  # commands stop; the reset puts the car back at 0.82 m
-        assert probe.trigger('reset')[0]
+        probe.spin_for(0.7)  # commands stop
+        probe.command(speed=100.0)  # issue 10: a command received before the reset, held
+        probe.spin_for(0.05)
+        success, message = probe.trigger('reset')  # the car back at 0.82 m
+        assert success and 'new speed command' in message
         probe.spin_for(0.3)
+        # restart interlock: the held +100 rad/s does not move the car after the reset
+        joints_after = [j for j in probe.joints if j.header.stamp.sec > 0]
         assert abs(probe.joints[-1].position[0] - 0.4) < 1e-6
+        assert probe.joints[-1].velocity[0] == 0.0 and joints_after
         level, message, values = probe.fresh_diagnostics()
         assert level != 2 and values['drive_state'] != 'fault_limit_upper'
 
@@ -574,3 +580,24 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
         assert a == b, topic
     speeds = {m.data[1] for _, m in first[topics.APPLIED_INPUTS]}
     assert len(speeds) > 10  # the participant's answers were applied
+
+
+def test_a_simulator_that_cannot_keep_its_pace_reports_an_error_of_its_own(
+    ros_env: dict[str, str],
+) -> None:
+    # 1000 x real time asks for a sample every microsecond: no machine keeps that pace
+    parameters = {'real_time_factor': 1000.0, 'thread_priority': 0}
+    with NodeProcess(NODE, ros_arguments(parameters), ros_env) as node, RigProbe() as probe:
+        hold = lambda: probe.command(speed=0.0)  # noqa: E731  the watchdog stays quiet
+        assert probe.wait_for(
+            lambda: any('falling behind' in message for _, message, _ in probe.diagnostics),
+            30.0,
+            every=hold,
+        ), probe.diagnostics[-3:]
+        level, message, values = next(d for d in probe.diagnostics if 'falling behind' in d[1])
+        assert level == 2
+        assert 'model.modes (now 4)' in message and 'real_time_factor' in message
+        assert float(values['achieved_real_time_factor']) < 1000.0
+        code, _ = node.interrupt(timeout_s=10.0)
+        assert code == 0
+        assert 'falling behind real time' in node.output()  # and the log says it too
