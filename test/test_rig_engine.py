@@ -324,10 +324,11 @@ def test_a_divergence_stops_publishing_until_reset_and_the_fault_time_is_not_cau
     assert not bench.call(bench.engine.resume)[0]
     bench.exciter.items.append(0.0)
     before = bench.engine.stamp_index
-    assert bench.call(bench.engine.reset)[0]
-    bench.engine.run_once()
-    bench.engine.run_once()
-    assert bench.engine.stamp_index - before <= 2  # re-anchored: no burst for the time in FAULT
+    assert bench.call(bench.engine.reset)[0]  # served, then the first sample of the pass
+    for _ in range(10):
+        bench.engine.run_once()
+    # re-anchored: one sample per pass (per period), no burst for the second in FAULT
+    assert bench.engine.stamp_index - before == 11
 
 
 def test_falling_behind_real_time_is_an_error_of_its_own_naming_model_modes() -> None:

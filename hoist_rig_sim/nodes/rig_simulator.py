@@ -377,7 +377,7 @@ class RosOutputs:
         ]
         self._applied = _AppliedInputsTemplate()
 
-    def imu(self, stamp_ns: int, measured: tuple[float, float, float]) -> None:
+    def imu(self, stamp_ns: int, measured: Sequence[float]) -> None:
         """One accelerometer sample."""
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         a_x, a_y, a_z = measured
@@ -793,6 +793,7 @@ def _warm_up(config: RigConfig) -> None:
     """Load the compiled kernels (numba's cache) before the first deadline, on a spare rig."""
     rig = RigSimulation(config)
     rig.step_sample(motor_setpoint=0.0, exciter_command=0.0, command_age=0.0)
+    rig.step_block(2, motor_setpoint=0.0, exciter_command=0.0, command_age=0.0)
     rig.rope_snapshot()
 
 

@@ -44,7 +44,7 @@ from typing import Any, Literal, Protocol
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.plant import DriveState
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
-from hoist_rig_sim.rig.simulation import RigSample, RigSimulation, RopeSnapshot
+from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation, RopeSnapshot
 
 __all__ = [
     'CommandGate',
@@ -128,8 +128,8 @@ class Logger(Protocol):
 class Outputs(Protocol):
     """What the engine publishes, each with its stamp (ns, simulated or system time)."""
 
-    def imu(self, stamp_ns: int, measured: tuple[float, float, float]) -> None:
-        """One accelerometer sample (m/s^2)."""
+    def imu(self, stamp_ns: int, measured: Sequence[float]) -> None:
+        """One accelerometer sample (a_x, a_y, a_z) (m/s^2)."""
         ...
 
     def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
@@ -439,7 +439,11 @@ class RigEngine:
                 self._clock.sleep(
                     self._pacer.deadline_ns(self.stamp_index + 1) - now_ns, self._wake
                 )
-                return
+                if self._requests or self._stopping.is_set():
+                    return  # a request woke it: served first, at the next pass
+                due = self._due(self._clock.monotonic_ns())
+                if not due:
+                    return
             self._poll_commands()  # the inputs of these samples
             self._advance(due, paced=True)
         else:
@@ -496,37 +500,43 @@ class RigEngine:
     def _advance(self, count: int, *, paced: bool) -> int:
         """Advance up to `count` samples with the held commands; the number done.
 
-        Fewer than `count` only when the rig faulted (logged; nothing more is published).
+        Several samples are computed in blocks (`RigSimulation.step_block`, one compiled call
+        each) that end at every rope-state sample, so that its rope snapshot is that sample's;
+        a single sample (paced) by `step_sample`, which costs less than a block of one. Fewer
+        than `count` only when the rig faulted (logged; nothing more is published).
         """
         settings, rig, outputs, pacer = self._settings, self._rig, self._outputs, self._pacer
         motor_setpoint, exciter_command = self.speed.value, self.exciter.value
         age = self._command_age(self._clock.monotonic_ns())
         lockstep = settings.lockstep is not None
+        clock_every = settings.clock_every if settings.sim_time and not lockstep else 0
+        joint_every = 0 if lockstep else settings.joint_states_every
+        rope_every = settings.rope_state_every
         done = 0
-        while done < count:
-            try:
-                sample = rig.step_sample(
-                    motor_setpoint=motor_setpoint,
-                    exciter_command=exciter_command,
-                    command_age=age,
-                )
-            except ModelDivergenceError as error:
-                self._logger.error(f'FAULT, the rig stopped: {error}; call ~/reset')
+        while done < count and rig.fault is None:
+            first = self.stamp_index + 1
+            size = min(count - done, rope_every - (first - 1) % rope_every)
+            block = _Block.step(rig, size, motor_setpoint, exciter_command, age)
+            measured = block.measured
+            for offset in range(block.done):
+                index = first + offset
+                stamp_ns = pacer.stamp_ns(index)
+                if clock_every and index % clock_every == 0:
+                    self._publish_clock(stamp_ns)
+                outputs.imu(stamp_ns, measured[offset])
+                outputs.applied_inputs(stamp_ns, motor_setpoint, exciter_command, age)
+                if joint_every and index % joint_every == 0:
+                    angle, speed, torque = block.joints()
+                    outputs.joint_state(stamp_ns, angle[offset], speed[offset], torque[offset])
+                self.stamp_index = index
+            done += block.done
+            sample = rig.last_sample
+            if block.done and self.stamp_index % rope_every == 0 and sample is not None:
+                outputs.rope_state(pacer.stamp_ns(self.stamp_index), sample, rig.rope_snapshot())
+            if block.fault is not None:
+                self._logger.error(f'FAULT, the rig stopped: {block.fault}; call ~/reset')
                 break
-            done += 1
-            self.stamp_index = index = self.stamp_index + 1
-            stamp_ns = pacer.stamp_ns(index)
-            if settings.sim_time and not lockstep and index % settings.clock_every == 0:
-                self._publish_clock(stamp_ns)
-            outputs.imu(stamp_ns, sample.measured)
-            outputs.applied_inputs(stamp_ns, motor_setpoint, exciter_command, age)
-            if not lockstep and index % settings.joint_states_every == 0:
-                outputs.joint_state(
-                    stamp_ns, sample.sheave_angle, sample.sheave_speed, sample.sheave_torque
-                )
-            if index % settings.rope_state_every == 0:
-                outputs.rope_state(stamp_ns, sample, rig.rope_snapshot())
-            if not paced and done < count and not lockstep:
+            if not paced and not lockstep:
                 age = self._command_age(self._clock.monotonic_ns())
         if paced and done:
             now_ns = self._clock.monotonic_ns()
@@ -835,6 +845,62 @@ class RigEngine:
             self._behind_warning_ns = now_ns
             self._logger.error(text)
         return text
+
+
+class _Block:
+    """Samples just advanced, as _advance reads them: a step_block, or one step_sample."""
+
+    __slots__ = ('_block', '_joints', '_sample', 'done', 'fault', 'measured')
+
+    def __init__(
+        self,
+        block: RigBlock | None,
+        sample: RigSample | None,
+        fault: str | None,
+    ) -> None:
+        self._block, self._sample, self.fault = block, sample, fault
+        self._joints: tuple[list[float], list[float], list[float]] | None = None
+        self.measured: list[Sequence[float]]
+        if block is not None:
+            self.done = block.done
+            self.measured = block.measured.tolist()
+        else:
+            self.done = 0 if sample is None else 1
+            self.measured = [] if sample is None else [sample.measured]
+
+    @classmethod
+    def step(
+        cls, rig: RigSimulation, size: int, setpoint: float, command: float, age: float
+    ) -> _Block:
+        """Advance `size` samples (>= 1) of `rig` with the commands held."""
+        if size > 1:
+            block = rig.step_block(
+                size, motor_setpoint=setpoint, exciter_command=command, command_age=age
+            )
+            return cls(block, None, block.fault)
+        try:
+            sample = rig.step_sample(
+                motor_setpoint=setpoint, exciter_command=command, command_age=age
+            )
+        except ModelDivergenceError as error:
+            return cls(None, None, str(error))
+        return cls(None, sample, None)
+
+    def joints(self) -> tuple[list[float], list[float], list[float]]:
+        """Sheave angles (rad), speeds (rad/s), torques (N m) of the samples."""
+        if self._joints is None:
+            block, sample = self._block, self._sample
+            if block is not None:
+                self._joints = (
+                    block.sheave_angle.tolist(),
+                    block.sheave_speed.tolist(),
+                    block.sheave_torque.tolist(),
+                )
+            elif sample is not None:
+                self._joints = [sample.sheave_angle], [sample.sheave_speed], [sample.sheave_torque]
+            else:
+                self._joints = [], [], []
+        return self._joints
 
 
 def _joint_at_rest(rig: RigSimulation) -> tuple[float, float, float]:
