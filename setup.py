@@ -40,5 +40,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+        # The test kit: pytest finds the fixture `rig` wherever this package is installed.
+        'pytest11': ['hoist_rig_sim = hoist_rig_sim.testing'],
     },
 )

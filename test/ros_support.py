@@ -3,39 +3,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-import fcntl
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
-import tempfile
 import time
 from typing import Any
 
+# One lock scheme for the suite, the benchmarks and users' rigs (the test kit's `rig` fixture).
+from hoist_rig_sim.testing import DOMAIN_IDS, LOCK_DIR, acquire_domain  # noqa: F401
+
 PACKAGE = 'hoist_rig_sim'
-DOMAIN_IDS = range(1, 101)  # the range ROS 2 recommends on Linux
-LOCK_DIR = Path(tempfile.gettempdir()) / 'hoist_rig_sim_ros_domains'
-
-
-def acquire_domain() -> tuple[int, int]:
-    """Lock a free ROS_DOMAIN_ID; returns it with the open lock file descriptor.
-
-    The lock (flock on a file per id) holds until the descriptor is closed or the process ends,
-    so concurrent test runs and benchmarks never share a domain.
-    """
-    LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(DOMAIN_IDS)
-    random.shuffle(ids)
-    for domain_id in ids:
-        fd = os.open(LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return domain_id, fd
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is taken by another test run')
 
 
 def installed_executable(name: str) -> Path:

@@ -57,6 +57,25 @@ def ros_environment(
     return env
 
 
+def yaml_value(value: object) -> str:
+    """`value` as the YAML text `-p NAME:=TEXT` needs: strings quoted ('off' is no bool)."""
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list | tuple):
+        return '[' + ', '.join(yaml_value(item) for item in value) + ']'
+    return repr(value)
+
+
+def parameter_arguments(values: Mapping[str, object]) -> list[str]:
+    """`--ros-args -p NAME:=VALUE ...` for `values` (bool, int, float, str or lists of them)."""
+    args = ['--ros-args']
+    for name, value in values.items():
+        args += ['-p', f'{name}:={yaml_value(value)}']
+    return args
+
+
 @dataclass(frozen=True)
 class StopResult:
     """How a process ended.
@@ -109,6 +128,11 @@ class NodeProcess:
     def pid(self) -> int:
         """The process id (also its process group id)."""
         return self.process.pid
+
+    @property
+    def stopped(self) -> bool:
+        """stop() has been called (and has returned)."""
+        return self._result is not None
 
     def poll(self) -> int | None:
         """The exit code if it has ended, else None."""

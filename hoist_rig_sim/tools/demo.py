@@ -14,12 +14,14 @@ IMU sample, the end lengths of the plan) and summarised.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+import contextlib
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +38,6 @@ from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.model.errors import HoistRigSimError
-from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.nodes import vfd_controller
 from hoist_rig_sim.nodes._cli import own_arguments
 from hoist_rig_sim.nodes._params import declare_parameters
@@ -48,6 +49,7 @@ from hoist_rig_sim.tools._processes import (
     NodeProcess,
     StopResult,
     installed_executable,
+    parameter_arguments,
     ros_environment,
 )
 from hoist_rig_sim.tools.paper_figures import crossing_frequency
@@ -174,19 +176,7 @@ def ros_arguments(args: Sequence[str]) -> list[str]:
     return ros
 
 
-def parameter_arguments(values: dict[str, object]) -> list[str]:
-    """`--ros-args -p NAME:=VALUE ...` for `values` (bool, int, float or str)."""
-    args = ['--ros-args']
-    for name, value in values.items():
-        if isinstance(value, str):  # quoted, or YAML reads 'off' as false
-            text = "'" + value.replace("'", "''") + "'"
-        else:
-            text = str(value).lower() if isinstance(value, bool) else repr(value)
-        args += ['-p', f'{name}:={text}']
-    return args
-
-
-def controller_overrides() -> dict[str, object]:
+def controller_overrides() -> dict[str, Any]:
     """The demonstration's plan: what the controller is told, over the user's arguments."""
     return {'cycles': CYCLES, 'initial_wait': INITIAL_WAIT_S, 'pause': PAUSE_S}
 
@@ -201,35 +191,36 @@ def resolve_scenario(context: Context, amplitude: float) -> Scenario:
         HoistRigSimError: a parameter is invalid; the message names it.
     """
 
-    def with_node(name: str, read: Callable[[Node], object], **options: object) -> object:
-        node = Node(name, context=context, start_parameter_services=False, **options)  # type: ignore[arg-type]
+    @contextlib.contextmanager
+    def short_lived(name: str, overrides: Sequence[Parameter] = ()) -> Iterator[Node]:
+        node = Node(
+            name,
+            context=context,
+            start_parameter_services=False,
+            parameter_overrides=list(overrides),
+        )
         try:
-            return read(node)
+            yield node
         finally:
             node.destroy_node()
 
-    def read_rig(node: Node) -> tuple[RigParameters, float]:
+    with short_lived('rig_simulator') as node:
         specs = rig_parameter_specs()
         rate = plant_parameter_specs(AccelerometerParameters(), only=['accelerometer.rate'])
         declare_parameters(node, specs + rate)
-        accelerometer_rate = float(node.get_parameter('accelerometer.rate').value)
-        return rig_parameters_from_node(node, specs), accelerometer_rate
-
-    def read_plan(node: Node) -> CyclePlan:
+        imu_rate = float(node.get_parameter('accelerometer.rate').value)
+        params = rig_parameters_from_node(node, specs)
+    overrides = [Parameter(name, value=value) for name, value in controller_overrides().items()]
+    with short_lived('vfd_controller', overrides) as node:
         declare_parameters(node, vfd_controller.PLAN_PARAMETERS + vfd_controller.TRAVEL_PARAMETERS)
         travel = rig_parameters_from_node(node, vfd_controller.TRAVEL_PARAMETERS).travel
-        return build_cycle_plan(
+        plan = build_cycle_plan(
             travel,
             kind=str(node.get_parameter('profile').value),  # type: ignore[arg-type]
             initial_wait=float(node.get_parameter('initial_wait').value),
             pause=float(node.get_parameter('pause').value),
             cycles=int(node.get_parameter('cycles').value),
         )
-
-    params, imu_rate = with_node('rig_simulator', read_rig)  # type: ignore[misc]
-    overrides = [Parameter(name, value=value) for name, value in controller_overrides().items()]
-    plan = with_node('vfd_controller', read_plan, parameter_overrides=overrides)
-    assert isinstance(plan, CyclePlan)
     names = [segment.name for segment in plan.segments]
     between_cycles = plan.segments[names.index('up') + 1]  # the pause at the top
     return Scenario(
@@ -241,7 +232,7 @@ def resolve_scenario(context: Context, amplitude: float) -> Scenario:
     )
 
 
-def node_arguments(name: str, scenario: Scenario, bag: Path) -> dict[str, object]:
+def node_arguments(name: str, scenario: Scenario, bag: Path) -> dict[str, Any]:
     """What the demonstration sets on node `name`, after (so over) the user's ROS arguments."""
     if name == 'mcap_recorder':
         return {'bag_path': str(bag)}
@@ -310,7 +301,7 @@ class Observer:
         """Call a std_srvs/Trigger service; None on success, else why it failed."""
         from std_srvs.srv import Trigger
 
-        client = self.node.create_client(Trigger, service)
+        client: Any = self.node.create_client(Trigger, service)
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 return f'service {service} is not available'
@@ -323,11 +314,11 @@ class Observer:
         finally:
             self.node.destroy_client(client)
 
-    def set_parameters(self, node: str, values: dict[str, object], timeout_s: float) -> str | None:
+    def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float) -> str | None:
         """Set parameters of another node; None on success, else why it failed."""
         from rcl_interfaces.srv import SetParameters
 
-        client = self.node.create_client(SetParameters, f'/{node}/set_parameters')
+        client: Any = self.node.create_client(SetParameters, f'/{node}/set_parameters')
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 return f'{node} offers no set_parameters service'
@@ -366,7 +357,7 @@ class Demonstration:
         """Start the four nodes; raises DemoError naming one that is missing."""
         for name in START_ORDER:
             command = [
-                installed_executable(name),
+                str(installed_executable(name)),
                 *self.user_ros_args,
                 *parameter_arguments(node_arguments(name, self.scenario, self.bag)),
             ]
