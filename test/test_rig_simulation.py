@@ -17,11 +17,14 @@ from hoist_rig_sim.model import (
 )
 from hoist_rig_sim.plant import (
     DRIVE_STATES,
+    Accelerometer,
     AccelerometerParameters,
+    Drive,
     DriveState,
+    Exciter,
     ExciterParameters,
 )
-from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation
+from hoist_rig_sim.rig import CommandDerivativeEstimator, RigConfig, RigSample, RigSimulation
 
 FIELDS = (
     'length',
@@ -406,3 +409,53 @@ def test_a_block_refuses_bad_arguments_before_anything_moves() -> None:
     assert rig.index == 0 and rig.last_sample is None
     empty = rig.step_block(0, **held)
     assert empty.done == 0 and empty.measured.shape == (0, 3)
+
+
+@pytest.mark.parametrize('ideal', [False, True])
+def test_the_rigs_drive_exciter_and_sensor_are_the_plant_models_float_for_float(ideal) -> None:
+    """One implementation: the rig's samples are what the plant classes give for its inputs."""
+    config = RigConfig(
+        initial_length=2.0,
+        seed=11,
+        exciter=ExciterParameters(ideal=ideal),
+        accelerometer=AccelerometerParameters(
+            bias_mean=0.03, dynamic_bias_stddev=0.02, dynamic_bias_correlation_time=0.2
+        ),
+    )
+    rig = RigSimulation(config)
+    count, dt = 1500, rig.sample_period
+    setpoints = [80.0 * math.sin(2.0 * math.pi * k / 1000.0) for k in range(count)]
+    commands = sine_commands(count, config.accelerometer.rate, amplitude=2e-3)
+    ages = [0.0 if k < 1000 else 0.6 for k in range(count)]  # the watchdog fires at the end
+    samples = [
+        rig.step_sample(motor_setpoint=s, exciter_command=c, command_age=a)
+        for s, c, a in zip(setpoints, commands, ages, strict=True)
+    ]
+    drive = Drive(config.drive, config.rig, initial_length=2.0)
+    exciter = Exciter(config.exciter)
+    estimator = CommandDerivativeEstimator(config.derivative_cutoff)
+    sensor = Accelerometer(config.accelerometer, seed=11)
+    for sample, s, c, a in zip(samples, setpoints, commands, ages, strict=True):
+        out = drive.step(dt, setpoint=s, command_age=a)
+        if ideal:
+            velocity, acceleration = estimator.update(dt, c)
+            e = exciter.step(dt, c, command_velocity=velocity, command_acceleration=acceleration)
+        else:
+            e = exciter.step(dt, c)
+        measured = sensor.measure(sample.time, sample.specific_force)
+        assert (sample.length, sample.speed, sample.acceleration, sample.jerk) == (
+            out.length,
+            out.speed,
+            out.acceleration,
+            out.jerk,
+        )
+        assert (sample.sheave_torque, sample.motor_speed, sample.drive_state) == (
+            out.sheave_torque,
+            out.motor_speed,
+            out.state,
+        )
+        assert (sample.excitation, sample.excitation_velocity) == (e.displacement, e.velocity)
+        assert sample.excitation_acceleration == e.acceleration
+        assert sample.measured == measured
+    assert samples[-1].drive_state is DriveState.STOPPING_NO_REFERENCE
+    assert sensor.bias == rig._sensor.bias
