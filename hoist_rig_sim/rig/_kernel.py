@@ -141,7 +141,7 @@ def _views(params: Array, state: Array) -> tuple[Array, Array, Array, Array, Arr
     """The rope model's matrices and the stepper's work space as N-d views (one reshape each).
 
     Returns (mats, vecs, phi, dphi, consts, tableau, work), made once per call of step or
-    step_block (a reshape costs about 20 ns).
+    step_block (a reshape costs some 40 ns).
     """
     model = params[PARAMS:]
     n = int(model[_M_MODES])
@@ -150,12 +150,12 @@ def _views(params: Array, state: Array) -> tuple[Array, Array, Array, Array, Arr
     o = _M_HEADER
     mats = model[o : o + 3 * n * n].reshape((3, n, n))
     o += 3 * n * n
-    vecs = model[o : o + 3 * n].reshape((3, n))
-    o += 3 * n
-    phi = model[o : o + points * n].reshape((points, n))
-    o += points * n
-    dphi = model[o : o + points * n].reshape((points, n))
-    o += points * n
+    # vecs, phi and dphi have rows of n: one reshape, three slices (C-contiguous views)
+    rows = model[o : o + (3 + 2 * points) * n].reshape((3 + 2 * points, n))
+    vecs = rows[:3]
+    phi = rows[3 : 3 + points]
+    dphi = rows[3 + points :]
+    o += (3 + 2 * points) * n
     consts = model[o : o + 5]
     o += 5
     tableau = model[o : o + (stages + 2) * stages].reshape((stages + 2, stages))
