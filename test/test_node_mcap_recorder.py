@@ -72,6 +72,13 @@ def test_recorded_bag_is_read_back_by_mcap_and_rosbags(
     assert topics['/hoist/exciter/command'] == 'std_msgs/msg/Float64'
     assert count == len(values)
 
+    import yaml
+
+    custom = recorded_custom_data(bag)
+    generator = yaml.safe_load(custom['parameters./signal_generator'])
+    assert generator['amplitude'] == AMPLITUDE and generator['frequency'] == FREQUENCY
+    assert yaml.safe_load(custom['parameters./mcap_recorder'])['bag_path'] == str(bag)
+
 
 def test_an_existing_bag_is_refused_and_left_untouched(
     tmp_path: Path, ros_env: dict[str, str]

@@ -13,7 +13,7 @@ about while recording, written into the bag's custom_data and summarised at the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 import importlib
@@ -25,6 +25,8 @@ from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
@@ -40,7 +42,7 @@ RIG_TOPICS = list(topics.RIG_TOPICS)
 IMU_TOPIC = topics.IMU
 DISCOVERY_PERIOD_S = 0.2
 QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream between two takes, in the DDS reader
-IDLE_SLEEP_S = 0.001  # the take loop sleeps this long after a pass that found nothing
+TAKE_PERIOD_S = 0.005  # the take loop drains every subscription this often (no busy loop)
 WARNING_PERIOD_S = 1.0  # loss is warned about at most this often
 
 PARAMETERS = (
@@ -163,6 +165,49 @@ class RecordedTopic:
         return max(self.sequences.lost, self.stamps.lost if self.stamps else 0)
 
 
+class ParameterCollector:
+    """Asks each node of the run for its parameters once (list, then get), without blocking.
+
+    The values go into the bag's custom_data as `parameters.<node>` (a YAML mapping).
+    """
+
+    ATTEMPTS = 50  # discovery periods to wait for a node's parameter services (10 s)
+
+    def __init__(self, node: Node, store: Callable[[str, dict[str, object]], None]) -> None:
+        self._node = node
+        self._store = store
+        self._clients: dict[str, AsyncParameterClient] = {}
+        self._attempts: dict[str, int] = {}
+        self._done: set[str] = set()
+
+    def visit(self, name: str) -> None:
+        """Ask `name` (fully qualified) for its parameters when its services are ready."""
+        if name in self._done or self._attempts.get(name, 0) >= self.ATTEMPTS:
+            return
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = AsyncParameterClient(self._node, name)
+        self._attempts[name] = self._attempts.get(name, 0) + 1
+        if not client.services_are_ready():
+            return
+        self._done.add(name)
+        client.list_parameters(callback=lambda future: self._on_list(name, client, future))
+
+    def _on_list(self, name: str, client: AsyncParameterClient, future: Any) -> None:
+        result = future.result()
+        if result is None:
+            return
+        names = sorted(result.result.names)
+        client.get_parameters(names, callback=lambda f: self._on_get(name, names, f))
+
+    def _on_get(self, name: str, names: list[str], future: Any) -> None:
+        result = future.result()
+        if result is None:
+            return
+        values = [parameter_value_to_python(value) for value in result.values]
+        self._store(name, dict(zip(names, values, strict=False)))
+
+
 class McapRecorder(Node):
     """Subscribes to the wanted topics as they appear and writes everything to one bag."""
 
@@ -198,6 +243,7 @@ class McapRecorder(Node):
         self._sequence_kind = 'not yet known'
         self._failure: str | None = None
         self._stop = threading.Event()
+        self._collector = ParameterCollector(self, self._store_parameters)
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
@@ -211,15 +257,27 @@ class McapRecorder(Node):
     # -- discovery (executor thread) ------------------------------------------------------
 
     def _discover(self) -> None:
-        """Subscribe to every wanted topic that has a publisher now; follow publisher counts."""
+        """Subscribe to every wanted topic that has a publisher now; follow publisher counts.
+
+        Every node publishing a recorded topic is asked for its parameters.
+        """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
                 self._subscribe(topic, types[0])
+        own = self.get_fully_qualified_name()
         for recorded in list(self._recorded.values()):
-            single = self.count_publishers(recorded.name) == 1
+            publishers = self.get_publishers_info_by_topic(recorded.name)
+            single = len(publishers) == 1
             if single != recorded.single_publisher:
                 recorded.single_publisher = single
                 recorded.sequences.forget()
+            for info in publishers:
+                name = info.node_namespace.rstrip('/') + '/' + info.node_name
+                if name != own and not info.node_name.startswith('_'):
+                    self._collector.visit(name)
+
+    def _store_parameters(self, node: str, values: dict[str, object]) -> None:
+        self._bag.update_custom_data({f'parameters.{node}': values})
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
         publishers = self.get_publishers_info_by_topic(topic)
@@ -252,8 +310,11 @@ class McapRecorder(Node):
     def _take_loop(self) -> None:
         try:
             while not self._stop.is_set():
-                if not self.take_all():
-                    time.sleep(IDLE_SLEEP_S)
+                start = time.monotonic()
+                self.take_all()
+                rest = TAKE_PERIOD_S - (time.monotonic() - start)
+                if rest > 0:
+                    self._stop.wait(rest)
         except RecordingError as error:  # the disk failed: report it, stop recording
             self._failure = str(error)
             self.get_logger().error(str(error))
@@ -394,7 +455,7 @@ class McapRecorder(Node):
         super().destroy_node()
 
     def _summarise(self, report: dict[str, object]) -> None:
-        logger = self.get_logger()
+        logger = _ExitLogger(self)
         with self._lock:
             recorded = list(self._recorded.values())
         for topic in recorded:
@@ -414,6 +475,28 @@ class McapRecorder(Node):
             self.exit_code = 1 if self._fail_on_loss else 0
         else:
             logger.info(f'bag {self._bag.path} complete, nothing lost')
+
+
+class _ExitLogger:
+    """The node's logger while rclpy runs, else (after SIGINT: no /rosout) stderr directly."""
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+
+    def _say(self, level: str, text: str) -> None:
+        if self._node.context.ok():
+            getattr(self._node.get_logger(), level)(text)
+        else:
+            print(f'[{level.upper()}] [{self._node.get_name()}]: {text}', file=sys.stderr)
+
+    def info(self, text: str) -> None:
+        self._say('info', text)
+
+    def warning(self, text: str) -> None:
+        self._say('warning', text)
+
+    def error(self, text: str) -> None:
+        self._say('error', text)
 
 
 def requested_qos(publishers: Sequence[Any]) -> QoSProfile:

@@ -1,0 +1,430 @@
+"""Throughput and CPU of mcap_recorder, measured side by side in one run.
+
+Run from a sourced checkout (the installed executables are used, as `ros2 run` finds them),
+alone on the machine's real-time lock:
+
+    . ./env.sh && flock /tmp/hoist_rt.lock python bench/bench_recorder.py [--rate 20000]
+        [--duration 30] [--rig-duration 30]
+
+1. A plain Python loop `x += i * 0.5`: ns per iteration (how fast this machine is).
+2. Flood: a publisher process sends sensor_msgs/Imu (serialised, reliable) at --rate for
+   --duration s, stamped exactly 1/rate apart, into `mcap_recorder` (topics:=[imu]). The
+   messages are counted from the bag afterwards, and the stamps checked for gaps; the
+   recorder's CPU (all threads, /proc/<pid>/stat) over the flood. The same flood into a bare
+   rclpy subscriber that takes raw messages in a loop (the floor of what rclpy costs), and into
+   an rclpy executor callback subscriber (what the recorder avoids).
+3. The rig at its own rates: rig_simulator in real time, signal_generator and vfd_controller,
+   with mcap_recorder recording every rig topic for --rig-duration s: its CPU and the loss it
+   wrote into the bag; beside it a bare raw-take subscriber to the same topics.
+
+Every process started here runs in its own session and is ended by its pid. The ROS domain is
+locked like the test suite's, so the bench never shares a domain with a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_support import acquire_domain, installed_executable
+
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+TOPIC = '/hoist/sensor/imu'  # the recorder checks this topic's stamp spacing
+START_NS = 1_700_000_000_000_000_000
+RIG_TOPICS = [
+    '/hoist/motor/speed_command',
+    '/hoist/exciter/command',
+    '/hoist/sensor/imu',
+    '/hoist/drive/joint_states',
+    '/hoist/rope/state',
+]
+
+
+class Process:
+    """A child in its own session, ended by its pid (SIGINT, then SIGKILL)."""
+
+    def __init__(self, command: Sequence[str], *, capture: bool = False) -> None:
+        self.popen = subprocess.Popen(
+            list(command),
+            stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+
+    def cpu_seconds(self) -> float:
+        """User + system CPU time of the process so far (s), all threads."""
+        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+    def stop(self, timeout_s: float = 30.0) -> tuple[int, str, str]:
+        """SIGINT (then SIGKILL); returns the exit code and the output."""
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signal.SIGINT)
+        try:
+            out, err = self.popen.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            out, err = self.popen.communicate(timeout=5.0)
+        return self.popen.returncode, out or '', err or ''
+
+
+def node_command(name: str, parameters: dict[str, object]) -> list[str]:
+    command = [str(installed_executable(name)), '--ros-args']
+    for key, value in parameters.items():
+        if isinstance(value, bool):
+            text = str(value).lower()
+        elif isinstance(value, list):
+            text = '[' + ','.join(str(v) for v in value) + ']'
+        else:
+            text = str(value)
+        command += ['-p', f'{key}:={text}']
+    return command
+
+
+# -- the roles run in their own processes ----------------------------------------------------
+
+
+def role_publisher(rate: float, duration: float, subscribers: int) -> None:
+    """Publish rate x duration serialised Imu messages stamped exactly 1/rate apart."""
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.qos import QoSProfile
+    from rosbags.typesys import Stores, get_typestore
+    from sensor_msgs.msg import Imu
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    template = store.types['sensor_msgs/msg/Imu']
+    header = store.types['std_msgs/msg/Header']
+    stamp_type = store.types['builtin_interfaces/msg/Time']
+    vector = store.types['geometry_msgs/msg/Vector3']
+    quaternion = store.types['geometry_msgs/msg/Quaternion']
+    import numpy as np
+
+    message = template(
+        header(stamp_type(0, 0), 'sensor'),
+        quaternion(0.0, 0.0, 0.0, 1.0),
+        np.array([-1.0] + [0.0] * 8),
+        vector(0.0, 0.0, 0.0),
+        np.array([-1.0] + [0.0] * 8),
+        vector(9.81, 0.01, 0.0),
+        np.zeros(9),
+    )
+    data = bytearray(store.serialize_cdr(message, 'sensor_msgs/msg/Imu'))
+    rclpy.init()
+    node = rclpy.create_node('bench_flood')
+    publisher = node.create_publisher(Imu, TOPIC, QoSProfile(depth=int(rate)))
+    while publisher.get_subscription_count() < subscribers:
+        time.sleep(0.05)
+    time.sleep(1.0)  # discovery settles on both sides
+    print(json.dumps({'event': 'start'}), flush=True)
+    count = round(rate * duration)
+    period_ns = round(1e9 / rate)
+    batch = max(1, round(rate / 1000))  # one batch per ms
+    start = time.monotonic_ns()
+    sent = failed = 0
+    for k in range(count):
+        stamp = START_NS + k * period_ns
+        data[4:12] = (stamp // 1_000_000_000).to_bytes(4, 'little', signed=True) + (
+            stamp % 1_000_000_000
+        ).to_bytes(4, 'little')
+        try:
+            publisher.publish(bytes(data))
+            sent += 1
+        except RCLError:  # a reliable reader that does not keep up blocks the writer, then this
+            failed += 1
+            if failed > 50:
+                break
+        if k % batch == batch - 1:
+            due = start + (k + 1) * period_ns
+            delay = due - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+    elapsed = (time.monotonic_ns() - start) / 1e9
+    print(json.dumps({'sent': sent, 'failed': failed, 'publish_s': elapsed}), flush=True)
+    time.sleep(3.0)  # reliable delivery of the tail
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _wait_for_publishers(node: object, topics: list[str]) -> dict[str, list[str]]:
+    """Topic -> types once every topic has a publisher (its type and reliability are known)."""
+    while True:
+        known = dict(node.get_topic_names_and_types())  # type: ignore[attr-defined]
+        if all(t in known for t in topics):
+            return known
+        time.sleep(0.1)
+
+
+def role_subscriber(topics: list[str], callbacks: bool) -> None:
+    """Count messages until SIGINT: raw takes in a loop, or one executor callback each."""
+    import importlib
+
+    import rclpy
+    from rclpy.callback_groups import CallbackGroup
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    class Polled(CallbackGroup):
+        def can_execute(self, entity: object) -> bool:
+            return False
+
+        def beginning_execution(self, entity: object) -> bool:
+            return False
+
+        def ending_execution(self, entity: object) -> None:
+            return None
+
+    rclpy.init()
+    node = rclpy.create_node('bench_subscriber')
+    counts = dict.fromkeys(topics, 0)
+    subscriptions = []
+    try:
+        known = _wait_for_publishers(node, topics)
+    except KeyboardInterrupt:
+        print(json.dumps(counts), flush=True)
+        raise SystemExit(1) from None
+    for topic in topics:
+        package, _, name = known[topic][0].split('/')
+        cls = getattr(importlib.import_module(f'{package}.msg'), name)
+        offers = node.get_publishers_info_by_topic(topic)
+        reliable = all(o.qos_profile.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+        qos = QoSProfile(
+            depth=10000,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        )
+
+        def counted(_: object, t: str = topic) -> None:
+            counts[t] += 1
+
+        if callbacks:
+            node.create_subscription(cls, topic, counted, qos, raw=True)
+        else:
+            subscription = node.create_subscription(
+                cls, topic, counted, qos, callback_group=Polled()
+            )
+            subscriptions.append((topic, cls, subscription.handle))
+    try:
+        if callbacks:
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            executor.spin()
+        while True:
+            for topic, cls, handle in subscriptions:
+                while True:
+                    with handle:
+                        message = handle.take_message(cls, True)
+                    if message is None:
+                        break
+                    counts[topic] += 1
+            time.sleep(0.005)  # the recorder's TAKE_PERIOD_S: one pass every 5 ms
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        print(json.dumps(counts), flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+# -- the measurements ----------------------------------------------------------------------
+
+
+def python_loop_ns(iterations: int = 5_000_000) -> float:
+    """Cost of one iteration of `x += i * 0.5` (ns, best of 3)."""
+    best = float('inf')
+    for _ in range(3):
+        x = 0.0
+        start = time.perf_counter_ns()
+        for i in range(iterations):
+            x += i * 0.5
+        best = min(best, (time.perf_counter_ns() - start) / iterations)
+    return best
+
+
+def bag_figures(bag: Path, topic: str) -> dict[str, object]:
+    """Messages of `topic` counted in the bag, the stamp gaps, and the recorder's custom_data."""
+    from mcap.reader import make_reader
+    import yaml
+
+    from hoist_rig_sim.recording.loss import StampGaps, cdr_header_stamp_ns
+
+    count = 0
+    gaps = StampGaps()
+    for path in sorted(bag.glob('*.mcap')):
+        with path.open('rb') as stream:
+            for _, _, message in make_reader(stream).iter_messages(topics=[topic]):
+                count += 1
+                stamp = cdr_header_stamp_ns(message.data)
+                if stamp is not None:
+                    gaps.observe(stamp)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {'count': count, 'stamp_lost': gaps.lost, 'custom': info.get('custom_data') or {}}
+
+
+def flood(rate: float, duration: float, receiver: str, folder: Path) -> dict[str, object]:
+    """One flood of rate x duration Imu messages into the recorder or a bare subscriber."""
+    bag = folder / f'flood_{receiver}'
+    if receiver == 'recorder':
+        parameters = {'bag_path': str(bag), 'topics': [TOPIC], 'imu.rate': rate}
+        command = node_command('mcap_recorder', parameters)
+    else:
+        command = [sys.executable, __file__, '--role', 'subscriber', '--topics', TOPIC]
+        if receiver == 'callbacks':
+            command.append('--callbacks')
+    listener = Process(command, capture=True)
+    publisher = Process(
+        [
+            *(sys.executable, __file__, '--role', 'publisher', '--rate', str(rate)),
+            *('--duration', str(duration), '--subscribers', '1'),
+        ],
+        capture=True,
+    )
+    assert publisher.popen.stdout is not None
+    started = publisher.popen.stdout.readline()  # after discovery: the receiver has started
+    if not started:
+        raise RuntimeError(f'the publisher failed: {publisher.stop()[2]}')
+    cpu_start, wall_start = listener.cpu_seconds(), time.monotonic()
+    line = publisher.popen.stdout.readline()
+    if not line:
+        raise RuntimeError(f'the publisher failed: {publisher.stop()[2][-3000:]}')
+    sent = json.loads(line)
+    cpu = listener.cpu_seconds() - cpu_start
+    wall = time.monotonic() - wall_start
+    publisher.popen.wait(timeout=60.0)
+    code, listener_out, _ = listener.stop()
+    figures: dict[str, object] = {
+        'sent': sent['sent'],
+        'failed': sent['failed'],
+        'publish_rate': sent['sent'] / sent['publish_s'],
+        'cpu_percent': 100.0 * cpu / wall,
+        'exit_code': code,
+    }
+    if receiver == 'recorder':
+        figures.update(bag_figures(bag, TOPIC))
+    else:
+        figures['count'] = json.loads(listener_out.strip().splitlines()[-1])[TOPIC]
+    return figures
+
+
+def rig(duration: float, folder: Path) -> dict[str, object]:
+    """The rig in real time with the recorder and a bare raw-take subscriber beside it."""
+    bag = folder / 'rig'
+    nodes = [
+        Process(node_command('rig_simulator', {})),
+        Process(node_command('signal_generator', {})),
+        Process(node_command('vfd_controller', {'cycles': 100000})),
+    ]
+    recorder = Process(node_command('mcap_recorder', {'bag_path': str(bag)}), capture=True)
+    bare = Process(
+        [sys.executable, __file__, '--role', 'subscriber', '--topics', *RIG_TOPICS], capture=True
+    )
+    try:
+        time.sleep(10.0)  # start-up and discovery
+        recorder_cpu, bare_cpu = recorder.cpu_seconds(), bare.cpu_seconds()
+        start = time.monotonic()
+        time.sleep(duration)
+        wall = time.monotonic() - start
+        recorder_cpu = (recorder.cpu_seconds() - recorder_cpu) / wall
+        bare_cpu = (bare.cpu_seconds() - bare_cpu) / wall
+    finally:
+        code, _, recorder_err = recorder.stop()
+        _, bare_out, bare_err = bare.stop()
+        for node in nodes:
+            node.stop()
+    figures = bag_figures(bag, '/hoist/sensor/imu')
+    custom = figures['custom']
+    assert isinstance(custom, dict)
+    if not bare_out.strip():
+        raise RuntimeError(f'the bare subscriber printed nothing: {bare_err[-2000:]}')
+    received = json.loads(bare_out.strip().splitlines()[-1])
+    return {
+        'recorder_cpu_percent': 100.0 * recorder_cpu,
+        'bare_cpu_percent': 100.0 * bare_cpu,
+        'imu_recorded': figures['count'],
+        'imu_stamp_lost': figures['stamp_lost'],
+        'loss_total': custom.get('loss.total', '?'),
+        'recorded_rate': sum(int(v) for k, v in custom.items() if k.startswith('recorded.'))
+        / max(1e-9, float(duration) + 10.0),
+        'bare_received': sum(received.values()),
+        'exit_code': code,
+        'recorder_log_tail': recorder_err.strip().splitlines()[-3:],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--rate', type=float, default=20000.0, help='flood rate (msg/s)')
+    parser.add_argument('--duration', type=float, default=30.0, help='flood length (s)')
+    parser.add_argument('--rig-duration', type=float, default=30.0, help='rig run (s)')
+    parser.add_argument('--parts', nargs='+', choices=('flood', 'rig'), default=['flood', 'rig'])
+    parser.add_argument('--role', choices=('publisher', 'subscriber'), help=argparse.SUPPRESS)
+    parser.add_argument('--subscribers', type=int, default=1, help=argparse.SUPPRESS)
+    parser.add_argument('--topics', nargs='+', default=[TOPIC], help=argparse.SUPPRESS)
+    parser.add_argument('--callbacks', action='store_true', help=argparse.SUPPRESS)
+    options = parser.parse_args()
+    if options.role == 'publisher':
+        role_publisher(options.rate, options.duration, options.subscribers)
+        return
+    if options.role == 'subscriber':
+        role_subscriber(options.topics, options.callbacks)
+        return
+    os.environ['ROS_DOMAIN_ID'] = str(acquire_domain()[0])  # held until the bench exits
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+    rows: list[tuple[str, str]] = [
+        ('Python loop `x += i * 0.5`', f'{python_loop_ns():.0f} ns per iteration'),
+    ]
+    with tempfile.TemporaryDirectory(prefix='bench_recorder_') as folder:
+        if 'flood' in options.parts:
+            rate, duration = options.rate, options.duration
+            for receiver, name in (
+                ('recorder', 'mcap_recorder (counted from the bag)'),
+                ('raw', 'bare rclpy raw-take loop'),
+                ('callbacks', 'bare rclpy executor callback per message'),
+            ):
+                print(f'flood into {name} ...', file=sys.stderr, flush=True)
+                f = flood(rate, duration, receiver, Path(folder))
+                text = (
+                    f'{f["count"]} of {f["sent"]} ({f["publish_rate"]:.0f} msg/s sent), '
+                    f'CPU {f["cpu_percent"]:.0f} % of a core'
+                )
+                if receiver == 'recorder':
+                    text += f', stamp gaps {f["stamp_lost"]}, exit {f["exit_code"]}'
+                if f['failed']:
+                    text += f'; the reader fell behind: {f["failed"]} publishes blocked and failed'
+                rows.append((f'flood {rate:.0f} Imu/s x {duration:.0f} s -> {name}', text))
+        if 'rig' in options.parts:
+            print('the rig with the recorder ...', file=sys.stderr, flush=True)
+            r = rig(options.rig_duration, Path(folder))
+            rows.append(
+                (
+                    f'rig at its own rates ({options.rig_duration:.0f} s): mcap_recorder',
+                    f'CPU {r["recorder_cpu_percent"]:.1f} % of a core (target <= 20 %), '
+                    f'~{r["recorded_rate"]:.0f} msg/s, loss.total {r["loss_total"]}, '
+                    f'IMU {r["imu_recorded"]} recorded, stamp gaps {r["imu_stamp_lost"]}',
+                )
+            )
+            rows.append(
+                (
+                    'rig at its own rates: bare rclpy raw-take subscriber, same topics',
+                    f'CPU {r["bare_cpu_percent"]:.1f} % of a core, {r["bare_received"]} messages',
+                )
+            )
+    width = max(len(name) for name, _ in rows)
+    print(f'| {"measurement":{width}} | value |')
+    print(f'| {"-" * width} | ----- |')
+    for name, value in rows:
+        print(f'| {name:{width}} | {value} |')
+
+
+if __name__ == '__main__':
+    main()
