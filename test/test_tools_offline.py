@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import os
 from pathlib import Path
 import subprocess
@@ -88,6 +89,26 @@ def test_up_run_equals_the_library_run_with_the_same_parameters(tmp_path: Path) 
     np.testing.assert_allclose(data[:, 5], expected.y_sensor, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(data[:, 6], expected.accel_sensor, rtol=1e-9, atol=1e-12)
     assert data[-1, 1] < data[0, 1], 'the up run shortens the rope'
+
+
+def test_csv_text_is_the_csv_modules_with_12_significant_digits(tmp_path: Path) -> None:
+    out = tmp_path / 'up.csv'
+    result = simulate(
+        RigParameters(),
+        paper_up(RigParameters()),
+        SineExcitation(amplitude=5e-4, frequency=12.0),
+        duration=1.5,
+        rate=1000.0,
+        initial_amplitude=1e-3,
+    )
+    result.to_csv(out)
+    expected = io.StringIO(newline='')
+    writer = csv.writer(expected)
+    writer.writerow(CONTRACT_COLUMNS)
+    for row in zip(*(getattr(result, name) for name in CONTRACT_COLUMNS), strict=True):
+        writer.writerow([f'{value:.12g}' for value in row])
+    assert out.read_bytes() == expected.getvalue().encode()
+    assert len(out.read_text().splitlines()) == 1 + 1501
 
 
 def test_default_duration_is_the_motion_plus_one_second(tmp_path: Path) -> None:

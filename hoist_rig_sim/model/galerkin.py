@@ -26,7 +26,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import eigh
 
 from hoist_rig_sim.model import _kernels, _tableaux
 from hoist_rig_sim.model.checks import require_positive, require_real
@@ -521,6 +520,8 @@ class RopeModel:
         The generalised eigenproblem K0 u = omega^2 M u of the v = 0 stiffness
         K0 = (m g / l^2) diag((i pi)^2) + (rho g / l) Kp and M = rho I.
         """
+        from scipy.linalg import eigh  # here: importing scipy costs `offline` ~0.15 s
+
         ell = self.params.travel.check_length(length, name='length')
         stiffness = (self._mass * self._g / ell**2) * np.diag(self._ipi**2) + (
             self._rho * self._g / ell

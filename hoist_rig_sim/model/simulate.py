@@ -12,7 +12,6 @@ Two methods integrate the same right-hand side:
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 import itertools
 import math
@@ -21,7 +20,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from hoist_rig_sim.model import _kernels
 from hoist_rig_sim.model.checks import require_positive, require_real
@@ -42,6 +40,8 @@ CSV_COLUMNS = ('t', 'l', 'v', 'a', 'e', 'y_sensor', 'accel_sensor', 'energy')
 MAX_FIXED_STEP = 1e-3  # s, the rig's tick
 REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-14
+_CSV_LINE_END = '\r\n'  # as csv.writer writes rows
+_CSV_BLOCK_ROWS = 4096
 
 
 @dataclass(frozen=True)
@@ -77,13 +77,20 @@ class SimulationResult:
     method: str
 
     def to_csv(self, path: str | Path) -> None:
-        """Write the CONTRACT's columns t,l,v,a,e,y_sensor,accel_sensor,energy (SI) to path."""
-        columns = [getattr(self, name) for name in CSV_COLUMNS]
+        """Write the CONTRACT's columns t,l,v,a,e,y_sensor,accel_sensor,energy (SI) to path.
+
+        Values as '%.12g', rows ended by CRLF (the csv module's dialect 'excel'). The rows are
+        formatted in blocks by one %-operation each: C speed, not a Python loop per row.
+        """
+        width = len(CSV_COLUMNS)
+        values = np.column_stack([getattr(self, name) for name in CSV_COLUMNS]).ravel().tolist()
+        row = ','.join(['%.12g'] * width) + _CSV_LINE_END
+        block = _CSV_BLOCK_ROWS * width
         with Path(path).open('w', newline='', encoding='utf-8') as stream:
-            writer = csv.writer(stream)
-            writer.writerow(CSV_COLUMNS)
-            for row in zip(*columns, strict=True):
-                writer.writerow([f'{value:.12g}' for value in row])
+            stream.write(','.join(CSV_COLUMNS) + _CSV_LINE_END)
+            for start in range(0, len(values), block):
+                chunk = tuple(values[start : start + block])
+                stream.write((row * (len(chunk) // width)) % chunk)
 
 
 def simulate(
@@ -314,6 +321,8 @@ def _integrate_piece(
              exc.displacement, exc.velocity, exc.acceleration]
         )  # fmt: skip
         return np.concatenate([y[n:], model._accelerations(y[:n], y[n:], row)])
+
+    from scipy.integrate import solve_ivp  # here: importing scipy costs `offline` ~0.15 s
 
     t_eval = np.unique(np.append(t_inside, right))
     solution = solve_ivp(
