@@ -24,6 +24,13 @@ SOURCES := $(shell find hoist_rig_sim config msg_docs -type f -not -name '*.pyc'
 	-not -path '*/__pycache__/*') setup.py setup.cfg package.xml resource/hoist_rig_sim
 ENV := . ./env.sh $(ROS_DISTRO) &&
 PYTEST_ARGS ?= test
+# Compiles the numba kernels into their on-disk cache in the install tree (the rig's sample and
+# block, the rope model's offline run), so that the first run after a build starts in seconds.
+WARM_UP := from hoist_rig_sim.model import ConstantLength, NoExcitation, RigParameters, simulate;\
+	from hoist_rig_sim.rig import RigConfig, RigSimulation; rig = RigSimulation(RigConfig());\
+	rig.step_sample(motor_setpoint=0.0, exciter_command=0.0, command_age=0.0);\
+	rig.step_block(2, motor_setpoint=0.0, exciter_command=0.0, command_age=0.0);\
+	simulate(RigParameters(), ConstantLength(1.0), NoExcitation(), duration=0.01, rate=1e3)
 
 .PHONY: venv build test demo lint bench figures clean
 
@@ -42,6 +49,7 @@ $(INSTALL_BASE)/.built: $(STAMP) $(SOURCES)
 	. $(VENV)/bin/activate && colcon --log-base log$(SUFFIX) build --paths . \
 		--build-base $(BUILD_BASE) --install-base $(INSTALL_BASE) \
 		--event-handlers console_cohesion- summary-
+	$(ENV) cd $(INSTALL_BASE) && python -c '$(WARM_UP)'
 	touch $@
 
 test: build
