@@ -478,25 +478,31 @@ class McapRecorder(Node):
 
 
 class _ExitLogger:
-    """The node's logger while rclpy runs, else (after SIGINT: no /rosout) stderr directly."""
+    """The node's logger while rclpy runs, else (after SIGINT: no /rosout) stderr directly.
+
+    One call site per severity: rclpy refuses a call site whose severity changes.
+    """
 
     def __init__(self, node: Node) -> None:
         self._node = node
 
-    def _say(self, level: str, text: str) -> None:
+    def _stderr(self, level: str, text: str) -> bool:
         if self._node.context.ok():
-            getattr(self._node.get_logger(), level)(text)
-        else:
-            print(f'[{level.upper()}] [{self._node.get_name()}]: {text}', file=sys.stderr)
+            return False
+        print(f'[{level}] [{self._node.get_name()}]: {text}', file=sys.stderr)
+        return True
 
     def info(self, text: str) -> None:
-        self._say('info', text)
+        if not self._stderr('INFO', text):
+            self._node.get_logger().info(text)
 
     def warning(self, text: str) -> None:
-        self._say('warning', text)
+        if not self._stderr('WARN', text):
+            self._node.get_logger().warning(text)
 
     def error(self, text: str) -> None:
-        self._say('error', text)
+        if not self._stderr('ERROR', text):
+            self._node.get_logger().error(text)
 
 
 def requested_qos(publishers: Sequence[Any]) -> QoSProfile:
