@@ -215,7 +215,7 @@ class BagWriter:
         self.written_bytes = 0  # bytes in the storage files so far (I/O thread)
         self._closed_bytes = 0
         self._current_file_bytes = 0
-        self.error: OSError | None = None
+        self.error: Exception | None = None  # the I/O thread's failure (OSError: the disk)
         self._closed = False
         self._queue: queue.Queue[tuple[str, Any]] = queue.Queue()
         self._file: McapFileWriter | None = None
@@ -224,9 +224,9 @@ class BagWriter:
             self.path.mkdir(parents=True)
             self._files.append(FileEntry(self._file_name(0)))
             self._start_file(self._files[0].path)  # here: an unwritable folder fails at once
+            self._write_metadata_yaml()
         except OSError as err:
             raise RecordingError(f'bag {self.path}: cannot create: {err}') from err
-        self._write_metadata_yaml()
         self._thread = threading.Thread(target=self._io_loop, name='bag-writer', daemon=True)
         self._thread.start()
 
@@ -398,7 +398,8 @@ class BagWriter:
             self._hand_over()
         done = threading.Event()
         self._queue.put(('sync', done))
-        done.wait()
+        while not done.wait(0.1) and self._thread.is_alive():
+            pass
         self._check_open()
 
     def close(self) -> None:
@@ -433,7 +434,7 @@ class BagWriter:
         err = self.error
         cause = (
             'the disk is full'
-            if err is not None and err.errno in (errno.ENOSPC, errno.EDQUOT)
+            if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT)
             else f'write failed: {err}'
         )
         return RecordingError(
@@ -567,10 +568,8 @@ class BagWriter:
                 continue
             try:
                 self._run(op, argument)
-            except OSError as err:
+            except Exception as err:  # any failure: raised by the caller's next call
                 self.error = err
-                if op == 'finish':
-                    return
             if op == 'finish':
                 return
 
