@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 import sys
+import threading
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -27,6 +27,7 @@ from hoist_rig_sim.control.waveforms import WAVEFORMS, Waveform, WaveformSetting
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
+from hoist_rig_sim.nodes._lockstep import LockstepAnswerer
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     check_choice,
@@ -38,7 +39,6 @@ from hoist_rig_sim.plant import DriveParameters, ExciterParameters
 NODE_NAME = 'signal_generator'
 COMMAND_TOPIC = topics.EXCITER_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
-LOCKSTEP_DEPTH = 100
 
 # Ranges are checked by the node itself (make_waveform, GateSettings), so that a refusal says
 # why (beyond the stroke, above half the output rate, negative); rcl only enforces types here.
@@ -140,24 +140,29 @@ class SignalGenerator(Node):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         self._core = GeneratorCore(*settings_from_values(self._values()))
-        self._lockstep = bool(self.get_parameter('lockstep').value)
+        self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
+        self._lockstep: LockstepAnswerer | None = None
         self._rate = float(self.get_parameter('publish_rate').value)
+        self._sheave_radius = float(self.get_parameter('drive.sheave_radius').value)
         self._rope_speed: float | None = None
         self._last_stamp_ns = -1
         self._stamp_period: float | None = None
         self._published = 0
-        if self._lockstep:
-            # Protocol of msg_docs/rig_simulator.md: subscribe before creating the publisher.
-            qos = QoSProfile(depth=LOCKSTEP_DEPTH)
-            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_state_step, qos)
-            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, qos)
-        else:
+        if not self.get_parameter('lockstep').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
             self.create_timer(1.0 / self._rate, self._on_tick)
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        if self.get_parameter('lockstep').value:  # last: its thread answers at once
+            self._lockstep = LockstepAnswerer(self, COMMAND_TOPIC, self._answer)
+
+    def destroy_node(self) -> None:
+        """Stop the lockstep thread first."""
+        if self._lockstep is not None:
+            self._lockstep.stop()
+        super().destroy_node()
 
     def _values(self) -> dict[str, object]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
@@ -175,36 +180,40 @@ class SignalGenerator(Node):
             waveform, gate = settings_from_values(values)
         except (HoistRigSimError, TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        self._core.configure(waveform, gate)
+        with self._lock:
+            self._core.configure(waveform, gate)
+            self._sheave_radius = float(values['drive.sheave_radius'])  # type: ignore[arg-type]
         return SetParametersResult(successful=True)
 
     def _rope_speed_of(self, message: JointState) -> None:
         if message.velocity:
-            radius = float(self.get_parameter('drive.sheave_radius').value)
-            self._rope_speed = message.velocity[0] * radius
+            self._rope_speed = message.velocity[0] * self._sheave_radius
 
     def _on_joint_states(self, message: JointState) -> None:
-        self._rope_speed_of(message)
+        with self._lock:
+            self._rope_speed_of(message)
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns == 0:  # sim time before the first /clock message
             return
-        self._publish(now_ns * 1e-9)
+        with self._lock:
+            value = self._core.output(now_ns * 1e-9, self._rope_speed)
+        self._publisher.publish(Float64(data=value))
+        self._published += 1
 
-    def _on_joint_state_step(self, message: JointState) -> None:
-        """Lockstep: one command per joint state, at its stamp; a repeated stamp is ignored."""
-        stamp_ns = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
-        if stamp_ns <= self._last_stamp_ns:
-            return
-        if self._last_stamp_ns >= 0 and self._stamp_period is None:
-            self._check_lockstep_rate((stamp_ns - self._last_stamp_ns) * 1e-9)
-        self._last_stamp_ns = stamp_ns
-        self._rope_speed_of(message)
-        self._publish(stamp_ns * 1e-9)
+    def _answer(self, message: JointState, stamp_ns: int) -> float:
+        """Lockstep (answering thread): the command for this joint state, at its stamp."""
+        with self._lock:
+            if self._last_stamp_ns >= 0 and self._stamp_period is None:
+                self._check_lockstep_rate((stamp_ns - self._last_stamp_ns) * 1e-9)
+            self._last_stamp_ns = stamp_ns
+            self._rope_speed_of(message)
+            self._published += 1
+            return self._core.output(stamp_ns * 1e-9, self._rope_speed)
 
     def _check_lockstep_rate(self, period: float) -> None:
-        """The lockstep output rate is the simulator's: warn if the waveform exceeds it."""
+        """The lockstep output rate is the simulator's: an error if the waveform exceeds it."""
         self._stamp_period = period
         top = self._core.waveform.max_frequency
         if top > 0.5 / period:
@@ -214,20 +223,22 @@ class SignalGenerator(Node):
                 f'1 / lockstep.period to have such settings refused'
             )
 
-    def _publish(self, t: float) -> None:
-        self._publisher.publish(Float64(data=self._core.output(t, self._rope_speed)))
-        self._published += 1
-
     def _on_diagnostics(self) -> None:
         values = self._values()
-        values['messages_published'] = self._published
-        values['gate_open'] = self._core.gate_open
-        values['gain'] = self._core.gain
-        rms = getattr(self._core.waveform, 'rms', None)
+        with self._lock:
+            values['messages_published'] = self._published
+            values['gate_open'] = self._core.gate_open
+            values['gain'] = self._core.gain
+            rms = getattr(self._core.waveform, 'rms', None)
         if rms is not None:
             values['noise_rms_m'] = rms
+        level = diag.OK
         state = 'publishing' if self._published else 'waiting for the clock or joint states'
-        status = diag.diagnostic_status(self, diag.OK, state, values)
+        if self._lockstep is not None:
+            values['lockstep_repeated_stamps'] = self._lockstep.repeated
+            if self._lockstep.error:
+                level, state = diag.ERROR, self._lockstep.error
+        status = diag.diagnostic_status(self, level, state, values)
         diag.publish_status(self, self._diagnostics, status)
 
 

@@ -15,11 +15,11 @@ from collections.abc import Sequence
 import json
 import math
 import sys
+import threading
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
@@ -39,6 +39,7 @@ from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
+from hoist_rig_sim.nodes._lockstep import LockstepAnswerer
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     check_choice,
@@ -54,7 +55,6 @@ COMMAND_TOPIC = topics.SPEED_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
 STATUS_TOPIC = '~/status'
 PLAN_TYPES = ('cycle', 'move', 'file')
-LOCKSTEP_DEPTH = 100
 
 PLAN_PARAMETERS = (
     ParameterSpec(
@@ -158,19 +158,14 @@ class VfdController(Node):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         self._core = self._build_core(self._values())
-        self._lockstep = bool(self.get_parameter('lockstep').value)
-        self._last_stamp_ns = -1
+        self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
+        self._lockstep: LockstepAnswerer | None = None
         self._length: float | None = None
         self._speed: float | None = None
         self._published = 0
         self._status_period = 1.0 / float(self.get_parameter('status_rate').value)
         self._last_status: tuple[float, str] | None = None
-        if self._lockstep:
-            # Protocol of msg_docs/rig_simulator.md: subscribe before creating the publisher.
-            qos = QoSProfile(depth=LOCKSTEP_DEPTH)
-            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_state_step, qos)
-            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, qos)
-        else:
+        if not self.get_parameter('lockstep').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
             rate = float(self.get_parameter('command_rate').value)
@@ -183,7 +178,16 @@ class VfdController(Node):
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter('autostart').value:
-            self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
+            with self._lock:
+                self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
+        if self.get_parameter('lockstep').value:  # last: its thread answers at once
+            self._lockstep = LockstepAnswerer(self, COMMAND_TOPIC, self._answer)
+
+    def destroy_node(self) -> None:
+        """Stop the lockstep thread first."""
+        if self._lockstep is not None:
+            self._lockstep.stop()
+        super().destroy_node()
 
     # -- configuration -----------------------------------------------------------------------
 
@@ -224,12 +228,13 @@ class VfdController(Node):
             new = self._build_core(values)
         except HoistRigSimError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        core = self._core
-        core.commander, core.travel = new.commander, new.travel
-        core.tolerance, core.rest_speed = new.tolerance, new.rest_speed
-        core.settle_timeout, core.wait_for_drive = new.settle_timeout, new.wait_for_drive
         assert new.spec is not None
-        core.load(new.spec)
+        with self._lock:
+            core = self._core
+            core.commander, core.travel = new.commander, new.travel
+            core.tolerance, core.rest_speed = new.tolerance, new.rest_speed
+            core.settle_timeout, core.wait_for_drive = new.settle_timeout, new.wait_for_drive
+            core.load(new.spec)
         return SetParametersResult(successful=True)
 
     # -- feedback and setpoints --------------------------------------------------------------
@@ -242,26 +247,26 @@ class VfdController(Node):
             self._speed = message.velocity[0] * radius
 
     def _on_joint_states(self, message: JointState) -> None:
-        self._feedback(message)
+        with self._lock:
+            self._feedback(message)
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns == 0:  # sim time before the first /clock message
             return
-        self._step(now_ns * 1e-9)
-
-    def _on_joint_state_step(self, message: JointState) -> None:
-        """Lockstep: one setpoint per joint state, at its stamp; a repeated stamp is ignored."""
-        stamp_ns = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
-        if stamp_ns <= self._last_stamp_ns:
-            return
-        self._last_stamp_ns = stamp_ns
-        self._feedback(message)
-        self._step(stamp_ns * 1e-9)
-
-    def _step(self, t: float) -> None:
-        setpoint = self._core.update(t, self._length, self._speed)
+        with self._lock:
+            setpoint = self._step(now_ns * 1e-9)
         self._publisher.publish(Float64(data=setpoint))
+
+    def _answer(self, message: JointState, stamp_ns: int) -> float:
+        """Lockstep (answering thread): the setpoint for this joint state, at its stamp."""
+        with self._lock:
+            self._feedback(message)
+            return self._step(stamp_ns * 1e-9)
+
+    def _step(self, t: float) -> float:
+        """The core at time t (s): setpoint (rad/s); status and events published (lock held)."""
+        setpoint = self._core.update(t, self._length, self._speed)
         self._published += 1
         for event in self._core.take_events():
             if 'missed' in event or 'refused' in event:
@@ -273,12 +278,14 @@ class VfdController(Node):
         if last is None or last[1] != state or t - last[0] >= self._status_period:
             self._last_status = (t, state)
             self._status.publish(String(data=status_json(self._core)))
+        return setpoint
 
     # -- services ----------------------------------------------------------------------------
 
     def _on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         try:
-            self._core.request_start()
+            with self._lock:
+                self._core.request_start()
         except HoistRigSimError as error:
             response.success, response.message = False, f'refused: {error}'
             return response
@@ -287,23 +294,29 @@ class VfdController(Node):
         return response
 
     def _on_stop(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        response.success, response.message = True, self._core.stop()
+        with self._lock:
+            response.success, response.message = True, self._core.stop()
         return response
 
     def _on_emergency_stop(
         self, _request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
-        response.success, response.message = True, self._core.emergency_stop()
+        with self._lock:
+            response.success, response.message = True, self._core.emergency_stop()
         self.get_logger().warning(response.message)
         return response
 
     def _on_diagnostics(self) -> None:
-        status = self._core.status()
+        with self._lock:
+            status = self._core.status()
         level = diag.OK
         if status.targets_missed or status.state == ControllerState.OFF_TARGET.value:
             level = diag.ERROR
         elif status.state == ControllerState.EMERGENCY_STOP.value:
             level = diag.WARN
+        message = status.state
+        if self._lockstep is not None and self._lockstep.error:
+            level, message = diag.ERROR, self._lockstep.error
         values = {
             'plan': status.plan,
             'segment': status.segment,
@@ -312,10 +325,13 @@ class VfdController(Node):
             'targets_reached': status.targets_reached,
             'targets_missed': status.targets_missed,
             'setpoints_published': self._published,
-            'lockstep': self._lockstep,
+            'lockstep': self._lockstep is not None,
         }
+        if self._lockstep is not None:
+            values['lockstep_answers'] = self._lockstep.answered
+            values['lockstep_repeated_stamps'] = self._lockstep.repeated
         diag.publish_status(
-            self, self._diagnostics, diag.diagnostic_status(self, level, status.state, values)
+            self, self._diagnostics, diag.diagnostic_status(self, level, message, values)
         )
 
 
