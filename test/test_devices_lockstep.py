@@ -2,18 +2,20 @@
 
 The simulator waits for one speed command and one exciter command per period; the controller
 plays a move and the generator excites only while the rope moves. The move ends within 1 mm at
-rest, every joint state is answered exactly once on both topics, and the exciter commands are
-non-zero only while (and a fade after) the joint states report motion.
+rest, every joint state is answered exactly once on both topics, and the exciter commands the
+simulator applied (its own bag) are non-zero only while (and a fade after) its joint states
+report motion.
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
+from typing import Any
 
-from rclpy.qos import QoSProfile
+from diagnostic_msgs.msg import DiagnosticArray
 from ros_support import GraphProbe, NodeProcess
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, String
+from std_msgs.msg import String
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.plant import DriveParameters
@@ -23,6 +25,7 @@ TOP = 0.8  # travel.min_length
 TARGET = 2.0
 FADE = 0.1
 THRESHOLD = 0.02
+PERIOD = 0.01
 
 
 def ros_args(**parameters: object) -> list[str]:
@@ -32,17 +35,37 @@ def ros_args(**parameters: object) -> list[str]:
     return args
 
 
+def read_bag(path: Path) -> dict[str, list[Any]]:
+    """Every message of a bag by topic, with an independent reader (rosbags)."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    messages: dict[str, list[Any]] = {}
+    with Reader(path) as reader:
+        for connection, _timestamp, data in reader.messages():
+            message = typestore.deserialize_cdr(data, connection.msgtype)
+            messages.setdefault(connection.topic, []).append(message)
+    return messages
+
+
 def test_a_move_in_lockstep_ends_within_1_mm_and_the_gate_follows_the_motion(
-    ros_env: dict[str, str],
+    ros_env: dict[str, str], tmp_path: Path
 ) -> None:
+    bag = tmp_path / 'lockstep'
     lockstep_topics = f"['{topics.SPEED_COMMAND}','{topics.EXCITER_COMMAND}']"
-    simulator = ros_args(lockstep='true', lockstep__period=0.01, lockstep__topics=lockstep_topics)
+    simulator = ros_args(
+        lockstep='true',
+        lockstep__period=PERIOD,
+        lockstep__topics=lockstep_topics,
+        record__bag_path=str(bag),
+    )
     controller = ros_args(
         lockstep='true', plan__type='move', plan__target_length=TARGET, status_rate=100.0
     )
     generator = ros_args(
         lockstep='true',
-        publish_rate=100.0,
+        publish_rate=1 / PERIOD,
         amplitude=5e-4,
         frequency=8.0,
         gate__mode='moving',
@@ -50,28 +73,18 @@ def test_a_move_in_lockstep_ends_within_1_mm_and_the_gate_follows_the_motion(
         gate__speed_threshold=THRESHOLD,
     )
     with GraphProbe() as probe:
-        qos = QoSProfile(depth=100)
-        joints: list[tuple[float, float, float]] = []  # stamp s, length m, rope speed m/s
-        speeds: list[float] = []
-        excitation: list[float] = []
         statuses: list[dict[str, object]] = []
+        diagnostics: list[dict[str, str]] = []
 
-        def on_joint(message: JointState) -> None:
-            stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
-            length = TOP + message.position[0] * DRIVE.sheave_radius
-            joints.append((stamp, length, message.velocity[0] * DRIVE.sheave_radius))
+        def on_diagnostics(message: DiagnosticArray) -> None:
+            for status in message.status:
+                if status.name == 'rig_simulator':
+                    diagnostics.append({item.key: item.value for item in status.values})
 
-        node = probe.node
-        node.create_subscription(JointState, topics.JOINT_STATES, on_joint, qos)
-        node.create_subscription(
-            Float64, topics.SPEED_COMMAND, lambda m: speeds.append(m.data), qos
-        )
-        node.create_subscription(
-            Float64, topics.EXCITER_COMMAND, lambda m: excitation.append(m.data), qos
-        )
-        node.create_subscription(
+        probe.node.create_subscription(
             String, '/vfd_controller/status', lambda m: statuses.append(json.loads(m.data)), 100
         )
+        probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, 10)
         with (
             NodeProcess('vfd_controller', controller, ros_env),
             NodeProcess('signal_generator', generator, ros_env),
@@ -81,26 +94,39 @@ def test_a_move_in_lockstep_ends_within_1_mm_and_the_gate_follows_the_motion(
                 lambda: statuses and statuses[-1]['state'] in ('done', 'off_target'), 120.0
             )
             assert finished, statuses[-1:] or sim.output()
-            # A second of simulated rest after the end: answered and still within the tolerance.
-            end = joints[-1][0]
-            assert probe.spin_until(lambda: joints[-1][0] >= end + 1.0, 60.0)
-            sim.interrupt(timeout_s=20.0)
-        probe.spin_until(lambda: False, 0.5)
+            # Another second of simulated rest after the end, then the simulator's diagnostics.
+            end = float(statuses[-1]['plan_time'])
+            assert probe.spin_until(lambda: float(statuses[-1]['plan_time']) >= end + 1.0, 60.0)
+            count = len(diagnostics)
+            assert probe.spin_until(lambda: len(diagnostics) > count, 10.0)
+            code, _ = sim.interrupt(timeout_s=20.0)
+            assert code == 0
 
     status = statuses[-1]
     assert status['state'] == 'done', status
     assert status['targets_reached'] == 1 and status['targets_missed'] == 0
-    assert abs(joints[-1][1] - TARGET) <= 1e-3
-    assert abs(joints[-1][2]) < 1e-3
-    # One answer per joint state on each lockstep topic (the last one may still be in flight).
-    assert len(joints) - 1 <= len(speeds) <= len(joints)
-    assert len(joints) - 1 <= len(excitation) <= len(joints)
-    # The answer to joint state k is the command k: the gate opens and closes with the motion.
-    moving = [abs(v) > THRESHOLD for _, _, v in joints]
-    first_moving = moving.index(True)
-    last_moving = len(moving) - 1 - moving[::-1].index(True)
-    stamps = [t for t, _, _ in joints]
-    assert all(value == 0.0 for value in excitation[: first_moving + 1])
-    assert any(value != 0.0 for value in excitation[first_moving + 1 : last_moving + 1])
-    faded = next(k for k, t in enumerate(stamps) if t >= stamps[last_moving] + FADE + 0.01)
-    assert all(value == 0.0 for value in excitation[faded:])
+    # Exactly one answer per joint state on both topics: no protocol errors, no stalls.
+    assert diagnostics[-1]['lockstep_extra_messages'] == '0'
+    assert diagnostics[-1]['lockstep_timeouts'] == '0'
+
+    recorded = read_bag(bag)
+    joints = recorded[topics.JOINT_STATES]
+    length = [TOP + m.position[0] * DRIVE.sheave_radius for m in joints]
+    rope_speed = [m.velocity[0] * DRIVE.sheave_radius for m in joints]
+    assert abs(length[-1] - TARGET) <= 1e-3
+    assert abs(rope_speed[-1]) < 1e-3
+    # What the simulator applied over period k+1 is the answer to joint state k (stamp kP).
+    applied = recorded[topics.APPLIED_INPUTS]
+    per_period = round(PERIOD * 1000)
+    exciter = [applied[k * per_period].data[2] for k in range(len(applied) // per_period)]
+    for k in range(len(exciter)):  # held over the whole period (zero-order hold)
+        held = {m.data[2] for m in applied[k * per_period : (k + 1) * per_period]}
+        assert held == {exciter[k]}
+    moving = [abs(v) > THRESHOLD for v in rope_speed[: len(exciter)]]
+    first = moving.index(True)
+    last = len(moving) - 1 - moving[::-1].index(True)
+    assert all(value == 0.0 for value in exciter[: first + 1]), 'at rest: the gate is closed'
+    assert all(value != 0.0 for value in exciter[first + 1 : last + 1][::4][1:]), 'open'
+    faded = last + 1 + round(FADE / PERIOD)
+    assert all(value == 0.0 for value in exciter[faded:]), 'stopped: faded out'
+    assert any(value != 0.0 for value in exciter[last + 1 : faded]), 'a fade, not a step'

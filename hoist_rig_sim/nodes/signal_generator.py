@@ -34,6 +34,7 @@ from hoist_rig_sim.nodes._params import (
     declare_parameters,
     parameters_help,
 )
+from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
 from hoist_rig_sim.plant import DriveParameters, ExciterParameters
 
 NODE_NAME = 'signal_generator'
@@ -72,16 +73,9 @@ PARAMETERS = (
         10000.0,
         read_only=True,
     ),
-    ParameterSpec(
-        'exciter.stroke_limit',
-        ExciterParameters().stroke_limit,
-        'the exciter stroke +/- [m]; must match the simulator',
-    ),
-    ParameterSpec(
-        'drive.sheave_radius',
-        DriveParameters().sheave_radius,
-        'traction sheave radius [m], for the rope speed; must match the simulator',
-    ),
+    # Shared with the simulator's plant parameters (same names, ranges and defaults).
+    *plant_parameter_specs(ExciterParameters(), only=('exciter.stroke_limit',)),
+    *plant_parameter_specs(DriveParameters(), only=('drive.sheave_radius',)),
     ParameterSpec(
         'lockstep',
         False,
