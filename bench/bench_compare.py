@@ -1,11 +1,12 @@
 """Speed of `compare --against-model` on a 10-minute bag, whole process, measured side by side.
 
-The bag: the paper's forced down and forced up runs (the reference-bag generator, full travel,
-seed 0) strung together to 10 minutes, every stamp and log time shifted on: about 600 000 IMU
-samples, as many exciter commands and applied inputs, 60 000 joint states and speed commands,
-30 000 rope states, written with mcap's writer (zstd chunks) the way the simulator's own bag
-holds them; a second copy without the applied inputs is what `ros2 bag record` gives. The bags
-are built once into --work-dir and reused.
+The bag: a forced down run (the reference-bag generator, full travel, seed 0, excitation at
+f_1 of mid-travel, EXCITATION_M), then free up and down runs, strung together to 10 minutes,
+every stamp and log time shifted on: about 600 000 IMU samples, as many exciter commands and
+applied inputs, 60 000 joint states and speed commands, 30 000 rope states, written with mcap's
+writer (zstd chunks) the way the simulator's own bag holds them; a second copy without the
+applied inputs is what `ros2 bag record` gives. The bags are built once into --work-dir and
+reused.
 
 Timed (wall clock, whole process as `ros2 run` starts it, best of --repeat):
 - `compare BAG --against-model --json F` on the simulator's bag (applied inputs replayed);
@@ -22,6 +23,7 @@ Run from the repository root after `make build`: python bench/bench_compare.py [
 from __future__ import annotations
 
 import argparse
+import itertools
 from pathlib import Path
 import struct
 import subprocess
@@ -33,9 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.analysis.bag_reader import RawBag, read_raw
-from hoist_rig_sim.tools.reference_bags import scenario, write_scenario
+from hoist_rig_sim.tools.reference_bags import Scenario, write_scenario
 
 MINUTES = 10.0
+# m: a fifth of the reference bags' 5e-4 m, in the first run only. The model has no damping:
+# a forced run after a forced run adds energy each time, and the model diverges at the top.
+EXCITATION_M = 1e-4
 SLOW_LOOP_NS = 225.0  # the slow machine's plain loop iteration
 TARGET_SLOW_S = 60.0
 HEADER_TOPICS = (topics.IMU, topics.JOINT_STATES)
@@ -80,9 +85,13 @@ def build_bags(folder: Path) -> tuple[Path, Path]:
     started = time.perf_counter()
     runs: list[RawBag] = []
     with tempfile.TemporaryDirectory() as temporary:
-        for name in ('forced_down', 'forced_up'):
+        for name, direction, amplitude in (
+            ('forced_down', 'down', EXCITATION_M),
+            ('free_up', 'up', 0.0),
+            ('free_down', 'down', 0.0),
+        ):
             path = Path(temporary) / name
-            write_scenario(scenario(name), path)
+            write_scenario(Scenario(name, direction, 0.0, amplitude), path)
             runs.append(read_raw(path))
     widths = {
         topic: decode_multiarray(runs[0].topics[topic])[1].shape[1] for topic in STAMPED_ARRAYS
@@ -110,17 +119,19 @@ def build_bags(folder: Path) -> tuple[Path, Path]:
                 for run in runs
             ]
             shift, index = 0, 0
+            order = [0, *itertools.islice(itertools.cycle((1, 2)), 1000)]
             while shift < MINUTES * 60e9:
-                begin = events[index % 2][0][0]
+                run = order[index]
+                begin = events[run][0][0]
                 offset = origin + shift - begin
-                for time_ns, topic, data in events[index % 2]:
+                for time_ns, topic, data in events[run]:
                     writer.add_message(
                         channels[topic],
                         time_ns + offset,
                         _shift(topic, data, offset, widths),
                         time_ns + offset,
                     )
-                shift += spans[index % 2] - begin + 1_000_000
+                shift += spans[run] - begin  # the next run starts one sample on
                 index += 1
             writer.finish()
     print(f'built the 10-minute bags in {time.perf_counter() - started:.1f} s: {own}, {recorded}')

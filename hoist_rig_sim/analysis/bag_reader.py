@@ -25,14 +25,18 @@ import struct
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Schema
 import yaml
 
 from hoist_rig_sim.recording import RecordingError
 
 __all__ = ['RawBag', 'RawTopic', 'TruncatedBagError', 'bag_files', 'read_raw']
 
+_MAGIC = b'\x89MCAP0\r\n'
+_FOOTER_OPCODE = 0x02
+_CHUNK_OPCODE = 0x06
+# summary and index records: repeats of what the data section holds
+_SKIPPED_OPCODES = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))
 _MESSAGE_OPCODE = 0x05
 _SCHEMA_OPCODE = 0x03
 _CHANNEL_OPCODE = 0x04
@@ -190,12 +194,16 @@ class _Channels:
         self.schemas: dict[int, Schema] = {}
         self.by_id: dict[int, RawTopic | None] = {}
         self.topic_of: dict[int, str] = {}
+        self.skipped: dict[int, int] = {}  # channel id -> messages of topics not wanted
+        self.before: dict[int, int] = {}  # channel id -> messages its topic had from other files
 
     def add_schema(self, schema: Schema) -> None:
         self.schemas[schema.id] = schema
 
     def add_channel(self, channel: Channel) -> None:
         schema = self.schemas.get(channel.schema_id)
+        if channel.id in self.topic_of:
+            return  # the same channel again (a copy in the summary, or a chunk's repeat)
         self.topic_of[channel.id] = channel.topic
         self.bag.counts.setdefault(channel.topic, 0)
         if self.wanted is not None and channel.topic not in self.wanted:
@@ -211,89 +219,119 @@ class _Channels:
             )
             self.bag.topics[channel.topic] = raw
         self.by_id[channel.id] = raw
+        self.before[channel.id] = len(raw.log_time_ns)
 
     def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
-        topic = self.topic_of.get(channel_id)
-        if topic is None:
-            return  # a message before its channel: not readable
-        self.bag.counts[topic] += 1
-        raw = self.by_id[channel_id]
-        if raw is not None:
-            raw.log_time_ns.append(log_time)
-            raw.data.append(data)
+        target = self.by_id.get(channel_id)
+        if target is not None:
+            target.log_time_ns.append(log_time)
+            target.data.append(data)
+        else:
+            self.skipped[channel_id] = self.skipped.get(channel_id, 0) + 1
+
+    def count(self) -> None:
+        """Add this file's messages per topic to the bag's counts."""
+        counted: dict[int, int] = dict(self.skipped)
+        for channel_id, target in self.by_id.items():
+            if target is not None:
+                counted[channel_id] = len(target.log_time_ns) - self.before.get(channel_id, 0)
+        for channel_id, number in counted.items():
+            topic = self.topic_of.get(channel_id)
+            if topic is not None:
+                self.bag.counts[topic] = self.bag.counts.get(topic, 0) + number
 
 
 def _read_mcap(file: Path, bag: RawBag, wanted: set[str] | None) -> None:
+    """Read one MCAP file record by record in file order; note where a cut file ends.
+
+    Chunks are parsed here (`_read_chunk`); message indexes and the summary are skipped
+    unread (they only repeat what the chunks hold).
+    """
     channels = _Channels(bag, wanted)
-    complete = False
     try:
+        _scan(file, bag, channels)
+    finally:
+        channels.count()
+
+
+def _scan(file: Path, bag: RawBag, channels: _Channels) -> None:
+    try:
+        size = file.stat().st_size
         with file.open('rb') as stream:
-            reader = StreamReader(stream, emit_chunks=True, record_size_limit=1 << 31)
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    _read_chunk(record, channels)
-                elif isinstance(record, Message):
-                    channels.add_message(record.channel_id, record.log_time, record.data)
-                elif isinstance(record, Channel):
-                    channels.add_channel(record)
-                elif isinstance(record, Schema):
-                    channels.add_schema(record)
-                elif isinstance(record, Footer):
-                    complete = True
-    except (McapError, struct.error, EOFError, ValueError) as err:
-        if not channels.topic_of and not file.stat().st_size:
-            raise RecordingError(f'bag file {file}: empty') from err
-        if not complete:
-            if file.stat().st_size < 8 or not _starts_with_magic(file):
-                raise RecordingError(f'bag file {file}: not an MCAP file ({err!r})') from err
-            bag.truncated.append(
-                f'{file.name} is cut off ({file.stat().st_size} bytes, no MCAP footer)'
-            )
-            return
+            if stream.read(8) != _MAGIC:
+                raise RecordingError(f'bag file {file}: not an MCAP file (no MCAP magic)')
+            while True:
+                head = stream.read(9)
+                if len(head) < 9:
+                    break
+                opcode, length = _RECORD_HEAD.unpack(head)
+                if opcode in _SKIPPED_OPCODES:
+                    stream.seek(length, 1)
+                    continue
+                if opcode == _FOOTER_OPCODE:
+                    return  # complete: the summary after the data is not needed
+                body = stream.read(length)
+                if len(body) < length:
+                    break
+                if opcode == _CHUNK_OPCODE:
+                    _read_chunk(body, channels)
+                elif opcode == _MESSAGE_OPCODE:
+                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
+                    channels.add_message(channel_id, log_time, body[22:])
+                elif opcode == _SCHEMA_OPCODE:
+                    channels.add_schema(Schema.read(ReadDataStream(BytesIO(body))))
+                elif opcode == _CHANNEL_OPCODE:
+                    channels.add_channel(Channel.read(ReadDataStream(BytesIO(body))))
     except OSError as err:
         raise RecordingError(f'bag file {file}: cannot read: {err}') from err
-    if not complete:
-        bag.truncated.append(f'{file.name} ends without an MCAP footer')
+    except (McapError, struct.error, ValueError, EOFError) as err:
+        bag.truncated.append(f'{file.name} is corrupt after its complete records ({err})')
+        return
+    bag.truncated.append(f'{file.name} is cut off ({size} bytes, no MCAP footer)')
 
 
-def _starts_with_magic(file: Path) -> bool:
-    with file.open('rb') as stream:
-        return stream.read(8) == b'\x89MCAP0\r\n'
-
-
-def _read_chunk(chunk: Chunk, channels: _Channels) -> None:
-    """Parse the records of one chunk; messages without building a record object each."""
-    if chunk.compression == 'zstd':
+def _read_chunk(body: bytes, channels: _Channels) -> None:
+    """Parse the records of one chunk record; messages without building a record object each."""
+    (name_length,) = struct.unpack_from('<I', body, 28)
+    compression = body[32 : 32 + name_length].decode()
+    at = 32 + name_length
+    (records_length,) = struct.unpack_from('<Q', body, at)
+    records = body[at + 8 : at + 8 + records_length]
+    if compression == 'zstd':
         import zstandard
 
-        data = zstandard.ZstdDecompressor().decompress(
-            chunk.data, max_output_size=chunk.uncompressed_size
-        )
-    elif chunk.compression == 'lz4':
+        (uncompressed_size,) = struct.unpack_from('<Q', body, 16)
+        data = zstandard.ZstdDecompressor().decompress(records, max_output_size=uncompressed_size)
+    elif compression == 'lz4':
         import lz4.frame
 
-        data = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == '':
-        data = chunk.data
+        data = lz4.frame.decompress(records)
+    elif compression == '':
+        data = records
     else:
-        raise ValueError(f'unsupported chunk compression {chunk.compression!r}')
-    view = memoryview(data)
+        raise ValueError(f'unsupported chunk compression {compression!r}')
     end = len(data)
     offset = 0
     record_head = _RECORD_HEAD.unpack_from
     message_head = _MESSAGE_HEAD.unpack_from
-    add_message = channels.add_message
+    targets = channels.by_id
+    skipped = channels.skipped
     while offset < end:
         opcode, length = record_head(data, offset)
-        body = offset + 9
-        offset = body + length
+        body_at = offset + 9
+        offset = body_at + length
         if opcode == _MESSAGE_OPCODE:
-            channel_id, _, log_time, _ = message_head(data, body)
-            add_message(channel_id, log_time, bytes(view[body + 22 : offset]))
+            channel_id, _, log_time, _ = message_head(data, body_at)
+            target = targets.get(channel_id)
+            if target is not None:
+                target.log_time_ns.append(log_time)
+                target.data.append(data[body_at + 22 : offset])
+            else:
+                skipped[channel_id] = skipped.get(channel_id, 0) + 1
         elif opcode == _SCHEMA_OPCODE:
-            channels.add_schema(Schema.read(ReadDataStream(BytesIO(data[body:offset]))))
+            channels.add_schema(Schema.read(ReadDataStream(BytesIO(data[body_at:offset]))))
         elif opcode == _CHANNEL_OPCODE:
-            channels.add_channel(Channel.read(ReadDataStream(BytesIO(data[body:offset]))))
+            channels.add_channel(Channel.read(ReadDataStream(BytesIO(data[body_at:offset]))))
 
 
 def _read_sqlite(folder: Path, bag: RawBag, wanted: set[str] | None) -> None:

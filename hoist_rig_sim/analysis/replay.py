@@ -42,6 +42,7 @@ __all__ = ['ModelRun', 'replay']
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Source = Literal['applied_inputs', 'drive_feedback']
+ENERGY_STRIDE = 10  # samples: the energy curve at 100 Hz of a 1 kHz run
 _Run = tuple[Source, int, float, SimulationResult, FloatArray]
 
 
@@ -160,6 +161,7 @@ def _from_applied(recording: Recording, config: RigConfig) -> _Run:
         rows,
         rate=config.accelerometer.rate,
         initial_amplitude=config.initial_amplitude,
+        energy_stride=ENERGY_STRIDE,
     )
     return 'applied_inputs', start_ns, dt, result, commands
 
@@ -213,6 +215,7 @@ def _from_feedback(recording: Recording, config: RigConfig) -> _Run:
         rows,
         rate=config.accelerometer.rate,
         initial_amplitude=config.initial_amplitude,
+        energy_stride=ENERGY_STRIDE,
     )
     return 'drive_feedback', start_ns, dt, result, commands
 

@@ -42,6 +42,7 @@ REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-14
 _CSV_LINE_END = '\r\n'  # as csv.writer writes rows
 _CSV_BLOCK_ROWS = 4096
+_ENERGY_BLOCK_ROWS = 20_000  # rows per quadrature of the energy: bounds its memory
 
 
 @dataclass(frozen=True)
@@ -171,6 +172,7 @@ def simulate_inputs(
     rate: float,
     initial_amplitude: float = 0.0,
     integrator: Integrator = 'dop853',
+    energy_stride: int = 1,
 ) -> SimulationResult:
     """Run the real-time stepper over given inputs sampled at t = k / rate, k = 0 .. N - 1.
 
@@ -184,6 +186,9 @@ def simulate_inputs(
         rate: sample rate (Hz), > 0; steps of 1 / rate (sub-stepped by the model as needed).
         initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
         integrator: Runge-Kutta scheme of the stepper, 'dop853' or 'rk4'.
+        energy_stride: evaluate the energy (Eq. 17, a quadrature of the paper's quartic term
+            per sample) at every energy_stride-th sample and the last, linearly interpolated
+            between: for long runs, where it would cost more than the run itself.
 
     Raises:
         ParameterError: bad inputs (shape, non-finite values, lengths short of the sensor).
@@ -206,7 +211,11 @@ def simulate_inputs(
     model = RopeModel(params, integrator=integrator)
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
     q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
-    return _result(model, t, rows, q, qd, qdd, 'fixed')
+    if isinstance(energy_stride, bool) or not isinstance(energy_stride, int) or energy_stride < 1:
+        raise ParameterError(
+            'energy_stride', f'energy_stride must be an integer >= 1, got {energy_stride!r}'
+        )
+    return _result(model, t, rows, q, qd, qdd, 'fixed', energy_stride=energy_stride)
 
 
 def _result(
@@ -217,8 +226,27 @@ def _result(
     qd: FloatArray,
     qdd: FloatArray,
     method: str,
+    *,
+    energy_stride: int = 1,
 ) -> SimulationResult:
-    outputs = model._outputs_many(q, qd, qdd, rows)
+    if energy_stride == 1:
+        outputs = model._outputs_many(q, qd, qdd, rows)
+    else:
+        length = rows[:, 0]
+        zeta = 1.0 - model.params.sensor.distance_above_car / length
+        picked = np.unique(np.append(np.arange(0, len(t), energy_stride), len(t) - 1))
+        energy = np.concatenate(
+            [
+                model._energy_many(q[part], qd[part], rows[part])
+                for part in np.array_split(picked, max(1, len(picked) // _ENERGY_BLOCK_ROWS))
+            ]
+        )
+        outputs = {
+            'y_sensor': np.einsum('ki,ki->k', model._basis(zeta), q) + rows[:, 3] * (1.0 - zeta),
+            'accel_sensor': model._material_acceleration_many(q, qd, qdd, rows, zeta),
+            'energy': np.interp(t, t[picked], energy),
+            'tension': model._top_tension_many(q, rows),
+        }
     return SimulationResult(
         t=t,
         l=rows[:, 0].copy(),
