@@ -270,11 +270,14 @@ def bag_figures(bag: Path, topic: str) -> dict[str, object]:
     return {'count': count, 'stamp_lost': gaps.lost, 'custom': info.get('custom_data') or {}}
 
 
-def flood(rate: float, duration: float, receiver: str, folder: Path) -> dict[str, object]:
+def flood(
+    rate: float, duration: float, receiver: str, folder: Path, depth: int = 10000
+) -> dict[str, object]:
     """One flood of rate x duration Imu messages into the recorder or a bare subscriber."""
-    bag = folder / f'flood_{receiver}'
+    bag = folder / f'flood_{receiver}_{depth}'
     if receiver == 'recorder':
         parameters = {'bag_path': str(bag), 'topics': [TOPIC], 'imu.rate': rate}
+        parameters['queue_depth'] = depth
         command = node_command('mcap_recorder', parameters)
     else:
         command = [sys.executable, __file__, '--role', 'subscriber', '--topics', TOPIC]
@@ -365,6 +368,9 @@ def main() -> None:
     parser.add_argument('--rate', type=float, default=20000.0, help='flood rate (msg/s)')
     parser.add_argument('--duration', type=float, default=30.0, help='flood length (s)')
     parser.add_argument('--rig-duration', type=float, default=30.0, help='rig run (s)')
+    parser.add_argument(
+        '--queue-depth', type=int, default=100000, help="the recorder's second flood: queue_depth"
+    )
     parser.add_argument('--parts', nargs='+', choices=('flood', 'rig'), default=['flood', 'rig'])
     parser.add_argument('--role', choices=('publisher', 'subscriber'), help=argparse.SUPPRESS)
     parser.add_argument('--subscribers', type=int, default=1, help=argparse.SUPPRESS)
@@ -386,13 +392,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix='bench_recorder_') as folder:
         if 'flood' in options.parts:
             rate, duration = options.rate, options.duration
-            for receiver, name in (
-                ('recorder', 'mcap_recorder (counted from the bag)'),
-                ('raw', 'bare rclpy raw-take loop'),
-                ('callbacks', 'bare rclpy executor callback per message'),
+            deep = options.queue_depth
+            for receiver, depth, name in (
+                ('recorder', 10000, 'mcap_recorder (counted from the bag)'),
+                (
+                    'recorder',
+                    options.queue_depth,
+                    f'mcap_recorder queue_depth:={options.queue_depth}',
+                ),
+                ('raw', 10000, 'bare rclpy raw-take loop'),
+                ('callbacks', 10000, 'bare rclpy executor callback per message'),
             ):
                 print(f'flood into {name} ...', file=sys.stderr, flush=True)
-                f = flood(rate, duration, receiver, Path(folder))
+                f = flood(rate, duration, receiver, Path(folder), depth)
                 text = (
                     f'{f["count"]} of {f["sent"]} ({f["publish_rate"]:.0f} msg/s sent), '
                     f'CPU {f["cpu_percent"]:.0f} % of a core'

@@ -94,6 +94,15 @@ PARAMETERS = (
         read_only=True,
     ),
     ParameterSpec(
+        'queue_depth',
+        QUEUE_DEPTH,
+        'keep-last depth of each subscription: the messages a topic may queue while the take '
+        'loop is held up (10 s of the 1 kHz IMU by default) [messages]',
+        minimum=100,
+        maximum=10_000_000,
+        read_only=True,
+    ),
+    ParameterSpec(
         'fail_on_loss',
         False,
         'exit with code 1 when any message was lost (the bag is written either way)',
@@ -219,6 +228,7 @@ class McapRecorder(Node):
         self._wanted = list(value('topics'))
         self._imu_rate = float(value('imu.rate'))
         self._fail_on_loss = bool(value('fail_on_loss'))
+        self._queue_depth = int(value('queue_depth'))
         self._sim_time = bool(value('use_sim_time'))
         context: dict[str, object] = {
             f'parameters.{self.get_fully_qualified_name()}': {
@@ -296,7 +306,11 @@ class McapRecorder(Node):
             self._wanted.remove(topic)
             return
         subscription = self.create_subscription(
-            cls, topic, _ignored, requested_qos(publishers), callback_group=PolledCallbackGroup()
+            cls,
+            topic,
+            _ignored,
+            requested_qos(publishers, self._queue_depth),
+            callback_group=PolledCallbackGroup(),
         )
         recorded = RecordedTopic(topic, msgtype, subscription, cls)
         recorded.single_publisher = len(publishers) == 1
@@ -323,49 +337,52 @@ class McapRecorder(Node):
             self.get_logger().error(self._failure)
 
     def take_all(self) -> int:
-        """Take every message waiting on every subscription; returns how many."""
+        """Take every message waiting on every subscription; returns how many.
+
+        The hot path of the recorder: per message one take, one append to the open chunk and
+        the loss bookkeeping, with everything looked up once per subscription.
+        """
         with self._lock:
             recorded = list(self._recorded.values())
         taken = 0
         write = self._bag.write
-        sim_time = self._sim_time
-        clock = self.get_clock()
+        now = self.get_clock().now if self._sim_time else None
+        info: Mapping[str, Any] | None = None
         for topic in recorded:
             handle = topic.subscription.handle
+            take = handle.take_message
+            cls = topic.message_class
             name = topic.name
-            while True:
-                with handle:
-                    message = handle.take_message(topic.message_class, True)
-                if message is None:
-                    break
-                data, info = message
-                received = (
-                    clock.now().nanoseconds
-                    if sim_time
-                    else info.get('received_timestamp') or time.time_ns()
-                )
-                write(name, received, data, publish_time_ns=info.get('source_timestamp'))
-                topic.received += 1
-                self._count_sequence(topic, info)
-                if topic.stamps is not None:
-                    stamp = cdr_header_stamp_ns(data)
-                    if stamp is not None:
-                        topic.stamps.observe(stamp)
-                taken += 1
+            observe_sequence = topic.sequences.observe
+            single = topic.single_publisher
+            observe_stamp = topic.stamps.observe if topic.stamps is not None else None
+            count = 0
+            with handle:
+                while (message := take(cls, True)) is not None:
+                    data, info = message
+                    received = (
+                        now().nanoseconds
+                        if now is not None
+                        else info['received_timestamp'] or time.time_ns()
+                    )
+                    write(name, received, data, publish_time_ns=info['source_timestamp'])
+                    count += 1
+                    sequence = info['publication_sequence_number']
+                    if sequence:
+                        gid = info.get('publisher_gid')  # Kilted's rclpy gives it, Jazzy's not
+                        if gid is not None:
+                            observe_sequence(gid['data'], sequence)
+                        elif single:
+                            observe_sequence(b'', sequence)
+                    if observe_stamp is not None:
+                        stamp = cdr_header_stamp_ns(data)
+                        if stamp is not None:
+                            observe_stamp(stamp)
+            topic.received += count
+            taken += count
+        if info is not None:
+            self._sequence_kind = _sequence_kind(info)
         return taken
-
-    def _count_sequence(self, topic: RecordedTopic, info: Mapping[str, Any]) -> None:
-        sequence = info.get('publication_sequence_number')
-        if not sequence or sequence <= 0:
-            self._sequence_kind = 'unavailable (the middleware does not number samples)'
-            return
-        gid = info.get('publisher_gid')  # Kilted's rclpy gives it; Jazzy's does not
-        if gid is not None:
-            self._sequence_kind = 'per publisher (publisher_gid)'
-            topic.sequences.observe(bytes(gid['data']), sequence)
-        elif topic.single_publisher:
-            self._sequence_kind = 'single-publisher topics only (no publisher_gid)'
-            topic.sequences.observe(b'', sequence)
 
     # -- reports (executor thread) --------------------------------------------------------
 
@@ -505,11 +522,20 @@ class _ExitLogger:
             self._node.get_logger().error(text)
 
 
-def requested_qos(publishers: Sequence[Any]) -> QoSProfile:
+def _sequence_kind(info: Mapping[str, Any]) -> str:
+    """How this middleware lets sequence numbers be followed (from one message's info)."""
+    if not info.get('publication_sequence_number'):
+        return 'unavailable (the middleware does not number samples)'
+    if info.get('publisher_gid') is not None:
+        return 'per publisher (publisher_gid)'
+    return 'single-publisher topics only (no publisher_gid)'
+
+
+def requested_qos(publishers: Sequence[Any], depth: int = QUEUE_DEPTH) -> QoSProfile:
     """What rosbag2 requests (qos.cpp `adapt_request_to_offers`), with a deep reader queue.
 
     Reliable only when every publisher offers reliable, transient local only when every one
-    does; keep last QUEUE_DEPTH.
+    does; keep last `depth`.
     """
     offers = [info.qos_profile for info in publishers]
     reliable = bool(offers) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
@@ -518,7 +544,7 @@ def requested_qos(publishers: Sequence[Any]) -> QoSProfile:
     )
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=QUEUE_DEPTH,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
     )

@@ -199,6 +199,7 @@ class BagWriter:
         self._fsync = fsync
         self._split_size = split_size
         self._split_duration_ns = int(split_duration_s * 1e9)
+        self._splitting = bool(split_size or split_duration_s)
         self._opener: Opener = opener or (lambda p: p.open('xb'))
         self.custom_data = run_context()
         self.custom_data.update({k: _as_text(v) for k, v in (custom_data or {}).items()})
@@ -324,7 +325,7 @@ class BagWriter:
             raise RecordingError(f'bag {self.path}: topic {topic} was not added')
         with self._lock:
             chunk = self._chunk
-            if self._split_due(timestamp_ns):
+            if self._splitting and self._split_due(timestamp_ns):
                 self._hand_over()
                 self._files.append(FileEntry(self._file_name(len(self._files))))
                 self._current_file_bytes = 0
@@ -333,8 +334,9 @@ class BagWriter:
                 chunk = self._chunk
             if self._file_start_ns is None:
                 self._file_start_ns = timestamp_ns
+            now_ns = time.monotonic_ns()
             if chunk.count == 0:
-                self._chunk_opened_ns = time.monotonic_ns()
+                self._chunk_opened_ns = now_ns
             chunk.add(
                 added.channel_id,
                 timestamp_ns,
@@ -344,7 +346,7 @@ class BagWriter:
             )
             if (
                 len(chunk.data) >= self._chunk_size
-                or time.monotonic_ns() - self._chunk_opened_ns >= self._flush_interval_ns
+                or now_ns - self._chunk_opened_ns >= self._flush_interval_ns
             ):
                 self._hand_over()
 
