@@ -392,7 +392,6 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix='bench_recorder_') as folder:
         if 'flood' in options.parts:
             rate, duration = options.rate, options.duration
-            deep = options.queue_depth
             for receiver, depth, name in (
                 ('recorder', 10000, 'mcap_recorder (counted from the bag)'),
                 (
