@@ -43,9 +43,50 @@ def _read(path: Path, allow_truncated: bool) -> Recording:
     return recording
 
 
-def run(options: argparse.Namespace, config: RigConfig) -> Outcome:
-    """Compare as the parsed options say; raises HoistRigSimError subclasses on bad input."""
+def bag_parameters(recording: Recording) -> dict[str, object]:
+    """The rig_simulator's parameters the bag's custom_data holds (rig names only), or {}.
+
+    `mcap_recorder` and the simulator's own bag store each node's parameters as
+    `parameters.<node>`, a YAML mapping (msg_docs/mcap_recorder.md).
+    """
+    import yaml
+
+    from hoist_rig_sim.tools._arguments import is_rig_name
+
+    custom = recording.metadata.get('custom_data')
+    if not isinstance(custom, dict):
+        return {}
+    for key, text in custom.items():
+        if str(key).startswith('parameters.') and str(key).endswith('rig_simulator'):
+            try:
+                mapping = yaml.safe_load(text) if isinstance(text, str) else text
+            except yaml.YAMLError:
+                return {}
+            if isinstance(mapping, dict):
+                return {k: v for k, v in _flat(mapping).items() if is_rig_name(k)}
+    return {}
+
+
+def _flat(mapping: dict[object, object], prefix: str = '') -> dict[str, object]:
+    """Nested mappings -> dotted names (a flat mapping stays as it is)."""
+    flat: dict[str, object] = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def run(options: argparse.Namespace, values: dict[str, object]) -> Outcome:
+    """Compare as the parsed options say; raises HoistRigSimError subclasses on bad input.
+
+    The rig is the bag's own (its rig_simulator parameters in custom_data, where recorded),
+    with the values of --params-file and -p over it.
+    """
     recording = _read(options.bag, options.allow_truncated)
+    from_bag = bag_parameters(recording)
+    config = RigConfig.from_flat(from_bag | values)
     if options.against_model:
         outcome = _against_model(recording, config, sensor_noise=options.sensor_noise)
         reference = 'model'
@@ -58,6 +99,10 @@ def run(options: argparse.Namespace, config: RigConfig) -> Outcome:
     figures['bag'] = str(options.bag)
     figures['reference'] = reference
     figures['truncated'] = list(recording.truncated)
+    figures['parameters'] = {
+        'from_bag': sorted(from_bag),
+        'from_arguments': sorted(values),
+    }
     figures['notes'] = outcome.notes
     return outcome
 

@@ -85,15 +85,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def rig_config(params_files: Sequence[str], assignments: Sequence[str]) -> object:
-    """RigConfig from parameter files (rig names only) and -p assignments (every name checked).
+def rig_values(params_files: Sequence[str], assignments: Sequence[str]) -> dict[str, object]:
+    """Rig parameter values of the files (rig names only) then -p (every name checked).
 
     Raises:
         ParameterError: a file cannot be read, or a name or value is invalid (named).
     """
-    from hoist_rig_sim.tools._arguments import rig_config_from_arguments
+    from hoist_rig_sim.model.parameters import load_parameter_file
+    from hoist_rig_sim.rig.simulation import RigConfig
+    from hoist_rig_sim.tools._arguments import is_rig_name, parse_assignment
 
-    return rig_config_from_arguments(params_files, assignments)
+    values: dict[str, object] = {}
+    for path in params_files:
+        values.update((k, v) for k, v in load_parameter_file(path).items() if is_rig_name(k))
+    values.update(parse_assignment(text) for text in assignments)
+    RigConfig.from_flat(values)  # refuse a bad name or value before any work
+    return values
 
 
 def check_writable(path: Path, *, folder: bool) -> None:
@@ -116,11 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_writable(options.report, folder=True)
         if options.json is not None:
             check_writable(options.json, folder=False)
-        config = rig_config(options.params_file, options.param)
+        values = rig_values(options.params_file, options.param)
         started = time.perf_counter()
         from hoist_rig_sim.tools import _compare_run
 
-        outcome = _compare_run.run(options, config)
+        outcome = _compare_run.run(options, values)
     except HoistRigSimError as error:
         print(f'compare: ERROR: {error}', file=sys.stderr)
         return EXIT_USAGE

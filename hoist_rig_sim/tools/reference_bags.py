@@ -45,6 +45,7 @@ COMMAND_RATE = 100.0  # Hz, vfd_controller's default
 JOINT_STATES_EVERY = 10  # samples, rig_simulator's joint_states_rate 100 Hz at 1 kHz
 ROPE_STATE_EVERY = 20  # samples, rope_state_rate 50 Hz
 FRAME_ID = 'rope_sensor'
+SIMULATOR_NODE = '/rig_simulator'  # the parameters are the simulator's (custom_data key)
 JOINT_NAME = 'sheave_joint'
 NS_PER_S = 1_000_000_000
 # Stamps as on a real rig's clock (2025-12-15T12:00:00Z), not at the epoch.
@@ -167,7 +168,22 @@ def write_scenario(
     measured_length: float | None = None
     setpoint = 0.0
     command_ns = 0
-    with BagWriter(path) as bag:
+    parameters: dict[str, object] = {
+        **rig_config.rig.to_flat(),
+        **rig_config.drive.to_flat(),
+        **rig_config.exciter.to_flat(),
+        **rig_config.accelerometer.to_flat(),
+        'initial_length': start,
+        'initial_amplitude': spec.initial_amplitude,
+        'seed': -1 if rig_config.seed is None else rig_config.seed,
+        'ideal_exciter.derivative_cutoff': rig_config.derivative_cutoff,
+    }
+    context = {
+        f'parameters.{SIMULATOR_NODE}': parameters,
+        'scenario': f'reference_bags {spec.name}: excitation {spec.excitation_amplitude!r} m at '
+        f'{frequency!r} Hz, initial amplitude {spec.initial_amplitude!r} m',
+    }
+    with BagWriter(path, custom_data=context, ros_distro='') as bag:
         for topic in (
             topics.IMU,
             topics.JOINT_STATES,
