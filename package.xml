@@ -29,8 +29,11 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <!-- the pytest plugin hoist_rig_sim.testing is part of the installed package -->
+  <exec_depend>python3-pytest</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>ament_index_python</test_depend>
 

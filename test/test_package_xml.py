@@ -21,6 +21,9 @@ ROSDEP_KEYS = {
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-pip',
     'rosbags': 'python3-rosbags-pip',
+    'zstandard': 'python3-zstandard',
+    'lz4': 'python3-lz4',
+    'pytest': 'python3-pytest',  # the installed test kit, hoist_rig_sim.testing
 }
 ROS_PACKAGES = {
     'rclpy',
