@@ -13,6 +13,7 @@ from ros_support import installed_executable
 
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.plant import AccelerometerParameters
+from hoist_rig_sim.testing import Rig
 from hoist_rig_sim.tools import compare
 
 SHORT = [f'-p{name}:={value}' for name, value in SHORT_TRAVEL.items()]
@@ -251,3 +252,24 @@ def test_installed_executable_runs_as_ros2_run_would(
     assert result.returncode == 0, result.stderr
     assert 'normalised_rms_error' in result.stdout
     assert json.loads(out.read_text())['model_inputs'] == 'drive_feedback'
+
+
+RIG_RUN = {'travel.max_length': 1.4, 'seed': 7, 'initial_amplitude': 1e-3}
+
+
+@pytest.mark.slow
+@pytest.mark.rig(parameters=RIG_RUN)
+def test_the_simulators_own_bag_replays_to_the_same_samples(rig: Rig, tmp_path: Path) -> None:
+    rig.run_node('vfd_controller', parameters={'initial_wait': 0.2, 'travel.max_length': 1.4})
+    rig.run_node('signal_generator', parameters={'amplitude': 2e-4, 'frequency': 25.0})
+    bottom = rig.wait_until(lambda state: state.length > 1.39)
+    rig.wait_until_time(bottom.time + 0.5)
+    rig.stop()
+    given = [f'-p{name}:={value}' for name, value in RIG_RUN.items()]
+    out = tmp_path / 'figures.json'
+    code, figures = run(rig.bag, '--against-model', *given, '--sensor-noise', '--json', out)
+    assert code == 0
+    assert figures['model_inputs'] == 'applied_inputs'
+    assert figures['samples'] > 1500
+    assert figures['rms_error'] == 0.0  # interface 2: the applied inputs reproduce the run
+    assert figures['excitation_frequency_hz'] == pytest.approx(25.0, abs=0.05)
