@@ -43,6 +43,7 @@ from hoist_rig_sim import topics
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
+from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     check_choice,
@@ -215,6 +216,7 @@ PARAMETERS = (
     + OUTPUT_PARAMETERS
     + LOCKSTEP_PARAMETERS
     + RECORD_PARAMETERS
+    + (ALLOW_MULTIPLE_RIGS,)
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
 # Changing any of these rebuilds the rig in its initial state: accepted only while paused.
@@ -501,8 +503,12 @@ class RigSimulator(Node):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         declare_parameters(self, PARAMETERS)
         values = self._values()
+        self._graph = rig_guard(self)  # one rig per graph, right types on the commands
         rig = RigSimulation(rig_config(values))
         _warm_up(rig.config)
+        if not values['allow_multiple_rigs']:
+            self._graph.refuse_rivals()  # discovery ran during the warm-up
+            self._graph.watch_start()
         settings = engine_settings(values, rig.config.accelerometer.rate)
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
@@ -724,6 +730,9 @@ class RigSimulator(Node):
             message += ': late samples caught up' if late else ': commands refused or lost'
         if bag_lost and level != diag.ERROR:
             level, message = diag.ERROR, f'{message}; record.bag_path lost {bag_lost} messages'
+        graph = self._graph.problems(rivals=not self.get_parameter('allow_multiple_rigs').value)
+        if graph:
+            level, message = diag.ERROR, f'{message}; {"; ".join(graph)}'
         values: dict[str, object] = {
             'drive_state': rig.drive_state.value,
             'fault': rig.fault or engine.error or 'none',
@@ -748,6 +757,7 @@ class RigSimulator(Node):
             'refused_parameter_changes': self._refused_parameters,
             'publish_failures': failures,
             'stepping_thread_scheduling': engine.scheduling,
+            'graph_problems': '; '.join(graph) or 'none',
         }
         if engine.settings.lockstep is not None:
             values |= {
