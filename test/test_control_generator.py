@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hoist_rig_sim.control.generator import GateSettings, GeneratorCore, raised_cosine
-from hoist_rig_sim.control.waveforms import Sine
+from hoist_rig_sim.control.waveforms import Off, Sine
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.profiles import TrapezoidalProfile
 
@@ -75,6 +75,30 @@ def test_a_gate_that_closes_mid_fade_turns_back_smoothly() -> None:
     assert np.max(out) == pytest.approx(A * raised_cosine(0.5), rel=0.02)
     assert np.max(np.abs(np.diff(out))) < A * np.pi / 2 * PERIOD / 0.2 * 1.01  # no step
     assert out[-1] == 0.0
+
+
+def test_switching_the_waveform_off_and_on_fades_instead_of_stepping() -> None:
+    fade = 0.1
+    sine = Sine(A, 5.0)
+    core = GeneratorCore(Off(), GateSettings(mode='on', fade_time=fade))
+    t = np.arange(0.0, 1.5, PERIOD)
+    out = []
+    for time in t:
+        if abs(time - 0.5) < PERIOD / 2:
+            core.configure(sine, core.gate)  # on at 0.5 s
+        if abs(time - 1.0) < PERIOD / 2:
+            core.configure(Off(), core.gate)  # off at 1.0 s
+        out.append(core.output(float(time), None))
+    out = np.array(out)
+    assert np.all(out[t < 0.5 + PERIOD / 2] == 0.0)
+    gain = np.clip((t - 0.5) / fade, 0.0, 1.0)
+    rising = (t > 0.5) & (t < 1.0 - PERIOD / 2)
+    expected = (0.5 - 0.5 * np.cos(np.pi * gain)) * sine.values(t)
+    np.testing.assert_allclose(out[rising], expected[rising], atol=1e-15)
+    falling = (t > 1.0 - PERIOD / 2) & (t < 1.0 + fade)
+    expected = (0.5 + 0.5 * np.cos(np.pi * (t - 1.0) / fade)) * sine.values(t)
+    np.testing.assert_allclose(out[falling], expected[falling], atol=1e-12)
+    assert np.all(out[t >= 1.0 + fade - PERIOD / 2] == 0.0)
 
 
 def test_without_a_rope_speed_the_moving_gate_stays_closed() -> None:

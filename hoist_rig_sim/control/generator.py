@@ -15,7 +15,8 @@ own, so the same calls give the same outputs.
   smoothly; `gate.fade_time` 0 steps. The position at a call moves by the time since the
   previous call in the gate state of the previous call: the gain is 0 at the call that finds
   the gate open and rises from there as (1 - cos(pi (t - t_open) / fade_time)) / 2.
-  The waveform runs on through the closed gate (a free
+  `waveform: off` closes the gate too: the previous waveform fades out, and the next one
+  fades in. The waveform runs on through the closed gate (a free
   running generator with its output gated), so reopening continues it where it is.
 """
 
@@ -79,6 +80,7 @@ class GeneratorCore:
         self._last_t: float | None = None
         self._fade = 0.0
         self._open = False
+        self._fading: Waveform | None = None  # the waveform that fades out after `off`
         self.outputs = 0
 
     @property
@@ -97,7 +99,15 @@ class GeneratorCore:
         return raised_cosine(self._fade)
 
     def configure(self, waveform: Waveform, gate: GateSettings) -> None:
-        """New settings from the next call on; t0, the fade position and the time stay."""
+        """New settings from the next call on; t0, the fade position and the time stay.
+
+        Switching to `Off` closes the gate: the previous waveform fades out; a waveform that
+        follows fades in.
+        """
+        if isinstance(waveform, Off) and not isinstance(self.waveform, Off):
+            self._fading = self.waveform
+        elif not isinstance(waveform, Off):
+            self._fading = None
         self.waveform = waveform
         self.gate = gate
 
@@ -118,7 +128,8 @@ class GeneratorCore:
         else:
             moving = gate.mode == 'on'
         was_open = self._open
-        self._open = moving and self._window_open(tau)
+        off = isinstance(self.waveform, Off)
+        self._open = moving and not off and self._window_open(tau)
         if gate.fade_time == 0.0:
             self._fade = 1.0 if self._open else 0.0
         else:  # the fade moves by the time the gate has been open (closed) since the last call
@@ -128,4 +139,5 @@ class GeneratorCore:
         gain = raised_cosine(self._fade)
         if gain == 0.0:
             return 0.0
-        return gain * self.waveform.value(tau)
+        source = self._fading if off and self._fading is not None else self.waveform
+        return gain * source.value(tau)
