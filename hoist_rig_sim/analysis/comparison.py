@@ -213,7 +213,8 @@ def _passages(
         return []
     t = comparison.t
     detuning = comparison.natural_frequencies[:, 0] - frequency
-    sign_change = np.flatnonzero(np.diff(np.sign(detuning)) != 0)
+    above = detuning > 0.0
+    sign_change = np.flatnonzero(above[1:] != above[:-1])  # a zero counts once
     passages = []
     for k in sign_change:
         # linear interpolation of the crossing between samples k and k + 1
