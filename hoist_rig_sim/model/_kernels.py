@@ -127,27 +127,33 @@ def _add_local_cubic(
 
 @njit(cache=True)
 def _hermite5(
-    p0: float, d0: float, s0: float, p1: float, d1: float, s1: float, dt: float, coeffs: Array
-) -> None:
-    """Coefficients of the quintic in tau = t/dt matching value, d/dt, d2/dt2 at both ends."""
+    p0: float, d0: float, s0: float, p1: float, d1: float, s1: float, dt: float
+) -> tuple[float, float, float, float, float, float]:
+    """Coefficients of the quintic in tau = t/dt matching value, d/dt, d2/dt2 at both ends.
+
+    A tuple, not an array: no allocation per step.
+    """
     c0 = p0
     c1 = dt * d0
     c2 = 0.5 * dt * dt * s0
     big_p = p1 - c0 - c1 - c2
     big_d = dt * d1 - c1 - 2.0 * c2
     big_s = dt * dt * s1 - 2.0 * c2
-    coeffs[0] = c0
-    coeffs[1] = c1
-    coeffs[2] = c2
-    coeffs[3] = 10.0 * big_p - 4.0 * big_d + 0.5 * big_s
-    coeffs[4] = -15.0 * big_p + 7.0 * big_d - big_s
-    coeffs[5] = 6.0 * big_p - 3.0 * big_d + 0.5 * big_s
+    return (
+        c0,
+        c1,
+        c2,
+        10.0 * big_p - 4.0 * big_d + 0.5 * big_s,
+        -15.0 * big_p + 7.0 * big_d - big_s,
+        6.0 * big_p - 3.0 * big_d + 0.5 * big_s,
+    )
 
 
 @njit(cache=True)
-def _eval5(coeffs: Array, tau: float, dt: float) -> tuple[float, float, float]:
+def _eval5(
+    c: tuple[float, float, float, float, float, float], tau: float, dt: float
+) -> tuple[float, float, float]:
     """Value, d/dt and d2/dt2 of the quintic at tau."""
-    c = coeffs
     value = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
     slope = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
     curve = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
@@ -203,7 +209,7 @@ def substeps(
     return max(count, 1)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def advance(
     q: Array,
     qd: Array,
@@ -219,6 +225,8 @@ def advance(
     tableau: Array,
     work: Array,
     grid: Array,
+    first: Array,
+    first_known: bool,
 ) -> None:
     """Advance (q, q') in place over dt (s) with `count` sub-steps of an explicit RK scheme.
 
@@ -226,14 +234,15 @@ def advance(
     the nodes c; ``work`` is (2 s + 2, n). The first-order form (q, q')' = (q', q'') needs no stage
     slopes of q: they are the stage velocities. The inputs inside the step follow quintic Hermite
     interpolants of l(t) and e(t) through (value, first, second derivative) at both ends, so v and
-    a stay consistent with l.
+    a stay consistent with l; the first stage takes the start row itself (c_1 = 0).
+
+    If first_known, ``first`` (n,) holds q'' at the start, `rhs` of (q, q') and the start row (as
+    the caller computed it for its output): the first stage reuses it, bit for bit the same.
     """
     n = q.shape[0]
     stages = tableau.shape[1]
-    cl = np.empty(6)
-    ce = np.empty(6)
-    _hermite5(start[0], start[1], start[2], end[0], end[1], end[2], dt, cl)
-    _hermite5(start[3], start[4], start[5], end[3], end[4], end[5], dt, ce)
+    cl = _hermite5(start[0], start[1], start[2], end[0], end[1], end[2], dt)
+    ce = _hermite5(start[3], start[4], start[5], end[3], end[4], end[5], dt)
     stage_v = work[:stages]
     stage_a = work[stages : 2 * stages]
     q_stage = work[2 * stages]
@@ -241,6 +250,20 @@ def advance(
     h = dt / count
     for k in range(count):
         for i in range(stages):
+            if i == 0:
+                # c_1 = 0: the stage is the sub-step's start state
+                for m in range(n):
+                    stage_v[0, m] = qd[m]
+                if k == 0:
+                    if first_known:
+                        for m in range(n):
+                            stage_a[0, m] = first[m]
+                    else:
+                        rhs(
+                            q, qd, start[0], start[1], start[2], start[3], start[4], start[5],
+                            mats, vecs, phi, dphi, consts, grid, stage_a[0],
+                        )  # fmt: skip
+                    continue
             for m in range(n):
                 q_stage[m] = q[m]
                 v_stage[m] = qd[m]
@@ -278,10 +301,16 @@ def material_acceleration(q: Array, qd: Array, qdd: Array, row: Array, zeta: flo
     y_zt = -e_dot
     y_zz = 0.0
     y_z = -e
+    # sin and cos of k zeta, k = i pi, by rotation: two calls of sin/cos instead of 2 n
+    step_cos = math.cos(math.pi * zeta)
+    step_sin = math.sin(math.pi * zeta)
+    cos_k = 1.0
+    sin_k = 0.0
     for i in range(q.shape[0]):
         k = (i + 1) * math.pi
-        phi = _SQRT2 * math.sin(k * zeta)
-        dphi = _SQRT2 * k * math.cos(k * zeta)
+        cos_k, sin_k = cos_k * step_cos - sin_k * step_sin, sin_k * step_cos + cos_k * step_sin
+        phi = _SQRT2 * sin_k
+        dphi = _SQRT2 * k * cos_k
         y_tt += phi * qdd[i]
         y_zt += dphi * qd[i]
         y_zz -= k * k * phi * q[i]
@@ -364,5 +393,8 @@ def run(
                 q, row, nxt, dt, vecs, dphi, consts, stability, accuracy, accuracy_high
             )
             count = max(count, min_count)
-            advance(q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, tableau, work, grid)
+            advance(
+                q, qd, dt, count, row, nxt, mats, vecs, phi, dphi, consts, tableau, work, grid,
+                qdd_out[k], True,
+            )  # fmt: skip
     return -1

@@ -382,7 +382,7 @@ class RopeModel:
         count = self._count(q, dt, row0, row1)
         _kernels.advance(
             q, qd, dt, count, row0, row1, self._mats, self._vecs, self._phi, self._dphi,
-            self._consts, self._tableau, self._work, self._grid,
+            self._consts, self._tableau, self._work, self._grid, self._work[0], False,
         )  # fmt: skip
         if _kernels.diverged(q, qd, end.length, end.excitation, self._vecs):
             raise ModelDivergenceError(

@@ -61,8 +61,9 @@ S_SENSOR = S_ESTIMATOR + plant.EXCITER_STATE
 S_INDEX = S_SENSOR + plant.ACCELEROMETER_STATE  # samples since the last reset
 S_SUBSTEPS = S_INDEX + 1  # Runge-Kutta sub-steps of the last rope step
 S_JERK = S_INDEX + 2  # the jerk of the rope's current inputs (m/s^3)
+S_QDD_KNOWN = S_INDEX + 3  # 1.0: the rope's q'' is that of its state and start inputs
 # The last sample's outputs, in this order (step_block's rows).
-O_TIME = S_INDEX + 3  # s
+O_TIME = S_INDEX + 4  # s
 O_MEASURED = O_TIME + 1  # 3 entries (m/s^2)
 O_FORCE_X = O_TIME + 4  # m/s^2; f_y is the transverse acceleration, f_z is 0
 O_TRANSVERSE = O_TIME + 5  # m/s^2
@@ -249,9 +250,11 @@ def _sample(
     )  # fmt: skip
     count = max(count, int(model[_M_MIN_COUNT]))
     state[S_SUBSTEPS] = count
+    # the last sample's q'' (its output) is the first stage of this step's (FSAL)
     rope_kernels.advance(
-        q, qd, dt, count, start, end, mats, vecs, phi, dphi, consts, tableau, work, grid
-    )
+        q, qd, dt, count, start, end, mats, vecs, phi, dphi, consts, tableau, work, grid, qdd,
+        state[S_QDD_KNOWN] != 0.0,
+    )  # fmt: skip
     transverse = 0.0
     diverged = rope_kernels.diverged(q, qd, end[0], end[3], vecs)
     if not diverged:
@@ -267,10 +270,12 @@ def _sample(
         for i in range(n):
             q[i] = q_saved[i]
             qd[i] = qd_saved[i]
+        state[S_QDD_KNOWN] = 0.0
         plant.drive_reset(drive_params, drive, length)  # the brake: at rest where it stands
         return DIVERGED
     for i in range(6):
         start[i] = end[i]
+    state[S_QDD_KNOWN] = 1.0
     state[S_JERK] = drive[plant.DS_JERK]
     index = state[S_INDEX] + 1.0
     state[S_INDEX] = index

@@ -517,6 +517,7 @@ class RigSimulation:
         self._inputs_row[:] = (start, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._state[_kernel.S_INDEX] = 0.0
         self._state[_kernel.S_JERK] = 0.0
+        self._state[_kernel.S_QDD_KNOWN] = 0.0
         self._index = 0
         self._fault = None
         self._last_sample = None
