@@ -30,11 +30,12 @@ _KIRCHHOFF = 2
 _SQRT2 = math.sqrt(2.0)
 
 # Let LLVM reorder the sums of the dot products (SIMD); no assumptions about NaN or inf, so the
-# divergence checks stay valid.
+# divergence checks stay valid. The stepper's kernels divide as numpy does (no ZeroDivisionError
+# branch: a zero length gives inf, which the divergence check catches).
 _FAST = {'reassoc', 'contract'}
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model='numpy')
 def rhs(
     q: Array,
     qd: Array,
@@ -98,7 +99,7 @@ def rhs(
             out[j] -= coef * ipi[j] * ipi[j] * q[j]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model='numpy')
 def _add_local_cubic(
     q: Array, e: float, coef: float, ipi: Array, phi: Array, dphi: Array, grid: Array, out: Array
 ) -> None:
@@ -209,7 +210,7 @@ def substeps(
     return max(count, 1)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model='numpy')
 def advance(
     q: Array,
     qd: Array,

@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, NamedTuple, cast
 
+import numba
+from numba.core.types import float64
 import numpy as np
 from numpy.typing import NDArray
 
@@ -442,6 +444,10 @@ class RigSimulation:
         self._sensor._adopt(state[k.S_SENSOR : k.S_INDEX])
         self._normals = self._sensor._normals
         self._outputs = state[k.O_TIME : k.STATE]
+        # The compiled sample for exactly these arrays (the rig's own: their types never change),
+        # called without numba's dispatch on the argument types (some 0.2-0.4 us per call).
+        arrays = (self._constants, state, self._normals)
+        self._step = k.step.compile((float64,) * 3 + tuple(numba.typeof(a) for a in arrays))
         self._q, self._q_dot, self._inputs_row, self._end_row = k.rope_views(
             state, self._model.modes
         )
@@ -595,11 +601,11 @@ class RigSimulation:
         age = command_age
         if type(age) is not float or not age >= 0.0:
             age = _checked_age(age)
-        constants, state, normals = self._constants, self._state, self._normals
-        status = _step(setpoint, command, age, constants, state, normals)
+        constants, state, normals, step = self._constants, self._state, self._normals, self._step
+        status = step(setpoint, command, age, constants, state, normals)
         while status:
             self._handle(status)
-            status = _step(setpoint, command, age, constants, state, normals)
+            status = step(setpoint, command, age, constants, state, normals)
         self._index = index = self._index + 1
         sample = _sample_of(index, self._outputs.tolist(), motor_setpoint, command)
         self._last_sample = sample
@@ -727,7 +733,6 @@ class RigSimulation:
         return float(phi @ self._q) + inputs.excitation * (1.0 - zeta)
 
 
-_step = _kernel.step
 _new_tuple = tuple.__new__  # RigSample(...) without the Python-level __new__ of NamedTuple
 
 
