@@ -257,27 +257,34 @@ def bag_figures(bag: Path, topic: str) -> dict[str, object]:
 
     from hoist_rig_sim.recording.loss import StampGaps, cdr_header_stamp_ns
 
-    count = 0
-    gaps = StampGaps()
+    stamps = []
     for path in sorted(bag.glob('*.mcap')):
         with path.open('rb') as stream:
             for _, _, message in make_reader(stream).iter_messages(topics=[topic]):
-                count += 1
                 stamp = cdr_header_stamp_ns(message.data)
                 if stamp is not None:
-                    gaps.observe(stamp)
+                    stamps.append(stamp)
+    count = len(stamps)
+    gaps = StampGaps()  # in stamp order: a retransmitted sample is logged when it arrived
+    for stamp in sorted(stamps):
+        gaps.observe(stamp)
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    return {'count': count, 'stamp_lost': gaps.lost, 'custom': info.get('custom_data') or {}}
+    return {
+        'count': count,
+        'stamp_lost': gaps.lost,
+        'repeated': gaps.out_of_order,
+        'custom': info.get('custom_data') or {},
+    }
 
 
 def flood(
-    rate: float, duration: float, receiver: str, folder: Path, depth: int = 10000
+    rate: float, duration: float, receiver: str, folder: Path, priority: int = 0
 ) -> dict[str, object]:
     """One flood of rate x duration Imu messages into the recorder or a bare subscriber."""
-    bag = folder / f'flood_{receiver}_{depth}'
+    bag = folder / f'flood_{receiver}_{priority}'
     if receiver == 'recorder':
         parameters = {'bag_path': str(bag), 'topics': [TOPIC], 'imu.rate': rate}
-        parameters['queue_depth'] = depth
+        parameters['thread_priority'] = priority
         command = node_command('mcap_recorder', parameters)
     else:
         command = [sys.executable, __file__, '--role', 'subscriber', '--topics', TOPIC]
@@ -368,9 +375,6 @@ def main() -> None:
     parser.add_argument('--rate', type=float, default=20000.0, help='flood rate (msg/s)')
     parser.add_argument('--duration', type=float, default=30.0, help='flood length (s)')
     parser.add_argument('--rig-duration', type=float, default=30.0, help='rig run (s)')
-    parser.add_argument(
-        '--queue-depth', type=int, default=100000, help="the recorder's second flood: queue_depth"
-    )
     parser.add_argument('--parts', nargs='+', choices=('flood', 'rig'), default=['flood', 'rig'])
     parser.add_argument('--role', choices=('publisher', 'subscriber'), help=argparse.SUPPRESS)
     parser.add_argument('--subscribers', type=int, default=1, help=argparse.SUPPRESS)
@@ -392,24 +396,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix='bench_recorder_') as folder:
         if 'flood' in options.parts:
             rate, duration = options.rate, options.duration
-            for receiver, depth, name in (
-                ('recorder', 10000, 'mcap_recorder (counted from the bag)'),
-                (
-                    'recorder',
-                    options.queue_depth,
-                    f'mcap_recorder queue_depth:={options.queue_depth}',
-                ),
-                ('raw', 10000, 'bare rclpy raw-take loop'),
-                ('callbacks', 10000, 'bare rclpy executor callback per message'),
+            for receiver, priority, name in (
+                ('recorder', 0, 'mcap_recorder (counted from the bag)'),
+                ('recorder', 50, 'mcap_recorder thread_priority:=50'),
+                ('raw', 0, 'bare rclpy raw-take loop'),
+                ('callbacks', 0, 'bare rclpy executor callback per message'),
             ):
                 print(f'flood into {name} ...', file=sys.stderr, flush=True)
-                f = flood(rate, duration, receiver, Path(folder), depth)
+                f = flood(rate, duration, receiver, Path(folder), priority)
                 text = (
                     f'{f["count"]} of {f["sent"]} ({f["publish_rate"]:.0f} msg/s sent), '
                     f'CPU {f["cpu_percent"]:.0f} % of a core'
                 )
                 if receiver == 'recorder':
-                    text += f', stamp gaps {f["stamp_lost"]}, exit {f["exit_code"]}'
+                    text += (
+                        f', samples missing from the stamps {f["stamp_lost"]}, repeated '
+                        f'{f["repeated"]}, exit {f["exit_code"]}'
+                    )
                 if f['failed']:
                     text += f'; the reader fell behind: {f["failed"]} publishes blocked and failed'
                 rows.append((f'flood {rate:.0f} Imu/s x {duration:.0f} s -> {name}', text))

@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 import importlib
+import os
 from pathlib import Path
 import sys
 import threading
@@ -41,7 +42,9 @@ NODE_NAME = 'mcap_recorder'
 RIG_TOPICS = list(topics.RIG_TOPICS)
 IMU_TOPIC = topics.IMU
 DISCOVERY_PERIOD_S = 0.2
-QUEUE_DEPTH = 10000  # 10 s of the 1 kHz IMU stream between two takes, in the DDS reader
+# Keep-last depth of each reader. Fast DDS holds at most 5000 samples per reader whatever the
+# depth (its default resource limit max_samples): 5 s of the 1 kHz IMU between two takes.
+QUEUE_DEPTH = 10000
 TAKE_PERIOD_S = 0.005  # the take loop drains every subscription this often (no busy loop)
 WARNING_PERIOD_S = 1.0  # loss is warned about at most this often
 
@@ -97,9 +100,18 @@ PARAMETERS = (
         'queue_depth',
         QUEUE_DEPTH,
         'keep-last depth of each subscription: the messages a topic may queue while the take '
-        'loop is held up (10 s of the 1 kHz IMU by default) [messages]',
+        'loop is held up; Fast DDS holds at most 5000 whatever the depth [messages]',
         minimum=100,
         maximum=10_000_000,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'thread_priority',
+        0,
+        'SCHED_FIFO priority of the take thread (1-99), so that busy neighbours cannot hold it '
+        'up; 0 = normal scheduling; refused rights fall back to normal with a warning',
+        minimum=0,
+        maximum=99,
         read_only=True,
     ),
     ParameterSpec(
@@ -229,6 +241,8 @@ class McapRecorder(Node):
         self._imu_rate = float(value('imu.rate'))
         self._fail_on_loss = bool(value('fail_on_loss'))
         self._queue_depth = int(value('queue_depth'))
+        self._thread_priority = int(value('thread_priority'))
+        self.scheduling = 'normal'
         self._sim_time = bool(value('use_sim_time'))
         context: dict[str, object] = {
             f'parameters.{self.get_fully_qualified_name()}': {
@@ -321,7 +335,19 @@ class McapRecorder(Node):
 
     # -- the take loop (its own thread) ---------------------------------------------------
 
+    def _set_scheduling(self) -> None:
+        """SCHED_FIFO for this (the take) thread when thread_priority asks for it."""
+        if self._thread_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._thread_priority))
+            self.scheduling = f'SCHED_FIFO {self._thread_priority}'
+        except (OSError, AttributeError) as error:
+            self.scheduling = f'normal (SCHED_FIFO {self._thread_priority} refused: {error})'
+            self.get_logger().warning(f'take thread: {self.scheduling}')
+
     def _take_loop(self) -> None:
+        self._set_scheduling()
         try:
             while not self._stop.is_set():
                 start = time.monotonic()
@@ -421,6 +447,7 @@ class McapRecorder(Node):
                 values['imu samples lost'] = topic.stamps.lost
                 values['imu largest gap (s)'] = topic.stamps.largest_gap_ns / 1e9
         values['sequence numbers'] = self._sequence_kind
+        values['take thread scheduling'] = self.scheduling
         lost = {t.name: t.lost for t in recorded if t.lost}
         missing = [topic for topic in self._wanted if topic not in self._recorded]
         if self._failure is not None:
