@@ -31,6 +31,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from hoist_rig_sim import topics
@@ -61,6 +62,9 @@ END_MARGIN_S = 1.0  # the run goes on this long after the plan, at rest
 # The exciter interpolates its command linearly: 200 Hz carries a ~10 Hz sine.
 GENERATOR_RATE_HZ = 200.0
 LENGTH_TOLERANCE_M = 5e-3
+DEMO_SCENARIO = (
+    'demo: two down - pause - up cycles, cycle 1 forced at f_1 of mid-travel, cycle 2 free'
+)
 START_TIMEOUT_S = 120.0  # the first start compiles the numba kernels into their cache
 MATCH_SETTLE_S = 0.5  # after the recorder's subscriptions appear, for the simulator to match
 STALL_TIMEOUT_S = 10.0  # wall time without a joint state once running
@@ -68,6 +72,10 @@ SPIN_PERIOD_S = 0.05
 # Started in this order, stopped in STOP_ORDER: the recorder last, so it has everything.
 START_ORDER = ('mcap_recorder', 'rig_simulator', 'vfd_controller', 'signal_generator')
 STOP_ORDER = ('vfd_controller', 'signal_generator', 'rig_simulator', 'mcap_recorder')
+# In lockstep the simulator records its own run (record.bag_path: lossless, and nothing paced
+# by DDS beside the participants), so there is no recorder.
+LOCKSTEP_NODES = ('rig_simulator', 'vfd_controller', 'signal_generator')
+LOCKSTEP_TOPICS = (topics.SPEED_COMMAND, topics.EXCITER_COMMAND)
 # Recorded topics that must have the recorder's subscription before the simulator runs.
 RECORDED_BEFORE_START = (
     topics.SPEED_COMMAND,
@@ -152,6 +160,13 @@ def build_parser() -> argparse.ArgumentParser:
         '--bag', type=Path, help='bag folder to write (new); default bags/demo_YYYYmmdd-HHMMSS'
     )
     parser.add_argument(
+        '--lockstep',
+        action='store_true',
+        help='run in lockstep, as fast as the machine allows: the simulator waits for the '
+        'controller and the generator every 10 ms of rig time, and records its own run; two '
+        'runs give bit-identical data',
+    )
+    parser.add_argument(
         '--excitation-amplitude',
         type=float,
         default=3e-5,
@@ -232,20 +247,38 @@ def resolve_scenario(context: Context, amplitude: float) -> Scenario:
     )
 
 
-def node_arguments(name: str, scenario: Scenario, bag: Path) -> dict[str, Any]:
-    """What the demonstration sets on node `name`, after (so over) the user's ROS arguments."""
+def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> dict[str, Any]:
+    """What the demonstration sets on node `name`, after (so over) the user's ROS arguments.
+
+    In real time the simulator starts paused and is resumed once the recorder listens, and the
+    demo switches the generator on at the plan's start and off at `excitation_end`. In lockstep
+    every node takes its time from the joint states' stamps (the plan starts at t = 0), so the
+    generator's own `duration` ends the excitation, deterministically.
+    """
     if name == 'mcap_recorder':
-        return {'bag_path': str(bag)}
+        return {'bag_path': str(bag), 'imu.rate': scenario.imu_rate, 'scenario': DEMO_SCENARIO}
     if name == 'rig_simulator':
-        return {'start_paused': True}  # resumed once the recorder listens
+        if lockstep:
+            return {
+                'lockstep': True,
+                'lockstep.topics': list(LOCKSTEP_TOPICS),
+                'record.bag_path': str(bag),
+            }
+        return {'start_paused': True}
     if name == 'vfd_controller':
-        return controller_overrides()
-    return {  # signal_generator: off until the plan starts (the demo switches it)
-        'waveform': 'off',
+        return {**controller_overrides(), **({'lockstep': True} if lockstep else {})}
+    excitation = {
         'amplitude': scenario.excitation_amplitude,
         'frequency': scenario.excitation_frequency,
-        'publish_rate': GENERATOR_RATE_HZ,
     }
+    if lockstep:
+        return {
+            **excitation,
+            'waveform': 'sine',
+            'duration': scenario.excitation_end,
+            'lockstep': True,
+        }
+    return {**excitation, 'waveform': 'off', 'publish_rate': GENERATOR_RATE_HZ}
 
 
 class Observer:
@@ -261,13 +294,17 @@ class Observer:
         self.first_stamp_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self.last_arrival = time.monotonic()
-        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, 100)
+        self.first_arrival: float | None = None
+        # Best effort: the demo's watching never holds a reliable writer (nor a lockstep period).
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, qos)
 
     def _on_joint_states(self, message: object) -> None:
         stamp = message.header.stamp  # type: ignore[attr-defined]
         stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
+            self.first_arrival = time.monotonic()
         self.last_stamp_ns = stamp_ns
         self.last_arrival = time.monotonic()
 
@@ -345,21 +382,27 @@ class Observer:
 class Demonstration:
     """The four processes and the observer, through one demonstration."""
 
-    def __init__(self, scenario: Scenario, bag: Path, user_ros_args: list[str]) -> None:
+    def __init__(
+        self, scenario: Scenario, bag: Path, user_ros_args: list[str], *, lockstep: bool
+    ) -> None:
         self.scenario = scenario
         self.bag = bag
         self.user_ros_args = user_ros_args
+        self.lockstep = lockstep
+        self.nodes = LOCKSTEP_NODES if lockstep else START_ORDER
+        self.wall_time_s: float | None = None  # from the first joint state to the plan's end
         self.logs = bag.with_name(bag.name + '_logs')
         self.processes: dict[str, NodeProcess] = {}
         self.results: dict[str, StopResult] = {}
 
     def start(self, env: dict[str, str]) -> None:
         """Start the four nodes; raises DemoError naming one that is missing."""
-        for name in START_ORDER:
+        for name in self.nodes:
+            values = node_arguments(name, self.scenario, self.bag, self.lockstep)
             command = [
                 str(installed_executable(name)),
                 *self.user_ros_args,
-                *parameter_arguments(node_arguments(name, self.scenario, self.bag)),
+                *parameter_arguments(values),
             ]
             self.processes[name] = NodeProcess(
                 name, command, env=env, log_path=self.logs / f'{name}.log'
@@ -388,11 +431,12 @@ class Demonstration:
     def drive(self, observer: Observer) -> None:
         """From start-up to the plan's end; raises DemoError saying what went wrong."""
         deadline = time.monotonic() + START_TIMEOUT_S
-        if not self.wait_until(
-            observer, lambda: not observer.missing_nodes(START_ORDER), deadline
-        ):
-            missing = observer.missing_nodes(START_ORDER)
+        if not self.wait_until(observer, lambda: not observer.missing_nodes(self.nodes), deadline):
+            missing = observer.missing_nodes(self.nodes)
             raise DemoError(f'{", ".join(missing)} did not start within {START_TIMEOUT_S:g} s')
+        if self.lockstep:  # the simulator starts once every participant is matched
+            self._follow_plan(observer, switches=[])
+            return
         ready = self.wait_until(
             observer,
             lambda: not observer.unrecorded_topics('mcap_recorder', RECORDED_BEFORE_START),
@@ -406,15 +450,17 @@ class Demonstration:
         error = observer.trigger('/rig_simulator/resume', timeout_s=10.0)
         if error:
             raise DemoError(f'rig_simulator did not start running: {error}')
-        self._follow_plan(observer)
-
-    def _follow_plan(self, observer: Observer) -> None:
-        scenario = self.scenario
         switches = [
             (0.0, {'waveform': 'sine'}),
-            (scenario.excitation_end, {'waveform': 'off'}),
+            (self.scenario.excitation_end, {'waveform': 'off'}),
         ]
-        end = scenario.duration + END_MARGIN_S
+        self._follow_plan(observer, switches)
+
+    def _follow_plan(
+        self, observer: Observer, switches: list[tuple[float, dict[str, Any]]]
+    ) -> None:
+        """Until the plan's end (+ margin) in rig time, switching the generator on the way."""
+        end = self.scenario.duration + END_MARGIN_S
         observer.last_arrival = time.monotonic()
         while True:
             self.check_alive()
@@ -433,12 +479,14 @@ class Demonstration:
                 if error:
                     raise DemoError(error)
             if now >= end:
+                if observer.first_arrival is not None:
+                    self.wall_time_s = time.monotonic() - observer.first_arrival
                 return
 
     def stop(self) -> list[str]:
         """SIGINT to each node in STOP_ORDER; returns what went wrong (empty: all clean)."""
         problems = []
-        for name in STOP_ORDER:
+        for name in STOP_ORDER:  # the participants first: the simulator waits for them
             process = self.processes.get(name)
             if process is None:
                 continue
@@ -456,7 +504,7 @@ class Demonstration:
     def exit_codes(self) -> str:
         """One line: each node's exit code."""
         parts = [
-            f'{name} {self.results[name].code}' for name in START_ORDER if name in self.results
+            f'{name} {self.results[name].code}' for name in self.nodes if name in self.results
         ]
         return 'exit codes: ' + ', '.join(parts)
 
@@ -543,6 +591,18 @@ def resonance_line(
     )
 
 
+def recorder_loss(recording: Recording) -> dict[str, int]:
+    """Messages the recorder lost per topic (the bag's custom_data, msg_docs/mcap_recorder.md)."""
+    custom = recording.metadata.get('custom_data')
+    if not isinstance(custom, dict):
+        return {}
+    prefix = 'loss.topic.'
+    lost = {
+        key[len(prefix) :]: int(value) for key, value in custom.items() if key.startswith(prefix)
+    }
+    return {topic: count for topic, count in lost.items() if count}
+
+
 def verify(recording: Recording, start_ns: int, scenario: Scenario) -> tuple[list[str], list[str]]:
     """Check the recording against the plan: (summary lines, failures)."""
     lines: list[str] = []
@@ -553,6 +613,11 @@ def verify(recording: Recording, start_ns: int, scenario: Scenario) -> tuple[lis
         f'recorded ({scenario.imu_rate:g} Hz); stamp spacing {imu.spacing_min_s * 1e3:.3f} .. '
         f'{imu.longest_gap_s * 1e3:.3f} ms, {imu.gaps} gaps'
     )
+    lost = recorder_loss(recording)
+    if 'loss.total' in recording.metadata.get('custom_data', {}):  # type: ignore[operator]
+        lines.append(f'recorder: {sum(lost.values())} messages lost {lost or ""}'.rstrip())
+    if lost:
+        failures.append(f'the recorder lost {sum(lost.values())} messages: {lost}')
     if not imu.complete:
         failures.append(
             f'the bag misses {imu.expected - imu.recorded} of {imu.expected} IMU samples of the '
@@ -600,18 +665,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario = resolve_scenario(context, options.excitation_amplitude)
         except (HoistRigSimError, ParameterException) as error:
             parser.error(str(error))
-        return run_demo(scenario, bag, user_ros_args, env, context)
+        return run_demo(scenario, bag, user_ros_args, env, context, lockstep=options.lockstep)
     finally:
         context.try_shutdown()
 
 
 def run_demo(
-    scenario: Scenario, bag: Path, user_ros_args: list[str], env: dict[str, str], context: Context
+    scenario: Scenario,
+    bag: Path,
+    user_ros_args: list[str],
+    env: dict[str, str],
+    context: Context,
+    *,
+    lockstep: bool,
 ) -> int:
     """Start, drive, stop, check and summarise; the exit code."""
-    print(f'demo: {CYCLES} cycles, {scenario.duration:.1f} s of plan, recording into {bag}, '
-          f'node logs in {bag.name}_logs/', flush=True)  # fmt: skip
-    run = Demonstration(scenario, bag, user_ros_args)
+    mode = 'lockstep, as fast as possible' if lockstep else 'real time'
+    print(f'demo: {CYCLES} cycles, {scenario.duration:.1f} s of plan in {mode}, recording into '
+          f'{bag}, node logs in {bag.name}_logs/', flush=True)  # fmt: skip
+    run = Demonstration(scenario, bag, user_ros_args, lockstep=lockstep)
     observer = Observer(context)
     failure: str | None = None
     interrupted = False
@@ -629,6 +701,10 @@ def run_demo(
         observer.close()
         problems = run.stop()
     print(run.exit_codes(), flush=True)
+    if run.wall_time_s is not None:
+        rig_time = scenario.duration + END_MARGIN_S
+        print(f'{rig_time:.1f} s of rig time in {run.wall_time_s:.1f} s of wall time '
+              f'({rig_time / run.wall_time_s:.2f} x real time)', flush=True)  # fmt: skip
     if interrupted:
         print('demo: interrupted', file=sys.stderr)
         return 130
