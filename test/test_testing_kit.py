@@ -78,6 +78,28 @@ def test_vfd_controller_moves_the_car_down_and_back_to_its_plan(rig: Rig) -> Non
 
 
 @pytest.mark.slow
+@pytest.mark.rig(lockstep=True)
+def test_in_lockstep_a_move_ends_within_a_millimetre_and_every_period_is_answered(
+    rig: Rig,
+) -> None:
+    target_m = 1.5
+    rig.run_node(
+        'vfd_controller',
+        parameters={'lockstep': True, 'plan.type': 'move', 'plan.target_length': target_m},
+    )
+    rig.wait_until(lambda state: abs(state.length - target_m) < 1e-3 and abs(state.speed) < 1e-4)
+    data = rig.stop()
+
+    assert TOP_M + data.joint_position[-1] * SHEAVE_RADIUS_M == pytest.approx(target_m, abs=1e-3)
+    period_s = 0.01  # lockstep.period: one joint state per period, stamped at its end
+    assert np.allclose(np.diff(data.joint_time), period_s, rtol=0, atol=1e-9)
+    assert data.joint_time[0] == 0.0, 'the t = 0 joint state opens the run'
+    assert np.all(data.applied['command_age'] == 0.0), (
+        'every period applied the answer to the joint state before it'
+    )
+
+
+@pytest.mark.slow
 @pytest.mark.rig(parameters={'travel.max_length': 1.0})
 def test_a_limit_switch_latches_a_fault_that_reset_clears_and_a_new_command_restarts(
     rig: Rig, tmp_path: Path

@@ -110,6 +110,72 @@ def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
     assert after > 1.5 * before
 
 
+@pytest.fixture(scope='module')
+def lockstep_runs(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[str, Path]]:
+    """Two lockstep demos, one after the other: their stdout and bags."""
+    from conftest import acquire_domain_env
+
+    runs = []
+    for k in range(2):
+        bag = tmp_path_factory.mktemp(f'lockstep{k}') / 'bag'
+        with acquire_domain_env() as env:
+            result = subprocess.run(
+                [str(installed_executable('demo')), '--lockstep', '--bag', str(bag)],
+                env=env, capture_output=True, text=True, timeout=DEMO_TIMEOUT_S, check=False,
+            )  # fmt: skip
+        assert result.returncode == 0, result.stdout + result.stderr
+        runs.append((result.stdout, bag))
+    return runs
+
+
+@pytest.mark.slow
+def test_the_lockstep_demo_passes_the_same_checks_with_the_same_summary(
+    lockstep_runs: list[tuple[str, Path]],
+) -> None:
+    output, _ = lockstep_runs[0]
+    codes = dict(re.findall(r'(\w+) (-?\d+)', output.split('exit codes: ')[1].splitlines()[0]))
+    assert codes == dict.fromkeys(('rig_simulator', 'vfd_controller', 'signal_generator'), '0')
+    imu = re.search(r'^IMU: (\d+) of (\d+) samples .* (\d+) gaps$', output, re.MULTILINE)
+    assert imu and imu[1] == imu[2] and imu[3] == '0', output
+    assert energy_change(output, 'free', 'down') < -50
+    assert energy_change(output, 'free', 'up') > +100
+    assert re.search(r'^forced down .*\n\s+f_1 crosses', output, re.MULTILINE), output
+
+
+@pytest.mark.slow
+def test_two_lockstep_demos_give_bit_identical_imu_joint_and_rope_data(
+    lockstep_runs: list[tuple[str, Path]],
+) -> None:
+    first, second = (read_recording(bag) for _, bag in lockstep_runs)
+    # The runs end when SIGINT arrives, a few periods apart: compare the span both hold.
+    end_ns = min(first.joint_stamp_ns[-1], second.joint_stamp_ns[-1])
+    assert end_ns > 42 * 10**9, 'both cover the plan and its margin'
+
+    def until_end(stamps: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
+        keep = stamps <= end_ns
+        return [stamps[keep], *(array[keep] for array in arrays)]
+
+    for a, b in zip(
+        until_end(first.imu_stamp_ns, first.imu),
+        until_end(second.imu_stamp_ns, second.imu),
+        strict=True,
+    ):
+        assert np.array_equal(a, b), 'IMU stamps and samples'
+    joint_a = until_end(
+        first.joint_stamp_ns, first.sheave_angle, first.sheave_speed, first.sheave_torque
+    )
+    joint_b = until_end(
+        second.joint_stamp_ns, second.sheave_angle, second.sheave_speed, second.sheave_torque
+    )
+    for a, b in zip(joint_a, joint_b, strict=True):
+        assert np.array_equal(a, b), 'joint states'
+    assert first.rope.keys() == second.rope.keys()
+    keep_a = first.rope['stamp'] <= end_ns / 1e9
+    keep_b = second.rope['stamp'] <= end_ns / 1e9
+    for label in first.rope:
+        assert np.array_equal(first.rope[label][keep_a], second.rope[label][keep_b]), label
+
+
 def children(pid: int) -> dict[str, int]:
     """Node name -> pid of each child process of `pid` that runs a node's executable."""
     found = {}

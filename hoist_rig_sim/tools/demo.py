@@ -291,10 +291,9 @@ class Observer:
         self.node = Node('demo', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.first_stamp_ns: int | None = None
+        self.first_stamp_ns: int | None = None  # the rig's stamp of the plan's start
         self.last_stamp_ns: int | None = None
         self.last_arrival = time.monotonic()
-        self.first_arrival: float | None = None
         # Best effort: the demo's watching never holds a reliable writer (nor a lockstep period).
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, qos)
@@ -304,7 +303,6 @@ class Observer:
         stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
         if self.first_stamp_ns is None:
             self.first_stamp_ns = stamp_ns
-            self.first_arrival = time.monotonic()
         self.last_stamp_ns = stamp_ns
         self.last_arrival = time.monotonic()
 
@@ -390,7 +388,8 @@ class Demonstration:
         self.user_ros_args = user_ros_args
         self.lockstep = lockstep
         self.nodes = LOCKSTEP_NODES if lockstep else START_ORDER
-        self.wall_time_s: float | None = None  # from the first joint state to the plan's end
+        self.wall_time_s: float | None = None  # from the rig's start to the plan's end
+        self.rig_time_s: float | None = None  # rig time over that span
         self.logs = bag.with_name(bag.name + '_logs')
         self.processes: dict[str, NodeProcess] = {}
         self.results: dict[str, StopResult] = {}
@@ -434,7 +433,8 @@ class Demonstration:
         if not self.wait_until(observer, lambda: not observer.missing_nodes(self.nodes), deadline):
             missing = observer.missing_nodes(self.nodes)
             raise DemoError(f'{", ".join(missing)} did not start within {START_TIMEOUT_S:g} s')
-        if self.lockstep:  # the simulator starts once every participant is matched
+        if self.lockstep:  # the simulator starts once every participant is matched, at t = 0
+            observer.first_stamp_ns = 0  # even if the first joint states pass it by
             self._follow_plan(observer, switches=[])
             return
         ready = self.wait_until(
@@ -461,6 +461,7 @@ class Demonstration:
     ) -> None:
         """Until the plan's end (+ margin) in rig time, switching the generator on the way."""
         end = self.scenario.duration + END_MARGIN_S
+        started = time.monotonic()
         observer.last_arrival = time.monotonic()
         while True:
             self.check_alive()
@@ -479,8 +480,8 @@ class Demonstration:
                 if error:
                     raise DemoError(error)
             if now >= end:
-                if observer.first_arrival is not None:
-                    self.wall_time_s = time.monotonic() - observer.first_arrival
+                self.wall_time_s = time.monotonic() - started
+                self.rig_time_s = now
                 return
 
     def stop(self) -> list[str]:
@@ -701,8 +702,8 @@ def run_demo(
         observer.close()
         problems = run.stop()
     print(run.exit_codes(), flush=True)
-    if run.wall_time_s is not None:
-        rig_time = scenario.duration + END_MARGIN_S
+    if run.wall_time_s is not None and run.rig_time_s is not None:
+        rig_time = run.rig_time_s
         print(f'{rig_time:.1f} s of rig time in {run.wall_time_s:.1f} s of wall time '
               f'({rig_time / run.wall_time_s:.2f} x real time)', flush=True)  # fmt: skip
     if interrupted:
@@ -716,6 +717,8 @@ def run_demo(
         except RecordingError as error:
             failures.append(str(error))
         else:
+            if len(recording.joint_stamp_ns):  # the plan starts on the first joint state
+                start_ns = int(recording.joint_stamp_ns[0])
             lines, failed = verify(recording, start_ns, scenario)
             if len(recording.rope.get('l', ())):
                 lines += summarise(recording, scenario, start_ns / NS_PER_S)
