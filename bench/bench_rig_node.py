@@ -33,6 +33,7 @@ import math
 import os
 from pathlib import Path
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -43,6 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from ros_support import acquire_domain, installed_executable
 
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+_STAMP = struct.Struct('<iI')
 
 
 # -- processes and domains -----------------------------------------------------------------
@@ -60,6 +62,19 @@ class Process:
         """User + system CPU time of the process so far (s), all threads."""
         fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+    def thread_cpu_seconds(self) -> dict[str, float]:
+        """CPU time so far (s) by thread name (/proc/<pid>/task/*/comm), summed per name."""
+        times: dict[str, float] = {}
+        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
+            try:
+                name = (task / 'comm').read_text().strip()
+                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue  # the thread ended meanwhile
+            seconds = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+            times[name] = times.get(name, 0.0) + seconds
+        return times
 
     def stop(self) -> None:
         if self.popen.poll() is None:
@@ -84,10 +99,39 @@ def node_command(name: str, parameters: dict[str, object]) -> list[str]:
 # -- the measuring participant -------------------------------------------------------------
 
 
-class Listener:
-    """A second process's subscriber: IMU arrival lags, stamps, and the simulator's diagnostics."""
+class _Polled:
+    """A callback group no executor runs: the listener takes the IMU messages itself."""
 
-    def __init__(self, *, imu: bool, imu_topic: str = '/hoist/sensor/imu') -> None:
+    def __new__(cls) -> object:
+        from rclpy.callback_groups import CallbackGroup
+
+        class Polled(CallbackGroup):
+            def can_execute(self, entity: object) -> bool:
+                return False
+
+            def beginning_execution(self, entity: object) -> bool:
+                return False
+
+            def ending_execution(self, entity: object) -> None:
+                return None
+
+        return Polled()
+
+
+class Listener:
+    """A second process's subscriber: IMU arrival lags, stamps, and the simulator's diagnostics.
+
+    With raw (the default) the IMU subscription is read as a recorder reads it: raw takes in a
+    loop every 0.2 ms, no executor callback per message (arrival = the take, up to 0.2 ms after
+    the middleware had it); without, one executor callback per message (what a plain rclpy
+    node pays: on a loaded 2-core machine it falls behind a 1 kHz stream).
+    """
+
+    POLL_S = 0.0002
+
+    def __init__(
+        self, *, imu: bool, imu_topic: str = '/hoist/sensor/imu', raw: bool = True
+    ) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -106,10 +150,37 @@ class Listener:
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self._raw = None
         if imu:
             from sensor_msgs.msg import Imu
 
-            self.node.create_subscription(Imu, imu_topic, self._on_imu, 100)
+            group = _Polled() if raw else None
+            subscription = self.node.create_subscription(
+                Imu, imu_topic, self._on_imu, 1000 if raw else 100, callback_group=group
+            )
+            if raw:
+                self._raw = subscription
+                self._imu_type = Imu
+
+    def _take_raw(self) -> None:
+        """Take every queued IMU message as bytes; the stamp is at bytes 4..12 (CDR LE)."""
+        subscription = self._raw
+        assert subscription is not None
+        handle = subscription.handle
+        unpack = _STAMP.unpack_from
+        while True:
+            with handle:
+                taken = handle.take_message(self._imu_type, True)
+            if taken is None:
+                return
+            arrival = time.time_ns()
+            sec, nanosec = unpack(taken[0], 4)
+            stamp_ns = sec * 1_000_000_000 + nanosec
+            self.count += 1
+            self.max_stamp_ns = max(self.max_stamp_ns, stamp_ns)
+            if self.recording:
+                self.stamps.append(stamp_ns)
+                self.arrivals.append(arrival)
 
     def _on_imu(self, message: object) -> None:
         arrival = time.time_ns()
@@ -126,15 +197,23 @@ class Listener:
             if status.name == 'rig_simulator':
                 self.diagnostics.append({item.key: item.value for item in status.values})
 
+    def _once(self) -> None:
+        if self._raw is None:
+            self.executor.spin_once(timeout_sec=0.05)
+            return
+        self._take_raw()
+        self.executor.spin_once(timeout_sec=0.0)  # diagnostics
+        time.sleep(self.POLL_S)
+
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
+            self._once()
 
     def wait_for(self, condition: object, timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
         while not condition() and time.monotonic() < end:  # type: ignore[operator]
-            self.executor.spin_once(timeout_sec=0.05)
+            self._once()
         return bool(condition())  # type: ignore[operator]
 
     def close(self) -> None:
@@ -296,10 +375,11 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
 
 
 def real_time(
-    seconds: float, thread_priority: int, *, flood_rate: float = 0.0
+    seconds: float, thread_priority: int, *, flood_rate: float = 0.0, samples_per_wakeup: int = 2
 ) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller (or a flood)."""
-    node = Process(node_command('rig_simulator', {'thread_priority': thread_priority}))
+    parameters = {'thread_priority': thread_priority, 'samples_per_wakeup': samples_per_wakeup}
+    node = Process(node_command('rig_simulator', parameters))
     signal_generator = Process(node_command('signal_generator', {}))
     flood_out = Path(f'/tmp/bench_flood_{os.getpid()}.txt')
     if flood_rate:
@@ -312,10 +392,16 @@ def real_time(
             raise RuntimeError('no IMU samples from rig_simulator')
         listener.spin(2.0)  # the controller starts, discovery settles
         cpu_start, wall_start = node.cpu_seconds(), time.monotonic()
+        threads_start = node.thread_cpu_seconds()
         listener.recording = True
         listener.spin(seconds)
         listener.recording = False
-        cpu = (node.cpu_seconds() - cpu_start) / (time.monotonic() - wall_start)
+        wall = time.monotonic() - wall_start
+        cpu = (node.cpu_seconds() - cpu_start) / wall
+        threads = {
+            name: (seconds_now - threads_start.get(name, 0.0)) / wall
+            for name, seconds_now in node.thread_cpu_seconds().items()
+        }
         last = listener.diagnostics[-1]
     finally:
         listener.close()
@@ -327,6 +413,10 @@ def real_time(
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
     figures['drive_moving'] = float(last['drive_state'] == 'running')
     figures['scheduling'] = last['stepping_thread_scheduling']  # type: ignore[assignment]
+    busiest = sorted(threads.items(), key=lambda item: -item[1])[:4]
+    figures['threads'] = ', '.join(  # type: ignore[assignment]
+        f'{name} {100 * share:.1f} %' for name, share in busiest
+    )
     figures['refused_flood'] = float(last['refused_speed_flood'])
     figures['accepted'] = float(last['speed_commands_accepted'])
     figures['lost_commands'] = float(last['lost_speed_commands'])
@@ -386,6 +476,13 @@ def main() -> None:
         default=['afap', 'realtime', 'flood'],
     )
     parser.add_argument('--flood-duration', type=float, default=30.0, help='flood run (s)')
+    parser.add_argument(
+        '--samples-per-wakeup',
+        type=int,
+        nargs='+',
+        default=[2, 1],
+        help='rig_simulator samples_per_wakeup of the real-time runs (one run each)',
+    )
     parser.add_argument('--flood-rate', type=float, default=20_000.0, help='commands/s')
     parser.add_argument(
         '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
@@ -434,7 +531,17 @@ def main() -> None:
 
 def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
     reference = bare_publisher(options.reference_duration)
-    figures = real_time(options.duration, options.thread_priority)
+    rows = []
+    for batch in options.samples_per_wakeup:
+        figures = real_time(options.duration, options.thread_priority, samples_per_wakeup=batch)
+        rows += [(f'-- real time, samples_per_wakeup {batch}', '')]
+        rows += real_time_figures(figures, reference)
+    return rows
+
+
+def real_time_figures(
+    figures: dict[str, float], reference: dict[str, float]
+) -> list[tuple[str, str]]:
     span = f'{figures["span_s"]:.0f} s'
     return [
         (
@@ -452,6 +559,7 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
             f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
         ),
         ('node CPU at real time (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        ('node CPU by thread name (busiest)', str(figures['threads'])),
         (
             'late samples caught up (node) / its max lateness',
             f'{figures["late_samples"]:.0f} / {figures["node_lag_max_ms"]:.1f} ms',
@@ -480,6 +588,7 @@ def flood_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
             f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
         ),
         ('flood: node CPU (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        ('flood: node CPU by thread name (busiest)', str(figures['threads'])),
         (
             'flood: commands accepted / refused (flood limit) / lost in DDS (node totals)',
             f'{figures["accepted"]:.0f} / {figures["refused_flood"]:.0f} / '

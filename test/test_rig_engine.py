@@ -187,6 +187,15 @@ def test_real_time_samples_leave_at_their_absolute_deadlines_stamped_exactly_one
     assert not bench.outputs.of('clock')
 
 
+def test_with_two_samples_per_wakeup_the_thread_wakes_every_other_deadline() -> None:
+    bench = Bench(settings(samples_per_wakeup=2))
+    bench.run_until(lambda: bench.engine.stamp_index == 100)
+    assert bench.imu_stamps() == [EPOCH_NS + k * PERIOD_NS for k in range(1, 101)]
+    assert len(bench.clock.sleeps) == 50  # one wake-up per two samples
+    assert bench.clock.now_ns == 100 * PERIOD_NS  # at the deadline of the pair's second sample
+    assert bench.engine.lag.total_late == 0  # a pair that leaves on time is not late
+
+
 def test_a_late_thread_catches_up_every_due_sample_at_once_and_counts_them_late() -> None:
     bench = Bench(settings())
     bench.run_until(lambda: bench.engine.stamp_index == 10)

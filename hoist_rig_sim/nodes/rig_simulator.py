@@ -17,7 +17,8 @@ stepping thread as requests, which it runs between two samples while the caller 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import ExitStack
 import struct
 import sys
 import threading
@@ -64,6 +65,7 @@ from hoist_rig_sim.rig.engine import (
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
 
+_rclpy = rclpy_implementation
 RCLError = rclpy_implementation.RCLError
 
 NODE_NAME = 'rig_simulator'
@@ -144,6 +146,16 @@ OUTPUT_PARAMETERS = (
         0,
         99,
         read_only=True,
+    ),
+    ParameterSpec(
+        'samples_per_wakeup',
+        2,
+        'paced: the stepping thread wakes when this many samples are due and computes and '
+        'publishes them together; each is stamped exactly, and leaves up to '
+        '(samples_per_wakeup - 1) / accelerometer.rate after its stamp; fewer wake-ups cost '
+        'less CPU; 1 = every sample at its own deadline',
+        1,
+        50,
     ),
     ParameterSpec(
         'joint_states_rate', 100.0, f'{JOINT_STATES_TOPIC} rate [Hz] (simulated)', 0.1, 1e5
@@ -270,6 +282,7 @@ def engine_settings(values: Mapping[str, Any], sample_rate: float) -> EngineSett
         clock_every=EngineSettings.every(sample_rate, values['clock_rate']),
         max_command_rate=float(values['max_command_rate']),
         lockstep=lockstep,
+        samples_per_wakeup=int(values['samples_per_wakeup']),
     )
 
 
@@ -536,6 +549,7 @@ class RigSimulator(Node):
             paused=bool(values['start_paused']),
             thread_priority=int(values['thread_priority']),
             lockstep_ready=self._lockstep_matched,
+            wait_for_answers=self._wait_set_for(settings),
             on_stop=self._stop_node,
         )
         self._stopped_guard = self.create_guard_condition(self._on_engine_stopped)
@@ -610,6 +624,29 @@ class RigSimulator(Node):
             for topic in lockstep.topics
         )
         return publishers and self._outputs.joint_publisher.get_subscription_count() > 0
+
+    def _wait_set_for(self, settings: EngineSettings) -> Callable[[int], None] | None:
+        """Lockstep: a wait on the lockstep subscriptions, so an answer wakes the engine."""
+        if settings.lockstep is None:
+            return None
+        subscriptions = [self._subscriptions_by_topic[topic] for topic in settings.lockstep.topics]
+        context = self.context
+
+        def wait(timeout_ns: int) -> None:
+            with ExitStack() as stack:
+                handles = [subscription.handle for subscription in subscriptions]
+                for handle in handles:
+                    stack.enter_context(handle)
+                if context.handle is None:
+                    return
+                stack.enter_context(context.handle)
+                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+                wait_set.clear_entities()
+                for handle in handles:
+                    wait_set.add_subscription(handle)
+                wait_set.wait(timeout_ns)
+
+        return wait
 
     def _stop_node(self) -> None:
         """Stepping thread: the engine stopped by itself (lockstep timeout, stop).

@@ -34,6 +34,7 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
+import ctypes
 from dataclasses import dataclass
 import math
 import os
@@ -65,7 +66,10 @@ SHORT_SLEEP_NS = 2_000_000  # below this a sleep is a plain sleep; above, a requ
 IDLE_POLL_NS = 10_000_000  # paused or in FAULT: commands are still taken this often
 AFAP_BLOCK = 8  # as fast as possible: samples advanced between two command polls
 MAX_BLOCK = 50  # paced catch-up: samples advanced before requests are served again
-LOCKSTEP_POLL_NS = 50_000  # lockstep: the answers are looked for this often
+LOCKSTEP_POLL_NS = 50_000  # lockstep: the answers are looked for this often ...
+LOCKSTEP_FAST_WAIT_NS = 5_000_000  # ... during the first 5 ms of a wait, then
+LOCKSTEP_SLOW_POLL_NS = 500_000  # this often
+LOCKSTEP_WAIT_NS = 2_000_000  # with a wait set: longest wait before requests are served
 # Falling behind real time: the last sample left this long after its deadline, and later than at
 # the previous health check.
 BEHIND_LAG_NS = 50_000_000
@@ -218,6 +222,9 @@ class EngineSettings:
         clock_every: publish /clock every this many samples (sim_time, not in lockstep).
         max_command_rate: flood limit per command topic (1/s).
         lockstep: synchronous mode, or None.
+        samples_per_wakeup: paced: the thread wakes when this many samples are due and
+            computes them together (fewer wake-ups, less CPU; a sample leaves up to
+            (samples_per_wakeup - 1) periods after its deadline).
     """
 
     real_time_factor: float
@@ -227,6 +234,7 @@ class EngineSettings:
     clock_every: int
     max_command_rate: float
     lockstep: LockstepSettings | None = None
+    samples_per_wakeup: int = 1
 
     @staticmethod
     def every(sample_rate: float, rate: float) -> int:
@@ -300,6 +308,7 @@ class RigEngine:
         paused: bool = False,
         thread_priority: int = 0,
         lockstep_ready: Callable[[], bool] = lambda: True,
+        wait_for_answers: Callable[[int], None] | None = None,
         on_stop: Callable[[], None] = lambda: None,
     ) -> None:
         """Set up the engine; `run` (on the stepping thread) or `run_once` advances it.
@@ -315,6 +324,8 @@ class RigEngine:
             paused: start paused.
             thread_priority: SCHED_FIFO priority of the stepping thread while paced, 0 = normal.
             lockstep_ready: lockstep: True once every participant is matched (start handshake).
+            wait_for_answers: lockstep: block until a message is queued on a lockstep topic or
+                the timeout (ns) passes (a middleware wait set); None: poll with short sleeps.
             on_stop: called when the engine stops by itself (lockstep timeout with 'stop').
         """
         self._rig = rig
@@ -327,6 +338,7 @@ class RigEngine:
         self._paused = paused
         self._thread_priority = thread_priority
         self._lockstep_ready = lockstep_ready
+        self._wait_for_answers_hook = wait_for_answers
         self._on_stop = on_stop
         rate = rig.config.accelerometer.rate
         self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
@@ -393,6 +405,7 @@ class RigEngine:
     def run(self) -> None:
         """The stepping thread's body: until `stop`, or an error (re-raised after logging)."""
         self._running = True
+        _name_os_thread('rig_stepping')
         try:
             self.apply_scheduling()
             self._anchor()
@@ -436,9 +449,8 @@ class RigEngine:
         if self._pacer.paced:
             due = self._due(now_ns)
             if not due:
-                self._clock.sleep(
-                    self._pacer.deadline_ns(self.stamp_index + 1) - now_ns, self._wake
-                )
+                wakeup_ns = self._pacer.deadline_ns(self.stamp_index + self._batch())
+                self._clock.sleep(wakeup_ns - now_ns, self._wake)
                 if self._requests or self._stopping.is_set():
                     return  # a request woke it: served first, at the next pass
                 due = self._due(self._clock.monotonic_ns())
@@ -450,10 +462,15 @@ class RigEngine:
             self._poll_commands()
             self._advance(AFAP_BLOCK, paced=False)
 
+    def _batch(self) -> int:
+        return max(1, min(self._settings.samples_per_wakeup, MAX_BLOCK))
+
     def _due(self, now_ns: int) -> int:
-        """Samples whose deadline has come (at most MAX_BLOCK)."""
+        """Samples to compute now: 0 until samples_per_wakeup are due, then all due ones."""
         pacer, index = self._pacer, self.stamp_index
-        count = 0
+        count = self._batch()
+        if pacer.deadline_ns(index + count) > now_ns:
+            return 0
         while count < MAX_BLOCK and pacer.deadline_ns(index + count + 1) <= now_ns:
             count += 1
         return count
@@ -541,9 +558,11 @@ class RigEngine:
         if paced and done:
             now_ns = self._clock.monotonic_ns()
             first = self.stamp_index - done + 1
+            released = first + self._batch() - 1  # the samples of a wake-up leave together
             with self.stats_lock:
                 for index in range(first, self.stamp_index + 1):
-                    self.lag.add(now_ns - pacer.deadline_ns(index), pacer.wall_period_ns)
+                    deadline_ns = pacer.deadline_ns(max(index, released))
+                    self.lag.add(now_ns - deadline_ns, pacer.wall_period_ns)
         return done
 
     def _publish_clock(self, stamp_ns: int) -> None:
@@ -606,7 +625,13 @@ class RigEngine:
         now_ns = self._clock.monotonic_ns()
         waited_s = (now_ns - self._waiting_since_ns) / NS_PER_S
         if waited_s < lockstep.timeout_s:
-            self._clock.sleep(LOCKSTEP_POLL_NS, self._wake)
+            # short polls while an answer is due soon, then longer ones (a spare core for the
+            # participants on a small machine)
+            if self._wait_for_answers_hook is not None:
+                self._wait_for_answers_hook(LOCKSTEP_WAIT_NS)  # wakes on the answer
+                return
+            fast = now_ns - self._waiting_since_ns < LOCKSTEP_FAST_WAIT_NS
+            self._clock.sleep(LOCKSTEP_POLL_NS if fast else LOCKSTEP_SLOW_POLL_NS, self._wake)
             return
         self._stalled = missing
         self.lockstep_timeouts += 1
@@ -901,6 +926,15 @@ class _Block:
             else:
                 self._joints = [], [], []
         return self._joints
+
+
+def _name_os_thread(name: str) -> None:
+    """Name the calling thread for the OS (top -H, /proc/<pid>/task/*/comm); Linux only."""
+    try:
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
 
 
 def _joint_at_rest(rig: RigSimulation) -> tuple[float, float, float]:
