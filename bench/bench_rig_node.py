@@ -375,7 +375,7 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
 
 
 def real_time(
-    seconds: float, thread_priority: int, *, flood_rate: float = 0.0, samples_per_wakeup: int = 2
+    seconds: float, thread_priority: int, *, flood_rate: float = 0.0, samples_per_wakeup: int = 1
 ) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller (or a flood)."""
     parameters = {'thread_priority': thread_priority, 'samples_per_wakeup': samples_per_wakeup}
@@ -480,7 +480,7 @@ def main() -> None:
         '--samples-per-wakeup',
         type=int,
         nargs='+',
-        default=[2, 1],
+        default=[1, 2],
         help='rig_simulator samples_per_wakeup of the real-time runs (one run each)',
     )
     parser.add_argument('--flood-rate', type=float, default=20_000.0, help='commands/s')

@@ -149,7 +149,7 @@ OUTPUT_PARAMETERS = (
     ),
     ParameterSpec(
         'samples_per_wakeup',
-        2,
+        1,
         'paced: the stepping thread wakes when this many samples are due and computes and '
         'publishes them together; each is stamped exactly, and leaves up to '
         '(samples_per_wakeup - 1) / accelerometer.rate after its stamp; fewer wake-ups cost '
