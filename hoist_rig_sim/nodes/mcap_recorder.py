@@ -46,7 +46,6 @@ DISCOVERY_PERIOD_S = 0.2
 # depth (its default resource limit max_samples): 5 s of the 1 kHz IMU between two takes.
 QUEUE_DEPTH = 10000
 TAKE_PERIOD_S = 0.005  # the take loop drains every subscription this often (no busy loop)
-WARNING_PERIOD_S = 1.0  # loss is warned about at most this often
 
 PARAMETERS = (
     ParameterSpec(
