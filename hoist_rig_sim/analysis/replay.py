@@ -5,7 +5,8 @@ Two sources of inputs, in this order of preference:
 - 'applied_inputs': the simulator's own bag holds, per sample, the motor setpoint, exciter
   command and command age it applied (`topics.APPLIED_INPUTS`). They are replayed through the
   rig's drive and exciter models (`plant.Drive`, `plant.Exciter`, with the ideal exciter's
-  derivative estimator) exactly as `RigSimulation.step_sample` calls them, and the rope model
+  derivative estimator; their compiled kernels in one loop, `_replay_kernel`) exactly as
+  `RigSimulation.step_sample` steps them, and the rope model
   runs over the resulting inputs in one compiled loop (`model.simulate.simulate_inputs`,
   the arithmetic of `RopeModel.step` sample after sample): the noise-free transverse
   acceleration of the run, sample for sample.
@@ -29,8 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
+from hoist_rig_sim.analysis import _replay_kernel
 from hoist_rig_sim.analysis.recording import Recording
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.simulate import SimulationResult, simulate_inputs
 from hoist_rig_sim.plant import Accelerometer, Drive, Exciter
 from hoist_rig_sim.recording import RecordingError
@@ -147,13 +148,16 @@ def _from_applied(recording: Recording, config: RigConfig) -> _Run:
     count = len(stamps)
     rows = np.empty((count + 1, 6))
     rows[0] = (length, 0.0, 0.0, 0.0, 0.0, 0.0)
-    step = drive.step
-    try:
-        for k in range(count):
-            out = step(dt, setpoint=float(setpoints[k]), command_age=float(ages[k]))
-            rows[k + 1, 0:3] = (out.length, out.speed, out.acceleration)
-    except HoistRigSimError as error:
-        raise RecordingError(f'applied inputs, sample {k}: {error}') from error
+    if not (np.all(np.isfinite(setpoints)) and np.all(ages >= 0.0)):
+        raise RecordingError('applied inputs: non-finite setpoints or negative command ages')
+    _replay_kernel.drive_run(
+        drive._constants,
+        drive._state,
+        dt,
+        np.ascontiguousarray(setpoints, dtype=float),
+        np.ascontiguousarray(ages, dtype=float),
+        rows[1:, 0:3],
+    )
     commands = np.concatenate([[0.0], applied['exciter_command']])
     rows[:, 3:6] = _excitation(config, commands, dt)
     result = simulate_inputs(
@@ -181,15 +185,22 @@ def _excitation(config: RigConfig, commands: FloatArray, dt: float) -> FloatArra
         CommandDerivativeEstimator(config.derivative_cutoff) if config.exciter.ideal else None
     )
     first = int(moving[0]) + 1  # linear filters at rest under zero input stay at exact zero
-    step = exciter.step
-    for k in range(first, len(commands)):
-        command = float(commands[k])
-        if estimator is None:
-            state = step(dt, command)
-        else:
-            velocity, acceleration = estimator.update(dt, command)
-            state = step(dt, command, command_velocity=velocity, command_acceleration=acceleration)
-        out[k] = (state.displacement, state.velocity, state.acceleration)
+    if not np.all(np.isfinite(commands)):
+        raise RecordingError('exciter commands: non-finite values')
+    filter_exciter = estimator._filter if estimator is not None else exciter
+    result = np.empty((len(commands) - first, 3))
+    _replay_kernel.exciter_run(
+        exciter._constants,
+        exciter._coefficients(dt),
+        exciter._state,
+        filter_exciter._constants,
+        filter_exciter._coefficients(dt),
+        filter_exciter._state,
+        estimator is not None,
+        np.ascontiguousarray(commands[first:], dtype=float),
+        result,
+    )
+    out[first:] = result
     return out
 
 
