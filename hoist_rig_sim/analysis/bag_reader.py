@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from io import BytesIO
-import itertools
 from pathlib import Path
 import re
 import struct
@@ -26,6 +25,7 @@ import struct
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.records import Channel, Schema
+import numpy as np
 import yaml
 
 from hoist_rig_sim.recording import RecordingError
@@ -177,11 +177,11 @@ def read_raw(
 
 
 def _sort_by_log_time(raw: RawTopic) -> None:
-    times = raw.log_time_ns
-    if all(a <= b for a, b in itertools.pairwise(times)):
+    times = np.array(raw.log_time_ns, dtype=np.int64)
+    if np.all(times[1:] >= times[:-1]):
         return
-    order = sorted(range(len(times)), key=times.__getitem__)
-    raw.log_time_ns = [times[k] for k in order]
+    order = np.argsort(times, kind='stable').tolist()
+    raw.log_time_ns = times[order].tolist()
     raw.data = [raw.data[k] for k in order]
 
 

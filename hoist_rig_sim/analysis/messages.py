@@ -11,10 +11,8 @@ message where that check fails or the encoding is not little-endian CDR.
 
 from __future__ import annotations
 
-from collections import defaultdict
-from collections.abc import Callable, Sequence
-import struct
-from typing import Any, TypeVar
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +26,6 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 _CDR_LE = (b'\x00\x01', b'\x00\x03')
 _TYPESTORE: Any = None
-_Key = TypeVar('_Key')
 
 
 def _typestore() -> Any:
@@ -61,15 +58,22 @@ def _align8(offset: int) -> int:
     return 4 + ((offset - 4 + 7) & ~7)
 
 
-def _groups(data: Sequence[bytes], key: Callable[[bytes], _Key]) -> dict[_Key, list[int]]:
-    groups: dict[_Key, list[int]] = defaultdict(list)
-    for index, buffer in enumerate(data):
-        groups[key(buffer)].append(index)
-    return groups
+def _length_groups(data: Sequence[bytes]) -> list[NDArray[np.int64]]:
+    """Indices of the buffers of each length (one group for a topic of fixed-size messages)."""
+    lengths = np.fromiter(map(len, data), dtype=np.int64, count=len(data))
+    values, inverse = np.unique(lengths, return_inverse=True)
+    if len(values) == 1:
+        return [np.arange(len(data))]
+    return [np.flatnonzero(inverse == k) for k in range(len(values))]
 
 
-def _matrix(data: Sequence[bytes], indices: list[int]) -> NDArray[np.uint8]:
-    joined = b''.join([data[k] for k in indices])
+def _little_endian(matrix: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Rows whose CDR encapsulation is little-endian (CDR_LE or PL_CDR_LE)."""
+    return (matrix[:, 0] == 0) & ((matrix[:, 1] == 1) | (matrix[:, 1] == 3))
+
+
+def _matrix(data: Sequence[bytes], indices: NDArray[np.int64]) -> NDArray[np.uint8]:
+    joined = b''.join([data[k] for k in indices.tolist()])
     return np.frombuffer(joined, dtype=np.uint8).reshape(len(indices), -1)
 
 
@@ -88,17 +92,21 @@ def decode_imu(raw: RawTopic) -> tuple[IntArray, FloatArray]:
     stamps = np.empty(count, dtype=np.int64)
     accel = np.empty((count, 3))
 
-    def key(buffer: bytes) -> tuple[int, int]:
-        """(length, frame_id length), or (0, -1) for a buffer to deserialise whole."""
-        if buffer[:2] not in _CDR_LE or len(buffer) < 16:
-            return (0, -1)
-        return (len(buffer), int(struct.unpack_from('<I', buffer, 12)[0]))
-
-    for (_, name_length), indices in _groups(raw.data, key).items():
-        rows = np.array(indices)
-        if name_length >= 0:
+    for group in _length_groups(raw.data):
+        if len(raw.data[group[0]]) < 16:
+            _deserialize_imu(raw, group, stamps, accel)
+            continue
+        whole = _matrix(raw.data, group)
+        usable = _little_endian(whole)
+        names = _uint32(whole, 12)
+        _deserialize_imu(raw, group[~usable], stamps, accel)
+        for name_length in np.unique(names[usable]).tolist():
+            inside = usable & (names == name_length)
+            indices, matrix = group[inside], whole[inside]
             offset = _align8(16 + int(name_length)) + 200  # orientation, 2 covariances, gyro
-            matrix = _matrix(raw.data, indices)
+            if offset + 24 > matrix.shape[1]:
+                _deserialize_imu(raw, indices, stamps, accel)
+                continue
             sec = np.ascontiguousarray(matrix[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
             nanosec = _uint32(matrix, 8)
             values = _doubles(matrix, offset, 3)
@@ -106,15 +114,22 @@ def decode_imu(raw: RawTopic) -> tuple[IntArray, FloatArray]:
                 _imu_matches(deserialize(raw, raw.data[indices[k]]), sec[k], nanosec[k], values[k])
                 for k in (0, -1)
             ):
-                stamps[rows] = sec * 1_000_000_000 + nanosec
-                accel[rows] = values
-                continue
-        for k in indices:
-            message = deserialize(raw, raw.data[k])
-            stamps[k] = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
-            a = message.linear_acceleration
-            accel[k] = (a.x, a.y, a.z)
+                stamps[indices] = sec * 1_000_000_000 + nanosec
+                accel[indices] = values
+            else:
+                _deserialize_imu(raw, indices, stamps, accel)
     return stamps, accel
+
+
+def _deserialize_imu(
+    raw: RawTopic, indices: NDArray[np.int64], stamps: IntArray, accel: FloatArray
+) -> None:
+    """The slow path: rosbags' deserialiser, message by message."""
+    for k in indices.tolist():
+        message = deserialize(raw, raw.data[k])
+        stamps[k] = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        a = message.linear_acceleration
+        accel[k] = (a.x, a.y, a.z)
 
 
 def _imu_matches(message: Any, sec: int, nanosec: int, values: FloatArray) -> bool:
@@ -130,12 +145,14 @@ def decode_float64(raw: RawTopic) -> FloatArray:
     """The `data` of std_msgs/msg/Float64 messages."""
     _expect(raw, 'std_msgs/msg/Float64')
     values = np.empty(len(raw.data))
-    for group, indices in _groups(raw.data, lambda b: b[:2] in _CDR_LE and len(b) >= 12).items():
-        if group:
-            values[np.array(indices)] = _doubles(_matrix(raw.data, indices), 4, 1)[:, 0]
-        else:
-            for k in indices:
-                values[k] = deserialize(raw, raw.data[k]).data
+    for group in _length_groups(raw.data):
+        usable = np.zeros(len(group), dtype=bool)
+        if len(raw.data[group[0]]) >= 12:
+            matrix = _matrix(raw.data, group)
+            usable = _little_endian(matrix)
+            values[group[usable]] = _doubles(matrix[usable], 4, 1)[:, 0]
+        for k in group[~usable].tolist():
+            values[k] = deserialize(raw, raw.data[k]).data
     return values
 
 
@@ -152,12 +169,12 @@ def decode_multiarray(raw: RawTopic) -> tuple[list[str], FloatArray]:
     width = len(first.data)
     labels = first.layout.dim[0].label.split(',') if first.layout.dim else []
     rows = np.empty((len(raw.data), width))
-    for length, indices in _groups(raw.data, len).items():
-        index = np.array(indices)
-        start = length - 8 * width
+    for index in _length_groups(raw.data):
+        indices = index.tolist()
+        start = len(raw.data[indices[0]]) - 8 * width
         sample = deserialize(raw, raw.data[indices[0]])
         if raw.data[indices[0]][:2] in _CDR_LE and len(sample.data) == width and start >= 8:
-            matrix = _matrix(raw.data, indices)
+            matrix = _matrix(raw.data, index)
             # the entry count precedes the data, maybe with 4 bytes of padding between
             count_at = start - 4 if _uint32(matrix[:1], start - 4)[0] == width else start - 8
             if np.all(_uint32(matrix, count_at) == width):
