@@ -99,3 +99,12 @@ def test_the_command_of_the_readme_remakes_the_bag(tmp_path: Path) -> None:
     np.testing.assert_array_equal(remade.imu_stamp_ns, committed.imu_stamp_ns)
     np.testing.assert_array_equal(remade.imu, committed.imu)
     np.testing.assert_array_equal(remade.rope['energy'], committed.rope['energy'])
+
+
+def test_a_bags_mcap_file_alone_still_carries_the_runs_parameters(tmp_path: Path) -> None:
+    out = tmp_path / 'figures.json'
+    name = 'free_up'  # wrong without its initial amplitude: the model would rest
+    code = compare.main([str(BAGS / name / f'{name}_0.mcap'), '--against-model',
+                         '--tolerance', str(readme_rows()[name]), '--json', str(out)])  # fmt: skip
+    assert code == 0
+    assert 'initial_amplitude' in json.loads(out.read_text())['parameters']['from_bag']

@@ -24,7 +24,7 @@ import struct
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Schema
+from mcap.records import Channel, Metadata, Schema
 import numpy as np
 import yaml
 
@@ -36,7 +36,10 @@ _MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_OPCODE = 0x02
 _CHUNK_OPCODE = 0x06
 # summary and index records: repeats of what the data section holds
-_SKIPPED_OPCODES = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))
+_SKIPPED_OPCODES = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0D, 0x0E))
+_METADATA_OPCODE = 0x0C
+# the MCAP metadata record BagWriter puts the run's custom_data in
+CONTEXT_RECORD = 'hoist_rig_sim'
 _MESSAGE_OPCODE = 0x05
 _SCHEMA_OPCODE = 0x03
 _CHANNEL_OPCODE = 0x04
@@ -282,6 +285,10 @@ def _scan(file: Path, bag: RawBag, channels: _Channels) -> None:
                     channels.add_schema(Schema.read(ReadDataStream(BytesIO(body))))
                 elif opcode == _CHANNEL_OPCODE:
                     channels.add_channel(Channel.read(ReadDataStream(BytesIO(body))))
+                elif opcode == _METADATA_OPCODE:
+                    record = Metadata.read(ReadDataStream(BytesIO(body)))
+                    if record.name == CONTEXT_RECORD:  # a plain file still says its context
+                        bag.metadata.setdefault('custom_data', dict(record.metadata))
     except OSError as err:
         raise RecordingError(f'bag file {file}: cannot read: {err}') from err
     except (McapError, struct.error, ValueError, EOFError) as err:
