@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.analysis.bag_reader import RawTopic, TruncatedBagError
-from hoist_rig_sim.analysis.messages import decode_imu, decode_multiarray
+from hoist_rig_sim.analysis.messages import decode_imu, decode_joint_states, decode_multiarray
 from hoist_rig_sim.recording import RecordingError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -185,3 +185,36 @@ def test_multiarray_rows_follow_their_layout_labels() -> None:
     labels, rows = decode_multiarray(raw)
     assert labels == ['stamp', 'u']
     np.testing.assert_array_equal(rows, [[0.5, 0.0], [1.5, -1e-3], [2.5, -2e-3]])
+
+
+def joint_message(frame_id: str, names: list[str], stamp_ns: int, values: list[float]) -> bytes:
+    types = TYPESTORE.types
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    message = types['sensor_msgs/msg/JointState'](
+        header=types['std_msgs/msg/Header'](
+            stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+            frame_id=frame_id,
+        ),
+        name=names,
+        position=np.array(values[:1]),
+        velocity=np.array(values[1:2]),
+        effort=np.array(values[2:3]),
+    )
+    return bytes(TYPESTORE.serialize_cdr(message, 'sensor_msgs/msg/JointState'))
+
+
+def test_joint_states_are_read_whatever_their_names_and_arrays() -> None:
+    cases = [
+        ('', ['sheave_joint'], [1.5, -0.25, 3.0]),
+        ('base', ['a'], [2.5, 0.5, -1.0]),
+        ('', ['sheave_joint', 'second'], [0.125, 0.0, 7.0]),
+        ('frame', ['sheave_joint'], [4.0]),  # no velocity or effort: NaN
+        ('', ['sheave_joint'], [1.5, -0.25, 3.0]),
+    ]
+    raw = RawTopic(topics.JOINT_STATES, 'sensor_msgs/msg/JointState')
+    for k, (frame, names, values) in enumerate(cases):
+        raw.data.append(joint_message(frame, names, 1_765_800_000_000_000_000 + k, values))
+    stamps, position, velocity, effort = decode_joint_states(raw)
+    np.testing.assert_array_equal(stamps, 1_765_800_000_000_000_000 + np.arange(len(cases)))
+    expected = np.array([(values + [np.nan] * 3)[:3] for _, _, values in cases])
+    np.testing.assert_array_equal(np.column_stack([position, velocity, effort]), expected)

@@ -12,6 +12,8 @@ message where that check fails or the encoding is not little-endian CDR.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -201,10 +203,73 @@ def decode_joint_states(raw: RawTopic) -> tuple[IntArray, FloatArray, FloatArray
     count = len(raw.data)
     stamps = np.empty(count, dtype=np.int64)
     columns = np.full((3, count), np.nan)
-    for k, data in enumerate(raw.data):
-        message = deserialize(raw, data)
-        stamps[k] = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
-        for row, values in enumerate((message.position, message.velocity, message.effort)):
-            if len(values):
-                columns[row, k] = values[0]
+    for group in _length_groups(raw.data):
+        layout = _joint_layout(raw.data[group[0]]) if len(raw.data[group[0]]) >= 16 else None
+        if layout is not None:
+            matrix = _matrix(raw.data, group)
+            counts_at, values_at = layout
+            same = _little_endian(matrix) & np.all(
+                [_uint32(matrix, at) == 1 for at in counts_at], axis=0
+            )
+            same &= _uint32(matrix, 12) == _uint32(matrix[:1], 12)[0]  # frame_id length
+            if np.all(same):
+                sec = np.ascontiguousarray(matrix[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
+                group_stamps = sec * 1_000_000_000 + _uint32(matrix, 8)
+                group_values = [_doubles(matrix, at, 1)[:, 0] for at in values_at]
+                checks = [
+                    _joint_values(deserialize(raw, raw.data[group[k]]))
+                    == (int(group_stamps[k]), *(float(v[k]) for v in group_values))
+                    for k in (0, -1)
+                ]
+                if all(checks):
+                    stamps[group] = group_stamps
+                    for row, values in enumerate(group_values):
+                        columns[row, group] = values
+                    continue
+        for k in group.tolist():
+            stamp, *joint = _joint_values(deserialize(raw, raw.data[k]))
+            stamps[k] = stamp
+            columns[:, k] = joint
     return stamps, columns[0], columns[1], columns[2]
+
+
+def _joint_values(message: Any) -> tuple[float, ...]:
+    """(stamp ns, position, velocity, effort of the first joint; NaN where absent)."""
+    stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+    values = [float(v[0]) if len(v) else math.nan for v in (
+        message.position, message.velocity, message.effort
+    )]  # fmt: skip
+    return (stamp, *values)
+
+
+def _joint_layout(buffer: bytes) -> tuple[list[int], list[int]] | None:
+    """Offsets of the three arrays' counts and first values in a one-joint JointState buffer.
+
+    None unless position, velocity and effort each hold exactly one value (then a buffer of
+    the same length, frame_id length and counts has them at the same offsets).
+    """
+    if buffer[:2] not in _CDR_LE:
+        return None
+    (name_length,) = struct.unpack_from('<I', buffer, 12)
+    at = _align4(16 + name_length)
+    (names,) = struct.unpack_from('<I', buffer, at)
+    at += 4
+    for _ in range(names):
+        at = _align4(at)
+        (length,) = struct.unpack_from('<I', buffer, at)
+        at += 4 + length
+    counts_at, values_at = [], []
+    for _ in range(3):
+        at = _align4(at)
+        if at + 4 > len(buffer) or struct.unpack_from('<I', buffer, at)[0] != 1:
+            return None
+        counts_at.append(at)
+        at = _align8(at + 4)
+        values_at.append(at)
+        at += 8
+    return (counts_at, values_at) if at == len(buffer) else None
+
+
+def _align4(offset: int) -> int:
+    """Offset aligned to 4 relative to the CDR payload at 4."""
+    return 4 + ((offset - 4 + 3) & ~3)
