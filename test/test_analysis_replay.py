@@ -71,6 +71,9 @@ def test_the_exciters_frequency_is_found_between_fft_bins() -> None:
     t = np.arange(3000) / RATE
     command = np.where(t > 0.5, 3e-4 * np.sin(2 * math.pi * 10.59 * t), 0.0)
     assert dominant_frequency(command, 1 / RATE) == pytest.approx(10.59, abs=0.01)
+    held = command.copy()
+    held[2000:] = held[1999]  # the generator stopped first: its last command is held
+    assert dominant_frequency(held, 1 / RATE) == pytest.approx(10.59, abs=0.05)
     assert dominant_frequency(np.zeros(100), 1 / RATE) is None
 
 

@@ -297,12 +297,17 @@ def natural_frequency_curve(
 
 
 def dominant_frequency(commands: FloatArray, dt: float) -> float | None:
-    """Frequency (Hz) of the strongest line of an exciter command (None if it is all zero)."""
+    """Frequency (Hz) of the strongest line of an exciter command (None if it is all zero).
+
+    Found in the spectrum of the command's sample-to-sample changes (Hann window, zero padded
+    8x, the peak interpolated on the log of the magnitude).
+    """
     moving = np.flatnonzero(commands)
     if len(moving) < 16:
         return None
-    part = commands[moving[0] : moving[-1] + 1]
-    part = part - part.mean()
+    # the changes of the command: a sine keeps its frequency, a held value (the generator
+    # stopped before the rig) or a start step no longer dominates the low end
+    part = np.diff(commands[moving[0] : moving[-1] + 1])
     size = 1 << math.ceil(math.log2(8 * len(part)))
     spectrum = np.abs(np.fft.rfft(part * np.hanning(len(part)), size))
     peak = int(np.argmax(spectrum[1:])) + 1
