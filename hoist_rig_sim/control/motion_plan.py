@@ -18,7 +18,6 @@ from __future__ import annotations
 from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-import math
 from pathlib import Path
 from typing import Literal, cast
 
@@ -535,8 +534,3 @@ class SpeedCommander:
     def rope_speed(self, motor_speed: float) -> float:
         """Rope speed (m/s) of a motor speed (rad/s)."""
         return motor_speed * self.sheave_radius / self.gear_ratio
-
-
-def braking_distance(speed: float, deceleration: float) -> float:
-    """Distance (m) to rest from speed (m/s) at a constant deceleration (m/s^2)."""
-    return speed * speed / (2.0 * deceleration) if deceleration > 0.0 else math.inf

@@ -121,7 +121,9 @@ class LockstepAnswerer:
             self.answered += 1
 
     def stop(self) -> None:
-        """End the thread (before the node is destroyed)."""
+        """End the thread (before the node is destroyed); idempotent."""
+        if self._stop.is_set():
+            return
         self._stop.set()
         self._guard.trigger()
         self._thread.join(timeout=5.0)

@@ -183,10 +183,14 @@ class VfdController(Node):
         if self.get_parameter('lockstep').value:  # last: its thread answers at once
             self._lockstep = LockstepAnswerer(self, COMMAND_TOPIC, self._answer)
 
-    def destroy_node(self) -> None:
-        """Stop the lockstep thread first."""
+    def stop(self) -> None:
+        """End the lockstep answering thread (the `_cli.spin_node` hook, context still valid)."""
         if self._lockstep is not None:
             self._lockstep.stop()
+
+    def destroy_node(self) -> None:
+        """Stop the lockstep thread first, if `stop` has not."""
+        self.stop()
         super().destroy_node()
 
     # -- configuration -----------------------------------------------------------------------
