@@ -39,6 +39,25 @@ fi
 
 # Keep DDS discovery on this machine unless the user chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# ... and its sockets: with LOCALHOST and no Fast DDS profile of the user's, the package's profile
+# (shared memory, UDP on the loopback interface only, unicast discovery to 127.0.0.1) puts every
+# DDS listening port on 127.0.0.1 (docs/security.md). Fast DDS 3 (Kilted) reads FASTDDS_...,
+# Fast DDS 2 (Jazzy) FASTRTPS_...; the other name is left unset (Kilted warns about it).
+_hoist_profile="$_hoist_root/install$_hoist_suffix/hoist_rig_sim/share/hoist_rig_sim/config/dds_local_only.xml"
+if [ -n "${HOIST_DDS_PROFILE:-}" ]; then  # sourced again (another distro?): choose anew
+  [ "${FASTDDS_DEFAULT_PROFILES_FILE:-}" = "$HOIST_DDS_PROFILE" ] && unset FASTDDS_DEFAULT_PROFILES_FILE
+  [ "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" = "$HOIST_DDS_PROFILE" ] && unset FASTRTPS_DEFAULT_PROFILES_FILE
+  unset HOIST_DDS_PROFILE
+fi
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = LOCALHOST ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ] \
+    && [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -f "$_hoist_profile" ]; then
+  if [ "$_hoist_distro" = jazzy ]; then
+    export FASTRTPS_DEFAULT_PROFILES_FILE="$_hoist_profile"
+  else
+    export FASTDDS_DEFAULT_PROFILES_FILE="$_hoist_profile"
+  fi
+  export HOIST_DDS_PROFILE="$_hoist_profile"  # the profile env.sh chose (tests look at it)
+fi
 
 if ! command -v ros2 >/dev/null 2>&1 || [ "$(type -t ros2)" = function ]; then
   ros2() {
@@ -55,4 +74,4 @@ if ! command -v ros2 >/dev/null 2>&1 || [ "$(type -t ros2)" = function ]; then
     "$prefix/lib/$2/$3" "${@:4}"
   }
 fi
-unset _hoist_root _hoist_distro _hoist_suffix _hoist_site _hoist_lib
+unset _hoist_root _hoist_distro _hoist_suffix _hoist_site _hoist_lib _hoist_profile
