@@ -260,8 +260,9 @@ RIG_RUN = {'travel.max_length': 1.4, 'seed': 7, 'initial_amplitude': 1e-3}
 @pytest.mark.slow
 @pytest.mark.rig(parameters=RIG_RUN)
 def test_the_simulators_own_bag_replays_to_the_same_samples(rig: Rig, tmp_path: Path) -> None:
-    rig.run_node('vfd_controller', parameters={'initial_wait': 0.2, 'travel.max_length': 1.4})
     rig.run_node('signal_generator', parameters={'amplitude': 2e-4, 'frequency': 25.0})
+    rig.wait_until(lambda state: state.values.get('exciter_command', 0.0) != 0.0)
+    rig.run_node('vfd_controller', parameters={'initial_wait': 0.2, 'travel.max_length': 1.4})
     bottom = rig.wait_until(lambda state: state.length > 1.39)
     rig.wait_until_time(bottom.time + 0.5)
     rig.stop()
