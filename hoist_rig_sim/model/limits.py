@@ -66,6 +66,13 @@ def check_run_size(*, duration: float, rate: float, modes: int, memory: int | No
     budget = MEMORY_SHARE * available
     needed = run_memory(samples, split, modes)
     if math.isfinite(needed) and needed <= budget:
+        if round(duration * rate) < 1:
+            raise ParameterError(
+                'duration',
+                f'duration {format_number(duration)} s at rate {format_number(rate)} Hz holds no '
+                'sample after t = 0: give a duration of at least one sample interval '
+                f'({format_number(1.0 / rate)} s)',
+            )
         return round(duration * rate) + 1
     fit = budget / run_memory(1.0, split, modes)
     name = 'rate' if rate > 1.0 / MAX_FIXED_STEP else 'duration'
