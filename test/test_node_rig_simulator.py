@@ -320,6 +320,7 @@ def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -
         'initial_length': 0.82,
         'exciter.ideal': True,
         'exciter.stroke_limit': 1.0,
+        'drive.reference_timeout': 600.0,  # a held command stays valid: the interlock stops it
     }
     steel = Path(get_package_share_directory('hoist_rig_sim')) / 'config' / 'steel_rope.yaml'
     arguments = [*ros_arguments(parameters), '--params-file', str(steel)]
@@ -339,8 +340,11 @@ def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -
         assert probe.joints[-1].velocity[0] == 0.0
 
         probe.spin_for(0.7)  # commands stop
+        accepted = int(probe.fresh_diagnostics()[2]['speed_commands_accepted'])
         probe.command(speed=100.0)  # issue 10: a command received before the reset, held
-        probe.spin_for(0.05)
+        assert probe.wait_for(
+            lambda: int(probe.diagnostics[-1][2]['speed_commands_accepted']) > accepted, 10.0
+        ), 'the +100 rad/s command never arrived'
         success, message = probe.trigger('reset')  # the car back at 0.82 m
         assert success and 'new speed command' in message
         probe.spin_for(0.3)
