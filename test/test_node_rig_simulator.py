@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from ros_support import GraphProbe, NodeProcess
+import yaml
 
 from hoist_rig_sim.nodes.rig_simulator import REBUILD_NAMES
 
@@ -430,6 +431,11 @@ def test_the_simulator_records_its_own_run_losslessly_and_its_inputs_replay_it_e
         probe.spin_for(1.5, every=vary)
         code, _ = node.interrupt(timeout_s=20.0)
         assert code == 0, node.output()
+
+    # the run's context: the simulator's parameters, as mcap_recorder stores each node's
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    context = yaml.safe_load(info['custom_data'][f'parameters./{NODE}'])
+    assert (context['seed'], context['initial_length']) == (11, 2.0)
 
     recorded = read_bag(bag)
     assert set(recorded) == {

@@ -574,6 +574,8 @@ class RigSimulator(Node):
             path,
             {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
             wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
+            # as mcap_recorder stores each node's (msg_docs/mcap_recorder.md): compare reads them
+            custom_data={f'parameters.{self.get_fully_qualified_name()}': self._values()},
         )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag

@@ -35,14 +35,18 @@ class BagSink:
         *,
         capacity: int = DEFAULT_CAPACITY,
         wait_when_full: bool = False,
+        custom_data: Mapping[str, object] | None = None,
     ) -> None:
         """Create the bag with `topics` (name -> message type) and start the writer thread.
+
+        `custom_data` (the run's context: the simulator's parameters, seed) goes into the bag's
+        metadata as BagWriter writes it.
 
         Raises:
             RecordingError: the bag exists already or cannot be created.
         """
         self.path = Path(path)
-        self._writer = BagWriter(self.path)
+        self._writer = BagWriter(self.path, custom_data=custom_data)
         for topic, msgtype in topics.items():
             self._writer.add_topic(topic, msgtype)
         self._capacity = capacity

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 import sys
 
@@ -168,7 +169,7 @@ def write_figures(
     paths = []
     for name, figure in figures.items():
         path = out_dir / name
-        write_atomically(path, lambda p, f=figure: f.savefig(p, format='png', dpi=100))
+        write_atomically(path, partial(figure.savefig, format='png', dpi=100))
         paths.append(path)
     return paths
 
