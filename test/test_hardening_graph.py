@@ -43,7 +43,7 @@ def test_allow_multiple_rigs_lets_two_run(ros_env: dict[str, str]) -> None:
     ):
         assert wait_until_joined('rig_simulator') and wait_until_joined('rig_b')
         with GraphProbe() as probe:
-            probe.spin_until(lambda: False, 6.0)  # past the start window of both
+            probe.spin_until(lambda: False, 6.0)  # long past discovery: neither ends the other
         assert first.process.poll() is None and second.process.poll() is None
         assert first.interrupt(timeout_s=10.0)[0] == 0
         assert second.interrupt(timeout_s=10.0)[0] == 0
