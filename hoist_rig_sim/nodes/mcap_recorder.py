@@ -24,7 +24,6 @@ import threading
 import time
 from typing import Any
 
-from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -35,6 +34,7 @@ from hoist_rig_sim import topics
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
+from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import SequenceGaps, StampGaps, cdr_header_stamp_ns
 
@@ -143,22 +143,6 @@ def message_class(msgtype: str) -> type:
     """The Python class of 'pkg/msg/Type'."""
     package, _, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
-
-
-class PolledCallbackGroup(CallbackGroup):
-    """A callback group that no executor runs: the take loop takes its messages itself."""
-
-    def can_execute(self, entity: object) -> bool:
-        """Never: an executor does not wait on these entities."""
-        return False
-
-    def beginning_execution(self, entity: object) -> bool:
-        """Never starts an execution."""
-        return False
-
-    def ending_execution(self, entity: object) -> None:
-        """Nothing to end."""
-        return None
 
 
 def _ignored(message: object) -> None:

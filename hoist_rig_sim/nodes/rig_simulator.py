@@ -26,7 +26,6 @@ import time
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
@@ -52,6 +51,7 @@ from hoist_rig_sim.nodes._params import (
     parameters_help,
 )
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
+from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
@@ -284,26 +284,6 @@ def engine_settings(values: Mapping[str, Any], sample_rate: float) -> EngineSett
         lockstep=lockstep,
         samples_per_wakeup=int(values['samples_per_wakeup']),
     )
-
-
-class PolledCallbackGroup(CallbackGroup):
-    """A callback group that no executor runs: the stepping thread takes its messages itself.
-
-    rclpy's executors put an entity in their wait set only if its group `can_execute` it, so
-    the command subscriptions cost the executor nothing and never compete with the services.
-    """
-
-    def can_execute(self, entity: object) -> bool:
-        """Never: an executor does not wait on these entities."""
-        return False
-
-    def beginning_execution(self, entity: object) -> bool:
-        """Never starts an execution."""
-        return False
-
-    def ending_execution(self, entity: object) -> None:
-        """Nothing to end."""
-        return None
 
 
 def raw_take(subscription: Subscription) -> Any:
