@@ -11,6 +11,11 @@ EXCITER_COMMAND = '/hoist/exciter/command'
 IMU = '/hoist/sensor/imu'
 JOINT_STATES = '/hoist/drive/joint_states'
 ROPE_STATE = '/hoist/rope/state'
+# Its std_msgs/Float64MultiArray: these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
+ROPE_STATE_HEAD = (
+    'stamp', 't', 'l', 'v', 'a', 'jerk', 'e', 'e_dot', 'e_ddot', 'motor_setpoint',
+    'exciter_command', 'y_sensor', 'accel_sensor', 'tension_change', 'energy',
+)  # fmt: skip
 # What the simulator actually applied over each sample (written by `record.bag_path` only):
 # std_msgs/Float64MultiArray, data = APPLIED_INPUTS_LAYOUT, log time = the sample's end stamp.
 APPLIED_INPUTS = '/hoist/rig/applied_inputs'

@@ -77,11 +77,8 @@ ROPE_STATE_TOPIC = topics.ROPE_STATE
 CLOCK_TOPIC = topics.CLOCK
 APPLIED_INPUTS_TOPIC = topics.APPLIED_INPUTS
 
-# The rope-state array: these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
-ROPE_STATE_HEAD = (
-    'stamp', 't', 'l', 'v', 'a', 'jerk', 'e', 'e_dot', 'e_ddot', 'motor_setpoint',
-    'exciter_command', 'y_sensor', 'accel_sensor', 'tension_change', 'energy',
-)  # fmt: skip
+# The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
+ROPE_STATE_HEAD = topics.ROPE_STATE_HEAD
 
 # A noise-free sensor has variance 0, which sensor_msgs/Imu reads as "covariance unknown":
 # the published diagonal is never below this ((m/s^2)^2, a standard deviation of 1 um/s^2).

@@ -50,10 +50,7 @@ JOINT_NAME = 'sheave_joint'
 NS_PER_S = 1_000_000_000
 # Stamps as on a real rig's clock (2025-12-15T12:00:00Z), not at the epoch.
 START_NS = 1_765_800_000 * NS_PER_S
-ROPE_STATE_HEAD = (
-    'stamp', 't', 'l', 'v', 'a', 'jerk', 'e', 'e_dot', 'e_ddot', 'motor_setpoint',
-    'exciter_command', 'y_sensor', 'accel_sensor', 'tension_change', 'energy',
-)  # fmt: skip
+ROPE_STATE_HEAD = topics.ROPE_STATE_HEAD
 
 
 @dataclass(frozen=True)
