@@ -7,6 +7,8 @@ one domain both published (the IMU stream interleaved); a `std_msgs/Int32` publi
 
 from __future__ import annotations
 
+import time
+
 from ros_support import GraphProbe, NodeProcess
 
 from hoist_rig_sim import topics
@@ -18,8 +20,14 @@ def wait_until_joined(name: str, timeout_s: float = 30.0) -> bool:
 
 
 def test_a_second_rig_exits_1_naming_the_first(ros_env: dict[str, str]) -> None:
+    from hoist_rig_sim.nodes._graph import START_WINDOW_S
+
     with NodeProcess('rig_simulator', [], ros_env) as first:
+        started = time.monotonic()
         assert wait_until_joined('rig_simulator')
+        # past the first rig's own start window: a rival seen inside it would end the first
+        # one instead (msg_docs/rig_simulator.md, One rig per graph)
+        time.sleep(max(0.0, started + START_WINDOW_S + 1.0 - time.monotonic()))
         with NodeProcess(
             'rig_simulator', ['--ros-args', '-r', '__node:=rig_b'], ros_env
         ) as second:

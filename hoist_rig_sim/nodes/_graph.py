@@ -22,7 +22,7 @@ from hoist_rig_sim.nodes._params import ParameterSpec
 #: How long after its creation a starting node waits for discovery before it goes on (s).
 DISCOVERY_WAIT_S = 0.5
 #: After that, for this long (s) a rival still ends the starting node (discovery may be slow).
-START_WINDOW_S = 15.0  # discovery on a loaded 2-core machine took up to several seconds
+START_WINDOW_S = 5.0
 #: How long a rival's node name is waited for once its publishers are seen (s).
 NAME_WAIT_S = 1.0
 _POLL_S = 0.05
