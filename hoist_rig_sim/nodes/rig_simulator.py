@@ -329,14 +329,15 @@ class RosOutputs:
         self._bag = bag
         self.publish_failures = 0
         self._warning_ns = -WARNING_INTERVAL_NS
-        reliable = QoSProfile(depth=LOCKSTEP_DEPTH if lockstep else 10)
-        # A late sample is caught up in a burst: the history holds 0.1 s of samples for it.
-        samples = QoSProfile(depth=max(10, round(rig.config.accelerometer.rate / 10)))
+        # Reliable writers keep about 1 s of each stream (100 at the default rates): a
+        # subscriber's acknowledgements may stall that long on a loaded machine, and a shorter
+        # writer history then overwrites samples it never delivered (a recorder lost a joint
+        # state with 10). A late sample is caught up in a burst: the IMU history holds 0.1 s more.
+        reliable = QoSProfile(depth=LOCKSTEP_DEPTH)
+        samples = QoSProfile(depth=max(100, round(rig.config.accelerometer.rate * 1.1)))
         self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, samples)
         self._joint_publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
-        self._rope_publisher = node.create_publisher(
-            Float64MultiArray, ROPE_STATE_TOPIC, QoSProfile(depth=10)
-        )
+        self._rope_publisher = node.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
         self._clock_publisher: Publisher | None = None
         if sim_time:  # rclpy's time source subscribes to /clock best effort, depth 1
             clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
