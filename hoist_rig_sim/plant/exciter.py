@@ -78,7 +78,8 @@ class ExciterParameters:
     stroke_limit: float = field(default=5e-3, metadata=_meta('m', 'hard stop at +/- stroke', 1e-6))
     ideal: bool = field(default=False, metadata=_meta('', 'ideal exciter: e = command'))
     input_hold: InputHold = field(
-        default='linear', metadata=_meta('', "command between steps: 'linear' or 'zero'")
+        default='linear',
+        metadata=schema_metadata('', 'command between steps', choices=INPUT_HOLDS),
     )
 
     def __post_init__(self) -> None:
@@ -93,12 +94,6 @@ class ExciterParameters:
         if not isinstance(self.ideal, bool):
             raise ParameterError(
                 'exciter.ideal', f'exciter.ideal must be a bool, got {self.ideal!r}'
-            )
-        if self.input_hold not in INPUT_HOLDS:
-            raise ParameterError(
-                'exciter.input_hold',
-                f'exciter.input_hold must be one of {", ".join(INPUT_HOLDS)}, '
-                f'got {self.input_hold!r}',
             )
 
     @property
