@@ -563,11 +563,51 @@ def test_substeps_follow_the_highest_mode():
     assert count(4, 4.8) == 1
 
 
+PAPER_RIG = {'rope.youngs_modulus': 1.0e12}  # Table 1 as printed: the stiffest nonlinearity
+
+
+@pytest.mark.parametrize('nonlinearity', ['paper', 'kirchhoff'])
+def test_a_rope_swinging_through_its_rest_shape_keeps_the_sub_steps_of_its_swing(nonlinearity):
+    # A 20 mm swing at 0.8 m: the dynamic tension (~3/2 EA slope^2) is ~300 times the static one,
+    # so the fastest wave depends on the slope the rope reaches. Through the rest shape q ~ 0
+    # and the slope is all in q'; a count from q alone fell to 1 there and the step blew up.
+    model = RopeModel(RigParameters.from_flat({**PAPER_RIG, 'model.nonlinearity': nonlinearity}))
+    inputs = RopeInputs(length=0.8)
+    state = model.initial_state(length=0.8, amplitude=0.02)
+    at_extreme = model.substeps(state, 1e-3, inputs, inputs)
+    counts, signs = [], set()
+    for _ in range(30):  # 3 ms: more than a period (~1.5 ms) of the swing
+        state = model.step(state, 1e-4, inputs, inputs)
+        counts.append(model.substeps(state, 1e-3, inputs, inputs))
+        signs.add(bool(state.q[0] > 0.0))
+    assert signs == {True, False}  # it did pass through the rest shape
+    assert at_extreme > 3
+    assert min(counts) >= 0.8 * at_extreme
+
+
+@pytest.mark.parametrize('nonlinearity', ['paper', 'kirchhoff'])
+def test_a_large_swing_runs_without_diverging_or_gaining_energy(nonlinearity):
+    # 25 mm at 0.8 m is the largest initial slope the rig accepts (pi A0 / l = 0.098); the
+    # sub-step rule from q alone diverged within 10 ms here.
+    params = RigParameters.from_flat({**PAPER_RIG, 'model.nonlinearity': nonlinearity})
+    run = simulate(
+        params,
+        ConstantLength(0.8),
+        NoExcitation(),
+        duration=0.5,
+        rate=1e3,
+        initial_amplitude=0.025,
+    )
+    assert np.all(np.isfinite(run.accel_sensor))
+    assert run.energy.max() <= run.energy[0] * (1.0 + 1e-6)
+    assert run.energy[-1] >= 0.99 * run.energy[0]
+
+
 def test_runaway_raises_and_keeps_the_previous_state():
     model = RopeModel(_params(16))
     state = model.initial_state(length=0.8, amplitude=1e-3)
     inputs = RopeInputs(length=0.8)
-    model._count = lambda q, dt, row0, row1: (
+    model._count = lambda q, qd, dt, row0, row1: (
         1
     )  # defeat the sub-step rule: the scheme goes unstable
     with pytest.raises(ModelDivergenceError):

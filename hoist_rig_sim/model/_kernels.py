@@ -164,6 +164,7 @@ def _eval5(
 @njit(cache=True)
 def substeps(
     q: Array,
+    qd: Array,
     start: Array,
     end: Array,
     dt: float,
@@ -177,9 +178,12 @@ def substeps(
     """Number of Runge-Kutta sub-steps for a step of dt (s) from the fastest wave speed.
 
     The highest Galerkin mode has omega_n ~ n pi (c + |v|) / l with c^2 = T / rho, T the top
-    tension plus the dynamic tension of the nonlinearity at the current slopes ('paper': the
-    largest 3/2 EA y_x^2 on the quadrature grid; 'kirchhoff': the averaged one). The sub-step h
-    keeps omega_n h <= min(stability, accuracy_high) and omega_1 h <= accuracy.
+    tension plus the dynamic tension of the nonlinearity at the slopes the rope reaches in this
+    step ('paper': 3/2 EA y_x^2 at the largest slope on the quadrature grid; 'kirchhoff': EA/2
+    times the mean-square slope). The slopes come from (q, q'), not q alone: a rope swinging
+    through its rest shape has no slope but all of its energy in q', and takes it back to slope
+    within a fraction of a period (`reached_slope`). The sub-step h keeps
+    omega_n h <= min(stability, accuracy_high) and omega_1 h <= accuracy.
     """
     n = q.shape[0]
     rho = consts[0]
@@ -188,26 +192,65 @@ def substeps(
     length = min(start[0], end[0])
     speed = max(abs(start[1]), abs(end[1]))
     e_abs = max(abs(start[3]), abs(end[3]))
+    e_dot_abs = max(abs(start[4]), abs(end[4]))
     tension = (consts[1] + rho * max(start[0], end[0])) * consts[2]
+    wavenumber = math.pi / length
     if code == _PAPER:
         largest = 0.0
+        largest_rate = 0.0
         for m in range(dphi.shape[0]):
             y_z = 0.0
+            y_zt = 0.0
             for i in range(n):
                 y_z += dphi[m, i] * q[i]
+                y_zt += dphi[m, i] * qd[i]
             largest = max(largest, abs(y_z) + e_abs)
-        slope = largest / length
-        tension += 1.5 * ea * slope * slope
+            largest_rate = max(largest_rate, abs(y_zt) + e_dot_abs)
+        squared = reached_slope(
+            (largest / length) ** 2,
+            (largest_rate / length) ** 2,
+            wavenumber**2 * tension / rho,
+            wavenumber**2 * 0.375 * ea / rho,
+        )
+        tension += 1.5 * ea * squared
     elif code == _KIRCHHOFF:
         integral = e_abs * e_abs
+        integral_rate = e_dot_abs * e_dot_abs
         for i in range(n):
             integral += vecs[0, i] * vecs[0, i] * q[i] * q[i]
-        tension += 0.5 * ea * integral / (length * length)
+            integral_rate += vecs[0, i] * vecs[0, i] * qd[i] * qd[i]
+        squared = reached_slope(
+            integral / (length * length),
+            integral_rate / (length * length),
+            wavenumber**2 * tension / rho,
+            wavenumber**2 * 0.5 * ea / rho,
+        )
+        tension += 0.5 * ea * squared
     wave_speed = math.sqrt(tension / rho)
     omega_1 = math.pi * (wave_speed + speed) / length
     h = min(min(stability, accuracy_high) / (n * omega_1), accuracy / omega_1)
     count: int = math.ceil(dt / h - 1e-9)
     return max(count, 1)
+
+
+@njit(cache=True)
+def reached_slope(slope_sq: float, rate_sq: float, linear: float, cubic: float) -> float:
+    """The squared slope X (1) a rope reaches from slope^2 and its rate^2 (1/s^2) now.
+
+    The fundamental mode, in its slope s, is the hardening oscillator
+    s'' + linear s + cubic s^3 = 0 (linear = (pi/l)^2 T / rho, cubic from the nonlinearity:
+    (pi/l)^2 3/8 EA / rho for 'paper' with s the largest slope, (pi/l)^2 EA / (2 rho) for
+    'kirchhoff' with s^2 the mean-square slope). Its energy
+    s'^2 + linear s^2 + cubic s^4 / 2 is conserved, so the slope swings up to X with
+    linear X + cubic X^2 / 2 = rate^2 + linear slope^2 + cubic slope^4 / 2. Higher modes move
+    faster for the same slope: taking their rates as the fundamental's overestimates X, which
+    only adds sub-steps. X >= slope^2: the estimate never falls below the slope seen now.
+    """
+    energy = rate_sq + linear * slope_sq + 0.5 * cubic * slope_sq * slope_sq
+    if cubic <= 0.0:
+        return slope_sq + rate_sq / linear
+    # the positive root of cubic/2 X^2 + linear X - energy = 0, without cancellation
+    return 2.0 * energy / (linear + math.sqrt(linear * linear + 2.0 * cubic * energy))
 
 
 @njit(cache=True, fastmath=_FAST, error_model='numpy')
@@ -391,7 +434,7 @@ def run(
         if k + 1 < rows:
             nxt = inputs[k + 1]
             count = substeps(
-                q, row, nxt, dt, vecs, dphi, consts, stability, accuracy, accuracy_high
+                q, qd, row, nxt, dt, vecs, dphi, consts, stability, accuracy, accuracy_high
             )
             count = max(count, min_count)
             advance(

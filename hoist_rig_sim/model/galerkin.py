@@ -354,7 +354,7 @@ class RopeModel:
     def substeps(self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs) -> int:
         """Number of Runge-Kutta sub-steps `step` uses for this step."""
         dt = self._check_step_arguments(state, dt, start, end)
-        return self._count(state.q, dt, start.as_row(), end.as_row())
+        return self._count(state.q, state.q_dot, dt, start.as_row(), end.as_row())
 
     def step(self, state: RopeState, dt: float, start: RopeInputs, end: RopeInputs) -> RopeState:
         """Advance the state over one step of the real-time stepper.
@@ -379,7 +379,7 @@ class RopeModel:
         row0, row1 = start.as_row(), end.as_row()
         q = np.array(state.q)
         qd = np.array(state.q_dot)
-        count = self._count(q, dt, row0, row1)
+        count = self._count(q, qd, dt, row0, row1)
         _kernels.advance(
             q, qd, dt, count, row0, row1, self._mats, self._vecs, self._phi, self._dphi,
             self._consts, self._tableau, self._work, self._grid, self._work[0], False,
@@ -391,9 +391,11 @@ class RopeModel:
             )
         return RopeState._adopt(q, qd)
 
-    def _count(self, q: FloatArray, dt: float, row0: FloatArray, row1: FloatArray) -> int:
+    def _count(
+        self, q: FloatArray, qd: FloatArray, dt: float, row0: FloatArray, row1: FloatArray
+    ) -> int:
         count = _kernels.substeps(
-            q, row0, row1, dt, self._vecs, self._dphi, self._consts, *self._factors
+            q, qd, row0, row1, dt, self._vecs, self._dphi, self._consts, *self._factors
         )
         return max(int(count), self._min_count(dt))
 

@@ -245,7 +245,7 @@ def _sample(
         q_saved[i] = q[i]
         qd_saved[i] = qd[i]
     count = rope_kernels.substeps(
-        q, start, end, dt, vecs, dphi, consts, model[_M_STABILITY], model[_M_ACCURACY],
+        q, qd, start, end, dt, vecs, dphi, consts, model[_M_STABILITY], model[_M_ACCURACY],
         model[_M_ACCURACY_HIGH],
     )  # fmt: skip
     count = max(count, int(model[_M_MIN_COUNT]))
