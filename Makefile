@@ -25,7 +25,9 @@ SOURCES := $(shell find hoist_rig_sim config msg_docs -type f -not -name '*.pyc'
 ENV := . ./env.sh $(ROS_DISTRO) &&
 PYTEST_ARGS ?= test
 # Compiles the numba kernels into their on-disk cache in the install tree (the rig's sample and
-# block, the rope model's offline run), so that the first run after a build starts in seconds.
+# block, the rope model's offline run), so that the first run after a build starts in seconds;
+# then the offline run's kernels ahead of time (hoist_rig_sim/model/_compiled.py: `offline`
+# starts without numba; without a C compiler it says so and the JIT is used).
 WARM_UP := from hoist_rig_sim.model import ConstantLength, NoExcitation, RigParameters, simulate;\
 	from hoist_rig_sim.rig import RigConfig, RigSimulation; rig = RigSimulation(RigConfig());\
 	rig.step_sample(motor_setpoint=0.0, exciter_command=0.0, command_age=0.0);\
@@ -49,7 +51,8 @@ $(INSTALL_BASE)/.built: $(STAMP) $(SOURCES)
 	. $(VENV)/bin/activate && colcon --log-base log$(SUFFIX) build --paths . \
 		--build-base $(BUILD_BASE) --install-base $(INSTALL_BASE) \
 		--event-handlers console_cohesion- summary-
-	$(ENV) cd $(INSTALL_BASE) && python -c '$(WARM_UP)'
+	$(ENV) cd $(INSTALL_BASE) && HOIST_RIG_SIM_NO_AOT=1 python -c '$(WARM_UP)'
+	$(ENV) cd $(INSTALL_BASE) && python -m hoist_rig_sim.model._aot_build
 	touch $@
 
 test: build

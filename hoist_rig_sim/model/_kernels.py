@@ -21,11 +21,12 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
+from hoist_rig_sim.model._compiled import NONLINEARITY_CODES
+
 Array = NDArray[np.float64]
 
-NONLINEARITY_CODES = {'none': 0, 'paper': 1, 'kirchhoff': 2}
-_PAPER = 1
-_KIRCHHOFF = 2
+_PAPER = NONLINEARITY_CODES['paper']
+_KIRCHHOFF = NONLINEARITY_CODES['kirchhoff']
 
 _SQRT2 = math.sqrt(2.0)
 

@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hoist_rig_sim.model import _kernels, _tableaux
+from hoist_rig_sim.model import _compiled, _tableaux
 from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import ExcitationSample
@@ -332,7 +332,7 @@ class RopeModel:
                 self._mass,
                 self._g,
                 self._ea,
-                float(_kernels.NONLINEARITY_CODES[self.nonlinearity]),
+                float(_compiled.NONLINEARITY_CODES[self.nonlinearity]),
             ]
         )
         self._grid = np.empty(self.quadrature_points + n)
@@ -380,11 +380,11 @@ class RopeModel:
         q = np.array(state.q)
         qd = np.array(state.q_dot)
         count = self._count(q, qd, dt, row0, row1)
-        _kernels.advance(
+        _compiled.jit().advance(
             q, qd, dt, count, row0, row1, self._mats, self._vecs, self._phi, self._dphi,
             self._consts, self._tableau, self._work, self._grid, self._work[0], False,
         )  # fmt: skip
-        if _kernels.diverged(q, qd, end.length, end.excitation, self._vecs):
+        if _compiled.jit().diverged(q, qd, end.length, end.excitation, self._vecs):
             raise ModelDivergenceError(
                 f'rope model diverged in a step of {dt} s ending at length {end.length} m '
                 f'({count} sub-steps): non-finite state or runaway energy'
@@ -394,7 +394,7 @@ class RopeModel:
     def _count(
         self, q: FloatArray, qd: FloatArray, dt: float, row0: FloatArray, row1: FloatArray
     ) -> int:
-        count = _kernels.substeps(
+        count = _compiled.jit().substeps(
             q, qd, row0, row1, dt, self._vecs, self._dphi, self._consts, *self._factors
         )
         return max(int(count), self._min_count(dt))
@@ -419,7 +419,7 @@ class RopeModel:
         q_out = np.empty((count, n))
         qd_out = np.empty((count, n))
         qdd_out = np.empty((count, n))
-        status = _kernels.run(
+        status = _compiled.run(
             np.array(q0, dtype=float), np.array(qd0, dtype=float), dt,
             np.ascontiguousarray(rows, dtype=float), self._mats, self._vecs, self._phi,
             self._dphi, self._consts, *self._factors, self._min_count(dt), self._tableau, q_out,
@@ -454,7 +454,7 @@ class RopeModel:
 
     def _accelerations(self, q: FloatArray, qd: FloatArray, row: FloatArray) -> FloatArray:
         out = np.empty(self.modes)
-        _kernels.rhs(
+        _compiled.jit().rhs(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
             row[0], row[1], row[2], row[3], row[4], row[5], self._mats, self._vecs,
             self._phi, self._dphi, self._consts, self._grid, out,
@@ -484,7 +484,9 @@ class RopeModel:
         qdd = self._accelerations(state.q, state.q_dot, row)
         if isinstance(x, float | int) and 0.0 <= x <= inputs.length:  # the per-tick fast path
             return float(
-                _kernels.material_acceleration(state.q, state.q_dot, qdd, row, x / inputs.length)
+                _compiled.jit().material_acceleration(
+                    state.q, state.q_dot, qdd, row, x / inputs.length
+                )
             )
         zeta = np.atleast_1d(self._zeta_of(x, inputs.length))
         values = self._material_acceleration_many(

@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim.model import _kernels
+from hoist_rig_sim.model import _compiled
 from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
@@ -143,7 +143,7 @@ def simulate(
         params, integrator=integrator, max_substep=max_step if method == 'fixed' else None
     )
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
-    if _kernels.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
+    if _compiled.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
         raise ParameterError(
             'initial_amplitude',
             f'initial_amplitude {format_number(amplitude)} m gives a mean-square slope above 1 '
