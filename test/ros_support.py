@@ -23,6 +23,33 @@ def installed_executable(name: str) -> Path:
     return Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / name
 
 
+def run_installed(
+    name: str, *args: str, env: dict[str, str] | None = None, timeout: float = 60.0
+) -> subprocess.CompletedProcess[str]:
+    """Run the installed executable `name` with `args` to its end, its output kept as text."""
+    return subprocess.run(
+        [str(installed_executable(name)), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
+
+
+def output_lines(result: subprocess.CompletedProcess[str]) -> list[str]:
+    """The lines a finished run printed that are not blank, stdout's then stderr's."""
+    return [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+
+
+def ros_args(**parameters: object) -> list[str]:
+    """`--ros-args -p NAME:=VALUE ...` of keyword arguments, `__` in a name spelled `.`."""
+    args = ['--ros-args']
+    for name, value in parameters.items():
+        args += ['-p', f'{name.replace("__", ".")}:={value}']
+    return args
+
+
 class NodeProcess:
     """An installed executable run as its own process group, always ended at exit."""
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.qos import QoSProfile
-from ros_support import GraphProbe, NodeProcess
+from ros_support import GraphProbe, NodeProcess, ros_args
 from scipy import signal
 from sensor_msgs.msg import JointState
 
@@ -25,13 +25,6 @@ from hoist_rig_sim.model.parameters import RigParameters
 LENGTH = 3.0
 F0, F1, SWEEP, AMPLITUDE = 5.0, 15.0, 20.0, 2e-4
 PERIOD = 0.01
-
-
-def ros_args(**parameters: object) -> list[str]:
-    args = ['--ros-args']
-    for name, value in parameters.items():
-        args += ['-p', f'{name.replace("__", ".")}:={value}']
-    return args
 
 
 def transverse_accelerations(bag: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_support import GraphProbe, NodeProcess
+from ros_support import GraphProbe, NodeProcess, ros_args
 from std_msgs.msg import String
 
 from hoist_rig_sim import topics
@@ -26,13 +26,6 @@ TARGET = 2.0
 FADE = 0.1
 THRESHOLD = 0.02
 PERIOD = 0.01
-
-
-def ros_args(**parameters: object) -> list[str]:
-    args = ['--ros-args']
-    for name, value in parameters.items():
-        args += ['-p', f'{name.replace("__", ".")}:={value}']
-    return args
 
 
 def read_bag(path: Path) -> dict[str, list[Any]]:

@@ -13,11 +13,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import signal
-import subprocess
 import time
 
 import pytest
-from ros_support import GraphProbe, NodeProcess, installed_executable
+from ros_support import GraphProbe, NodeProcess, output_lines, run_installed
 
 NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
 # each tool with its required arguments, so that the unknown option is the one error
@@ -28,21 +27,6 @@ TOOLS = {
     'paper_figures': [],
     'demo': [],
 }
-
-
-def run(name: str, *args: str, env: dict[str, str] | None = None, timeout: float = 60.0):
-    return subprocess.run(
-        [str(installed_executable(name)), *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-        check=False,
-    )
-
-
-def lines(result: subprocess.CompletedProcess[str]) -> list[str]:
-    return [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
 
 
 def unwritable_folder(tmp_path: Path) -> Path:
@@ -72,10 +56,10 @@ def test_malformed_ros_arguments_give_one_line_and_exit_2(
         'YAML syntax error': ['--params-file', str(bad_yaml)],
         'bad remap': ['-r', 'badremap'],
     }[case]
-    result = run(name, '--ros-args', *ros_args, env=ros_env)
+    result = run_installed(name, '--ros-args', *ros_args, env=ros_env)
     assert result.returncode == 2, result.stderr
     assert 'Traceback' not in result.stderr
-    (line,) = lines(result)
+    (line,) = output_lines(result)
     assert line.startswith('ERROR: invalid ROS arguments: ')
     assert ros_args[-1] in line  # it names what is wrong
     assert ', at /' not in line  # no rcl source locations
@@ -89,9 +73,9 @@ def test_an_unknown_ros_flag_and_an_unknown_option_give_one_line_and_exit_2(
         (['--ros-args', '--no-such-flag'], '--no-such-flag'),
         (['--bogus'], '--bogus'),
     ):
-        result = run(name, *args, env=ros_env)
+        result = run_installed(name, *args, env=ros_env)
         assert result.returncode == 2
-        (line,) = lines(result)
+        (line,) = output_lines(result)
         assert line.startswith('ERROR: ') and named in line
 
 
@@ -99,9 +83,9 @@ def test_an_unknown_ros_flag_and_an_unknown_option_give_one_line_and_exit_2(
 def test_every_tool_reports_a_bad_option_in_one_line_with_exit_2(
     name: str, ros_env: dict[str, str]
 ) -> None:
-    result = run(name, *TOOLS[name], '--no-such-option', env=ros_env)
+    result = run_installed(name, *TOOLS[name], '--no-such-option', env=ros_env)
     assert result.returncode == 2
-    (line,) = lines(result)
+    (line,) = output_lines(result)
     assert line.startswith('ERROR: ') and '--no-such-option' in line and '--help' in line
 
 
@@ -110,15 +94,15 @@ def test_a_bad_value_in_a_params_file_is_refused_in_one_line(
 ) -> None:
     params = tmp_path / 'rig.yaml'
     params.write_text('/**:\n  ros__parameters:\n    gravity: 1000.0\n')
-    node = run('rig_simulator', '--ros-args', '--params-file', str(params), env=ros_env)
-    offline = run(
+    node = run_installed('rig_simulator', '--ros-args', '--params-file', str(params), env=ros_env)
+    offline = run_installed(
         'offline', '--params-file', str(params), '--profile', 'constant', '--csv',
         str(tmp_path / 'r.csv'),
     )  # fmt: skip
     assert node.returncode == offline.returncode == 1
     assert (
-        lines(node)
-        == lines(offline)
+        output_lines(node)
+        == output_lines(offline)
         == ['ERROR: gravity must be within [0.1, 30] m/s^2, got 1000']
     )
 
@@ -126,35 +110,35 @@ def test_a_bad_value_in_a_params_file_is_refused_in_one_line(
 def test_a_params_file_with_a_yaml_error_is_named_by_offline_in_one_line(
     tmp_path: Path, bad_yaml: Path
 ) -> None:
-    result = run('offline', '--params-file', str(bad_yaml), '--profile', 'constant', '--csv',
-                 str(tmp_path / 'r.csv'))  # fmt: skip
+    result = run_installed('offline', '--params-file', str(bad_yaml), '--profile', 'constant',
+                           '--csv', str(tmp_path / 'r.csv'))  # fmt: skip
     assert result.returncode == 1
-    (line,) = lines(result)
+    (line,) = output_lines(result)
     assert line.startswith(f'ERROR: {bad_yaml}: invalid YAML at line ')
 
 
 def test_offline_checks_the_plot_is_writable_before_it_writes_the_csv(tmp_path: Path) -> None:
     csv = tmp_path / 'run.csv'
     plot = unwritable_folder(tmp_path) / 'run.png'
-    result = run('offline', '--profile', 'constant', '--duration', '0.1', '--csv', str(csv),
-                 '--plot', str(plot))  # fmt: skip
+    result = run_installed('offline', '--profile', 'constant', '--duration', '0.1',
+                           '--csv', str(csv), '--plot', str(plot))  # fmt: skip
     assert result.returncode == 1
-    (line,) = lines(result)
+    (line,) = output_lines(result)
     assert line.startswith(f'ERROR: --plot {plot}: cannot write in ')
     assert not csv.exists()
 
 
 def test_offline_refuses_a_folder_as_its_csv(tmp_path: Path) -> None:
-    result = run('offline', '--profile', 'constant', '--csv', str(tmp_path))
+    result = run_installed('offline', '--profile', 'constant', '--csv', str(tmp_path))
     assert result.returncode == 1
-    assert lines(result) == [f'ERROR: --csv {tmp_path}: is a folder, expected a file']
+    assert output_lines(result) == [f'ERROR: --csv {tmp_path}: is a folder, expected a file']
 
 
 @pytest.mark.parametrize('name', ['frame_id', 'joint_name'])
 def test_an_empty_frame_or_joint_name_is_refused(name: str, ros_env: dict[str, str]) -> None:
-    result = run('rig_simulator', '--ros-args', '-p', f'{name}:=""', env=ros_env)
+    result = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:=""', env=ros_env)
     assert result.returncode == 1
-    assert lines(result) == [f'ERROR: {name} must not be empty']
+    assert output_lines(result) == [f'ERROR: {name} must not be empty']
 
 
 def wait_until_joined(name: str, timeout_s: float = 20.0) -> bool:

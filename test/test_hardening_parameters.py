@@ -8,10 +8,9 @@ a numpy traceback; a refusal printed `np.float64(0.8)`.
 from __future__ import annotations
 
 from pathlib import Path
-import subprocess
 
 import pytest
-from ros_support import installed_executable
+from ros_support import output_lines, run_installed
 
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.limits import check_run_size, run_memory
@@ -26,21 +25,6 @@ OUT_OF_RANGE = [
     ('rope.youngs_modulus', '1'),
     ('car.mass', '-15.0'),
 ]
-
-
-def run(name: str, *args: str, env: dict[str, str] | None = None, timeout: float = 60.0):
-    return subprocess.run(
-        [str(installed_executable(name)), *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-        check=False,
-    )
-
-
-def error_lines(result: subprocess.CompletedProcess[str]) -> list[str]:
-    return [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
 
 
 def offline_args(tmp_path: Path, *extra: str) -> list[str]:
@@ -60,11 +44,11 @@ def test_offline_and_the_simulator_refuse_an_out_of_range_value_with_the_same_li
     name: str, value: str, tmp_path: Path, ros_env: dict[str, str]
 ) -> None:
     expected = f'ERROR: {PARAMETER_SCHEMAS[name].name} must be within'
-    offline = run('offline', *offline_args(tmp_path, '-p', f'{name}:={value}'))
-    node = run('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
+    offline = run_installed('offline', *offline_args(tmp_path, '-p', f'{name}:={value}'))
+    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
     assert offline.returncode == 1 and node.returncode == 1
-    assert error_lines(offline) == error_lines(node)
-    assert len(error_lines(node)) == 1 and error_lines(node)[0].startswith(expected)
+    assert output_lines(offline) == output_lines(node)
+    assert len(output_lines(node)) == 1 and output_lines(node)[0].startswith(expected)
     assert 'Traceback' not in node.stderr
     assert not (tmp_path / 'r.csv').exists()
 
@@ -72,15 +56,19 @@ def test_offline_and_the_simulator_refuse_an_out_of_range_value_with_the_same_li
 def test_the_controller_refuses_travel_limits_like_offline(
     tmp_path: Path, ros_env: dict[str, str]
 ) -> None:
-    offline = run('offline', *offline_args(tmp_path, '-p', 'travel.max_speed:=100'))
-    node = run('vfd_controller', '--ros-args', '-p', 'travel.max_speed:=100', env=ros_env)
+    offline = run_installed('offline', *offline_args(tmp_path, '-p', 'travel.max_speed:=100'))
+    node = run_installed(
+        'vfd_controller', '--ros-args', '-p', 'travel.max_speed:=100', env=ros_env
+    )
     assert node.returncode == offline.returncode == 1
-    assert error_lines(node) == error_lines(offline)
-    assert error_lines(node) == ['ERROR: travel.max_speed must be within [0.001, 20] m/s, got 100']
+    assert output_lines(node) == output_lines(offline)
+    assert output_lines(node) == [
+        'ERROR: travel.max_speed must be within [0.001, 20] m/s, got 100'
+    ]
 
 
 def test_an_integer_for_a_double_is_accepted_by_offline_as_by_the_schema(tmp_path: Path) -> None:
-    result = run('offline', *offline_args(tmp_path, '-p', 'gravity:=10'))
+    result = run_installed('offline', *offline_args(tmp_path, '-p', 'gravity:=10'))
     assert result.returncode == 0, result.stderr
     assert RigParameters.from_flat({'gravity': 10}).gravity == 10.0
 
@@ -111,9 +99,11 @@ def test_offline_refuses_a_run_too_large_for_the_machine_before_it_starts(
     args: list[str], name: str, tmp_path: Path
 ) -> None:
     out = tmp_path / 'big.csv'
-    result = run('offline', '--profile', 'constant', *args, '--csv', str(out), timeout=30.0)
+    result = run_installed(
+        'offline', '--profile', 'constant', *args, '--csv', str(out), timeout=30.0
+    )
     assert result.returncode == 1
-    (line,) = error_lines(result)
+    (line,) = output_lines(result)
     assert line.startswith('ERROR: duration ') and 'samples fit' in line, line
     assert 'Traceback' not in result.stderr and not out.exists()
     with pytest.raises(ParameterError) as caught:
@@ -131,7 +121,7 @@ def test_a_run_that_fits_is_counted_exactly() -> None:
 
 
 def test_a_refusal_prints_plain_numbers(tmp_path: Path) -> None:
-    result = run('offline', *offline_args(tmp_path, '--initial-amplitude', '1.0'))
+    result = run_installed('offline', *offline_args(tmp_path, '--initial-amplitude', '1.0'))
     assert result.returncode == 1
     assert 'np.float64' not in result.stderr
     assert 'at 0.8 m' in result.stderr

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-import subprocess
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from contract import EXECUTABLES, EXTRA_EXECUTABLES
 import pytest
-from ros_support import PACKAGE, installed_executable
+from ros_support import PACKAGE, installed_executable, run_installed
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -28,14 +27,7 @@ def test_every_contract_executable_is_installed_in_lib_package(name: str) -> Non
 
 @pytest.mark.parametrize('name', EXECUTABLES + EXTRA_EXECUTABLES)
 def test_every_executable_answers_help(name: str, ros_env: dict[str, str]) -> None:
-    result = subprocess.run(
-        [str(installed_executable(name)), '--help'],
-        env=ros_env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+    result = run_installed(name, '--help', env=ros_env)
     assert result.returncode == 0, result.stderr
     assert 'usage:' in result.stdout
 

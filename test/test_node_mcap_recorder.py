@@ -7,13 +7,12 @@ import os
 from pathlib import Path
 import re
 import signal
-import subprocess
 import time
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-from ros_support import GraphProbe, NodeProcess, installed_executable
+from ros_support import GraphProbe, NodeProcess, run_installed
 from rosbags.rosbag2 import Reader, ReaderError
 
 AMPLITUDE = 2e-4  # m
@@ -197,13 +196,8 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_bag_recovers(
         rec.process.wait(timeout=10.0)
     with pytest.raises(ReaderError):
         Reader(bag).open()
-    result = subprocess.run(
-        [str(installed_executable('repair_bag')), str(bag), '--out', str(tmp_path / 'out')],
-        env=ros_env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
+    result = run_installed(
+        'repair_bag', str(bag), '--out', str(tmp_path / 'out'), env=ros_env, timeout=120
     )
     assert result.returncode == 0, result.stderr
     found = re.search(r'/hoist/exciter/command\s+(\d+)', result.stdout)

@@ -1,4 +1,4 @@
-"""A lockstep participant's answering loop, shared by vfd_controller and signal_generator.
+"""Lockstep participants (vfd_controller, signal_generator): the answering loop, the node part.
 
 The protocol is msg_docs/rig_simulator.md ("What a participant must do"): subscribe to the
 joint states before creating the output publisher (both reliable, keep last 100), answer each
@@ -19,7 +19,6 @@ from collections.abc import Callable
 import threading
 from typing import Any
 
-from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -27,26 +26,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 
 FEEDBACK_TOPIC = topics.JOINT_STATES
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 (msg_docs/rig_simulator.md, QoS in lockstep)
 _WAIT_TIMEOUT_NS = 100_000_000  # look at the context (shutdown) at least this often
-
-
-class _NotForTheExecutor(CallbackGroup):
-    """A callback group that no executor runs: the answering thread takes its messages."""
-
-    def can_execute(self, entity: object) -> bool:
-        """Never: an executor does not wait on these entities."""
-        return False
-
-    def beginning_execution(self, entity: object) -> bool:
-        """Never starts an execution."""
-        return False
-
-    def ending_execution(self, entity: object) -> None:
-        """Nothing to end."""
-        return None
 
 
 def _never_called(*_args: object) -> None:
@@ -71,7 +55,7 @@ class LockstepAnswerer:
         """Subscribe, then create the publisher (the protocol's order), then start the thread."""
         self._node = node
         self._answer = answer
-        group = _NotForTheExecutor()
+        group = PolledCallbackGroup()
         qos = QoSProfile(depth=LOCKSTEP_DEPTH)
         self._subscription = node.create_subscription(
             JointState, FEEDBACK_TOPIC, _never_called, qos, callback_group=group
@@ -127,3 +111,29 @@ class LockstepAnswerer:
         self._stop.set()
         self._guard.trigger()
         self._thread.join(timeout=5.0)
+
+
+class LockstepParticipant(Node):
+    """A node that may answer the simulator's lockstep: its answerer, stopped before it ends.
+
+    `_lockstep` is None until `start_lockstep`; `stop` (the `_cli.spin_node` hook, while the
+    context is still valid) and `destroy_node` end the answering thread.
+    """
+
+    _lockstep: LockstepAnswerer | None = None
+
+    def start_lockstep(
+        self, output_topic: str, answer: Callable[[JointState, int], float]
+    ) -> None:
+        """Start answering on `output_topic`: last in `__init__`, its thread answers at once."""
+        self._lockstep = LockstepAnswerer(self, output_topic, answer)
+
+    def stop(self) -> None:
+        """End the lockstep answering thread, if any (the `_cli.spin_node` hook)."""
+        if self._lockstep is not None:
+            self._lockstep.stop()
+
+    def destroy_node(self) -> None:
+        """Stop the lockstep thread first, if `stop` has not."""
+        self.stop()
+        super().destroy_node()

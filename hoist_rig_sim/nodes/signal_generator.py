@@ -16,7 +16,6 @@ import sys
 import threading
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -27,7 +26,7 @@ from hoist_rig_sim.control.waveforms import WAVEFORMS, Waveform, WaveformSetting
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
-from hoist_rig_sim.nodes._lockstep import LockstepAnswerer
+from hoist_rig_sim.nodes._lockstep import LockstepParticipant
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     check_choice,
@@ -127,7 +126,7 @@ def _positive_stroke(value: object) -> float:
     return ExciterParameters(stroke_limit=value).stroke_limit  # type: ignore[arg-type]
 
 
-class SignalGenerator(Node):
+class SignalGenerator(LockstepParticipant):
     """Feeds a `GeneratorCore` with time and rope speed and publishes its output."""
 
     def __init__(self, **node_options: object) -> None:
@@ -135,7 +134,6 @@ class SignalGenerator(Node):
         declare_parameters(self, PARAMETERS)
         self._core = GeneratorCore(*settings_from_values(self._values()))
         self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
-        self._lockstep: LockstepAnswerer | None = None
         self._rate = float(self.get_parameter('publish_rate').value)
         self._sheave_radius = float(self.get_parameter('drive.sheave_radius').value)
         self._rope_speed: float | None = None
@@ -150,17 +148,7 @@ class SignalGenerator(Node):
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter('lockstep').value:  # last: its thread answers at once
-            self._lockstep = LockstepAnswerer(self, COMMAND_TOPIC, self._answer)
-
-    def stop(self) -> None:
-        """End the lockstep answering thread (the `_cli.spin_node` hook, context still valid)."""
-        if self._lockstep is not None:
-            self._lockstep.stop()
-
-    def destroy_node(self) -> None:
-        """Stop the lockstep thread first, if `stop` has not."""
-        self.stop()
-        super().destroy_node()
+            self.start_lockstep(COMMAND_TOPIC, self._answer)
 
     def _values(self) -> dict[str, object]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}

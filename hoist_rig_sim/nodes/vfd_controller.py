@@ -18,7 +18,6 @@ import sys
 import threading
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
@@ -39,7 +38,7 @@ from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
-from hoist_rig_sim.nodes._lockstep import LockstepAnswerer
+from hoist_rig_sim.nodes._lockstep import LockstepParticipant
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     check_choice,
@@ -151,7 +150,7 @@ def status_json(core: VfdCore) -> str:
     )
 
 
-class VfdController(Node):
+class VfdController(LockstepParticipant):
     """Feeds a `VfdCore` with time and feedback, publishes its setpoints and status."""
 
     def __init__(self, **node_options: object) -> None:
@@ -159,7 +158,6 @@ class VfdController(Node):
         declare_parameters(self, PARAMETERS)
         self._core = self._build_core(self._values())
         self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
-        self._lockstep: LockstepAnswerer | None = None
         self._length: float | None = None
         self._speed: float | None = None
         self._published = 0
@@ -181,17 +179,7 @@ class VfdController(Node):
             with self._lock:
                 self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
         if self.get_parameter('lockstep').value:  # last: its thread answers at once
-            self._lockstep = LockstepAnswerer(self, COMMAND_TOPIC, self._answer)
-
-    def stop(self) -> None:
-        """End the lockstep answering thread (the `_cli.spin_node` hook, context still valid)."""
-        if self._lockstep is not None:
-            self._lockstep.stop()
-
-    def destroy_node(self) -> None:
-        """Stop the lockstep thread first, if `stop` has not."""
-        self.stop()
-        super().destroy_node()
+            self.start_lockstep(COMMAND_TOPIC, self._answer)
 
     # -- configuration -----------------------------------------------------------------------
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import dataclasses
+from typing import ClassVar, Self
 
 from hoist_rig_sim.model.checks import require_non_negative as non_negative
 from hoist_rig_sim.model.checks import require_positive as positive
@@ -12,6 +13,7 @@ from hoist_rig_sim.model.checks import set_field
 from hoist_rig_sim.model.errors import ParameterError
 
 __all__ = [
+    'FlatParameters',
     'flat_parameters',
     'non_negative',
     'overrides',
@@ -58,3 +60,26 @@ def overrides(cls: type, mapping: Mapping[str, object], prefix: str) -> dict[str
             )
         kwargs[attribute] = value
     return kwargs
+
+
+class FlatParameters:
+    """The dotted ROS 2 names of a plant parameter dataclass, ``PREFIX.<field>``.
+
+    A mixin of the frozen parameter dataclasses (drive, exciter, accelerometer): `PREFIX` is
+    their group ('drive', ...).
+    """
+
+    PREFIX: ClassVar[str]
+
+    def to_flat(self) -> dict[str, float | int | str | bool]:
+        """Return every parameter under its dotted ROS 2 name ``PREFIX.<field>``."""
+        return flat_parameters(self, self.PREFIX)
+
+    def with_overrides(self, mapping: Mapping[str, object]) -> Self:
+        """Return a copy with the ``PREFIX.*`` names of mapping replaced; others are ignored."""
+        return type(self)(**(self.__dict__ | overrides(type(self), mapping, self.PREFIX)))
+
+    @classmethod
+    def descriptions(cls) -> dict[str, str]:
+        """Return ``PREFIX.<field>`` -> 'description (unit)'."""
+        return parameter_descriptions(cls, cls.PREFIX)

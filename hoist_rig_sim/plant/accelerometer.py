@@ -38,17 +38,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 import math
-from typing import TYPE_CHECKING
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.schema import check_fields, schema_metadata
+from hoist_rig_sim.model.schema import check_fields
+from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
-
-if TYPE_CHECKING:
-    from collections.abc import Mapping
 
 __all__ = [
     'STANDARD_GRAVITY',
@@ -67,14 +65,8 @@ _CHUNK = 4096  # rows of normal variates drawn at once: 3 white + 3 bias-drive p
 FloatArray = NDArray[np.float64]
 
 
-def _meta(
-    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
-) -> dict[str, object]:
-    return schema_metadata(unit, description, minimum, maximum)
-
-
 @dataclass(frozen=True, kw_only=True)
-class AccelerometerParameters:
+class AccelerometerParameters(_checks.FlatParameters):
     """The accelerometer (ROS names ``accelerometer.<field>``).
 
     The defaults are ADXL355-class figures (low-noise 3-axis MEMS, +/- 8 g range with 20-bit
@@ -95,6 +87,8 @@ class AccelerometerParameters:
         measurement_range: full scale, saturation at +/- this (m/s^2).
         precision: gz ``precision``: quantisation step, one LSB (m/s^2); 0 disables it.
     """
+
+    PREFIX: ClassVar[str] = 'accelerometer'
 
     rate: float = field(default=1000.0, metadata=_meta('Hz', 'output sample rate', 1.0, 1e5))
     anti_alias_cutoff: float = field(
@@ -225,20 +219,6 @@ class AccelerometerParameters:
             precision=precision,
             **others,
         )
-
-    def to_flat(self) -> dict[str, float | int | str | bool]:
-        """Return every parameter under its dotted ROS 2 name ``accelerometer.<field>``."""
-        return _checks.flat_parameters(self, 'accelerometer')
-
-    def with_overrides(self, mapping: Mapping[str, object]) -> AccelerometerParameters:
-        """Return a copy with the ``accelerometer.*`` names of mapping replaced; others ignored."""
-        changes = _checks.overrides(type(self), mapping, 'accelerometer')
-        return AccelerometerParameters(**(self.__dict__ | changes))
-
-    @classmethod
-    def descriptions(cls) -> dict[str, str]:
-        """Return ``accelerometer.<field>`` -> 'description (unit)'."""
-        return _checks.parameter_descriptions(cls, 'accelerometer')
 
 
 def specific_force(

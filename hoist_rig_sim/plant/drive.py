@@ -28,18 +28,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import enum
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.schema import check_fields, schema_metadata
+from hoist_rig_sim.model.schema import check_fields
+from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
-
     from hoist_rig_sim.model.parameters import RigParameters
 
 __all__ = ['DRIVE_STATES', 'Drive', 'DriveOutput', 'DriveParameters', 'DriveState']
@@ -50,14 +49,8 @@ FloatArray = NDArray[np.float64]
 STANDSTILL_SPEED = _kernels.STANDSTILL_SPEED
 
 
-def _meta(
-    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
-) -> dict[str, object]:
-    return schema_metadata(unit, description, minimum, maximum)
-
-
 @dataclass(frozen=True, kw_only=True)
-class DriveParameters:
+class DriveParameters(_checks.FlatParameters):
     """Frequency converter, motor and traction sheave (ROS names ``drive.<field>``).
 
     The defaults are a small geared induction-motor drive that reaches the paper's motion
@@ -81,6 +74,8 @@ class DriveParameters:
         limit_overtravel: distance of the limit switches beyond the travel limits (m), so that
             a motion that ends exactly at a travel limit does not trip them.
     """
+
+    PREFIX: ClassVar[str] = 'drive'
 
     gear_ratio: float = field(
         default=10.0, metadata=_meta('1', 'motor turns per sheave turn', 0.01, 1000.0)
@@ -157,19 +152,6 @@ class DriveParameters:
                 f'({self.max_motor_speed!r} rad/s), got {value!r}',
             )
         return value
-
-    def to_flat(self) -> dict[str, float | int | str | bool]:
-        """Return every parameter under its dotted ROS 2 name ``drive.<field>``."""
-        return _checks.flat_parameters(self, 'drive')
-
-    def with_overrides(self, mapping: Mapping[str, object]) -> DriveParameters:
-        """Return a copy with the ``drive.*`` names of mapping replaced; others are ignored."""
-        return DriveParameters(**(self.__dict__ | _checks.overrides(type(self), mapping, 'drive')))
-
-    @classmethod
-    def descriptions(cls) -> dict[str, str]:
-        """Return ``drive.<field>`` -> 'description (unit)'."""
-        return _checks.parameter_descriptions(cls, 'drive')
 
 
 class DriveState(enum.Enum):

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import TYPE_CHECKING, Literal, NamedTuple, get_args
+from typing import ClassVar, Literal, NamedTuple, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,10 +33,8 @@ from scipy.linalg import expm
 
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields, schema_metadata
+from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
-
-if TYPE_CHECKING:
-    from collections.abc import Mapping
 
 __all__ = ['ExcitationState', 'Exciter', 'ExciterParameters', 'InputHold']
 
@@ -47,14 +45,8 @@ _CACHE_SIZE = 8
 FloatArray = NDArray[np.float64]
 
 
-def _meta(
-    unit: str, description: str, minimum: float | None = None, maximum: float | None = None
-) -> dict[str, object]:
-    return schema_metadata(unit, description, minimum, maximum)
-
-
 @dataclass(frozen=True, kw_only=True)
-class ExciterParameters:
+class ExciterParameters(_checks.FlatParameters):
     """The shaker (ROS names ``exciter.<field>``).
 
     The defaults are a small permanent-magnet shaker in a position loop (our choice; the paper
@@ -70,6 +62,8 @@ class ExciterParameters:
         ideal: follow the command exactly (e = u) with caller-supplied derivatives.
         input_hold: 'linear' (command interpolated from the previous one) or 'zero' (held).
     """
+
+    PREFIX: ClassVar[str] = 'exciter'
 
     natural_frequency: float = field(
         default=50.0, metadata=_meta('Hz', 'natural frequency', 0.01, 1e5)
@@ -100,20 +94,6 @@ class ExciterParameters:
     def angular_frequency(self) -> float:
         """w_n = 2 pi f_n (rad/s)."""
         return 2.0 * math.pi * self.natural_frequency
-
-    def to_flat(self) -> dict[str, float | int | str | bool]:
-        """Return every parameter under its dotted ROS 2 name ``exciter.<field>``."""
-        return _checks.flat_parameters(self, 'exciter')
-
-    def with_overrides(self, mapping: Mapping[str, object]) -> ExciterParameters:
-        """Return a copy with the ``exciter.*`` names of mapping replaced; others ignored."""
-        changes = _checks.overrides(type(self), mapping, 'exciter')
-        return ExciterParameters(**(self.__dict__ | changes))
-
-    @classmethod
-    def descriptions(cls) -> dict[str, str]:
-        """Return ``exciter.<field>`` -> 'description (unit)'."""
-        return _checks.parameter_descriptions(cls, 'exciter')
 
 
 class ExcitationState(NamedTuple):

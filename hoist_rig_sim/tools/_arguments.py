@@ -18,7 +18,6 @@ from collections.abc import Sequence
 import os
 from pathlib import Path
 import tempfile
-from typing import TYPE_CHECKING
 
 import yaml
 
@@ -26,16 +25,13 @@ from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, load_parameter_file
 
-if TYPE_CHECKING:
-    from hoist_rig_sim.rig.simulation import RigConfig
-
 __all__ = [
     'OneLineParser',
     'add_parameter_arguments',
     'check_writable',
     'parameters_from_arguments',
     'parse_assignment',
-    'rig_config_from_arguments',
+    'rig_values',
 ]
 
 # Names of the rig_simulator that make its RigConfig besides the shared ones and drive.* ...
@@ -103,16 +99,15 @@ def is_rig_name(name: str) -> bool:
     )
 
 
-def rig_config_from_arguments(
-    params_files: Sequence[str], assignments: Sequence[str]
-) -> RigConfig:
-    """The simulator's RigConfig from parameter files (rig names only) then -p assignments.
+def rig_values(params_files: Sequence[str], assignments: Sequence[str]) -> dict[str, object]:
+    """The simulator's parameter values of files (rig names only) then -p, checked as a RigConfig.
 
     Names of other nodes' parameters in a file are ignored (a file may configure the whole
     rig); every -p name must be a rig name.
 
     Raises:
-        ParameterError: a file cannot be read, or a name or value is invalid (named).
+        ParameterError: a file cannot be read, or a name or value is invalid (named), before
+            any work is done.
     """
     from hoist_rig_sim.rig.simulation import RigConfig
 
@@ -120,7 +115,8 @@ def rig_config_from_arguments(
     for path in params_files:
         values.update((k, v) for k, v in load_parameter_file(path).items() if is_rig_name(k))
     values.update(parse_assignment(text) for text in assignments)
-    return RigConfig.from_flat(values)
+    RigConfig.from_flat(values)
+    return values
 
 
 def check_writable(path: str | Path, *, option: str, folder: bool = False) -> None:

@@ -85,24 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def rig_values(params_files: Sequence[str], assignments: Sequence[str]) -> dict[str, object]:
-    """Rig parameter values of the files (rig names only) then -p (every name checked).
-
-    Raises:
-        ParameterError: a file cannot be read, or a name or value is invalid (named).
-    """
-    from hoist_rig_sim.model.parameters import load_parameter_file
-    from hoist_rig_sim.rig.simulation import RigConfig
-    from hoist_rig_sim.tools._arguments import is_rig_name, parse_assignment
-
-    values: dict[str, object] = {}
-    for path in params_files:
-        values.update((k, v) for k, v in load_parameter_file(path).items() if is_rig_name(k))
-    values.update(parse_assignment(text) for text in assignments)
-    RigConfig.from_flat(values)  # refuse a bad name or value before any work
-    return values
-
-
 def check_writable(path: Path, *, folder: bool) -> None:
     """Refuse an output that cannot be written, before any work is done (ParameterError)."""
     from hoist_rig_sim.tools import _arguments
@@ -123,6 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_writable(options.report, folder=True)
         if options.json is not None:
             check_writable(options.json, folder=False)
+        from hoist_rig_sim.tools._arguments import rig_values
+
         values = rig_values(options.params_file, options.param)
         started = time.perf_counter()
         from hoist_rig_sim.tools import _compare_run
