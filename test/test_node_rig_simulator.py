@@ -337,6 +337,7 @@ def test_limit_switch_and_divergence_faults_and_reset(ros_env: dict[str, str]) -
         level, message, values = probe.diagnostics[-1]
         assert 'upper limit switch' in message
         assert values['drive_state'] == 'fault_limit_upper'
+        assert 'upper limit switch' in values['fault']  # not 'none' beside a FAULT message
         assert abs(probe.joints[-1].position[0] - (-1.0)) < 1e-9  # the switch at 0.75 m
         assert probe.joints[-1].velocity[0] == 0.0
 

@@ -317,6 +317,20 @@ def test_after_a_limit_switch_fault_and_reset_a_held_command_does_not_move_the_c
     assert sample is not None and sample.length > start + 0.01
 
 
+def test_a_limit_switch_fault_is_named_as_the_fault_until_reset() -> None:
+    """Diagnostics read `fault` from here: it said 'none' while the message said FAULT."""
+    bench = Bench(settings(real_time_factor=0.0), {**QUIET, 'initial_length': 0.82})
+    assert bench.engine.fault is None
+    bench.speed.items.append(-100.0)  # up, into the upper limit switch
+    bench.run_until(lambda: bench.rig.drive_state is DriveState.FAULT_LIMIT_UPPER)
+    assert bench.rig.fault is None  # the rope model did not diverge: the drive's fault
+    fault = bench.engine.fault
+    assert fault is not None and 'upper limit switch' in fault
+    assert 'upper limit switch' in bench.engine.health()[1]
+    assert bench.call(bench.engine.reset)[0]
+    assert bench.engine.fault is None
+
+
 def test_a_divergence_stops_publishing_until_reset_and_the_fault_time_is_not_caught_up() -> None:
     flat = {**QUIET, 'exciter.ideal': True, 'exciter.stroke_limit': 1.0}
     bench = Bench(settings(), flat)

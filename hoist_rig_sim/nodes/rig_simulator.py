@@ -752,7 +752,7 @@ class RigSimulator(Node):
             level, message = diag.ERROR, f'{message}; {"; ".join(graph)}'
         values: dict[str, object] = {
             'drive_state': rig.drive_state.value,
-            'fault': rig.fault or engine.error or 'none',
+            'fault': engine.fault or 'none',
             'sim_time_s': rig.time,
             'samples_since_start': index,
             'real_time_factor': engine.settings.real_time_factor,

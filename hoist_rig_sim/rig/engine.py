@@ -820,6 +820,27 @@ class RigEngine:
 
     # -- health -------------------------------------------------------------------------------
 
+    @property
+    def fault(self) -> str | None:
+        """What holds the rig in FAULT, or None.
+
+        The rope's divergence, an error that stopped the stepping, or a latched limit switch
+        (the drive's fault: `RigSimulation.fault` is the rope model's only).
+        """
+        if self._rig.fault is not None:
+            return self._rig.fault
+        if self.error is not None:
+            return self.error
+        switch = self._limit_switch()
+        return None if switch is None else f'{switch}: drive stopped until ~/reset'
+
+    def _limit_switch(self) -> str | None:
+        """'upper limit switch' or 'lower limit switch' while one is latched, else None."""
+        state = self._rig.drive_state
+        if not state.is_fault:
+            return None
+        return f'{"upper" if state is DriveState.FAULT_LIMIT_UPPER else "lower"} limit switch'
+
     def health(self) -> tuple[Health, str]:
         """Level and message of the simulator's state (faults, lockstep stall, falling behind).
 
@@ -832,9 +853,9 @@ class RigEngine:
         if rig.fault is not None:
             return 'error', 'FAULT: rope model diverged, call ~/reset'
         state = rig.drive_state
-        if state.is_fault:
-            which = 'upper' if state is DriveState.FAULT_LIMIT_UPPER else 'lower'
-            return 'error', f'FAULT: {which} limit switch, call ~/reset'
+        switch = self._limit_switch()
+        if switch is not None:
+            return 'error', f'FAULT: {switch}, call ~/reset'
         if self._stalled:
             waited_s = (self._clock.monotonic_ns() - self._waiting_since_ns) / NS_PER_S
             return 'error', (
