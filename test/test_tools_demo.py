@@ -89,25 +89,35 @@ def test_free_cycle_loses_energy_going_down_and_gains_it_going_up(
     assert energy_change(output, 'free', 'up') > +100
 
 
+def resonance_passages(output: str) -> dict[str, tuple[float, float, float, float]]:
+    """Forced run direction -> (f_1 crossing, fastest growth (s), amplitude before, after (mm))."""
+    pattern = (
+        r'^forced (down|up) .*\n\s+f_1 crosses [\d.]+ Hz at t = ([\d.]+) s; '
+        r'.* grows fastest at t = ([\d.]+) s, ([\d.]+) -> ([\d.]+) mm'
+    )
+    found = re.findall(pattern, output, re.MULTILINE)
+    passages = {m[0]: (float(m[1]), float(m[2]), float(m[3]), float(m[4])) for m in found}
+    assert set(passages) == {'down', 'up'}, output
+    return passages
+
+
 @pytest.mark.slow
 def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
     demo_run: tuple[str, Path],
 ) -> None:
     output, _ = demo_run
-    pattern = (
-        r'^forced (down|up) .*\n\s+f_1 crosses [\d.]+ Hz at t = ([\d.]+) s; '
-        r'.* grows fastest at t = ([\d.]+) s, ([\d.]+) -> ([\d.]+) mm'
-    )
-    passages = {m[0]: tuple(map(float, m[1:])) for m in re.findall(pattern, output, re.MULTILINE)}
-    assert set(passages) == {'down', 'up'}, output
+    passages = resonance_passages(output)
     crossing, growth, before, after = passages['down']
-    assert abs(growth - crossing) < 1.0, f'down: crossing {crossing} s, growth {growth} s'
-    assert after > 3.0 * before
-    # Going up, the rope also gains energy from the hoisting itself, most where it is short, and
-    # the fastest growth lands anywhere from before the crossing (beats near resonance) to the
-    # top: only the growth is asserted.
-    _, _, before, after = passages['up']
-    assert after > 1.5 * before
+    assert abs(growth - crossing) < 1.0, output
+    assert after > 3.0 * before, output
+    # The up run starts with the free vibration the down passage left, and its own passage adds
+    # to it with a relative phase of the integral of 2 pi (f_1 - F) over the time between the
+    # passages (at the bottom f_1 - F is about 4.4 Hz: 2 pi every 0.23 s). Real-time timing moves
+    # that phase, and so the amplitude after the up run: offline, a bottom pause of 1.90 ..
+    # 2.10 s gives 0.87x .. 5.0x. Only the passage itself is asserted here; the lockstep test
+    # asserts the growth, where the timing is exact.
+    up_crossing, _, _, _ = passages['up']
+    assert crossing < up_crossing, output
 
 
 @pytest.fixture(scope='module')
@@ -139,7 +149,13 @@ def test_the_lockstep_demo_passes_the_same_checks_with_the_same_summary(
     assert imu and imu[1] == imu[2] and imu[3] == '0', output
     assert energy_change(output, 'free', 'down') < -50
     assert energy_change(output, 'free', 'up') > +100
-    assert re.search(r'^forced down .*\n\s+f_1 crosses', output, re.MULTILINE), output
+    passages = resonance_passages(output)
+    crossing, growth, before, after = passages['down']
+    assert abs(growth - crossing) < 1.0 and after > 3.0 * before, output
+    # With lockstep timing the interference of the two passages is fixed (see the real-time test
+    # above): with the demo's 2 s pause the up run leaves about 3x the amplitude it started with.
+    _, _, before, after = passages['up']
+    assert after > 1.5 * before, output
 
 
 @pytest.mark.slow

@@ -93,7 +93,9 @@ IMU_FIELDS = (
 )
 CLOCK_FIELDS = (('clock.sec', 'i'), ('clock.nanosec', 'I'))
 WARNING_INTERVAL_NS = 2 * NS_PER_S
-LOCKSTEP_DEPTH = 100  # reliable, keep last 100 on commands and joint states in lockstep
+LOCKSTEP_DEPTH = 100  # reliable, keep last 100 on the command topics in lockstep
+WRITER_HISTORY_S = 5.0  # s of each published stream a reliable writer keeps for a slow reader
+STATE_HISTORY_DEPTH = 500  # joint and rope state: 5 s at the default 100 Hz (10 s at 50 Hz)
 _CDR_DOUBLE = {b'\x00\x01': struct.Struct('<d'), b'\x00\x00': struct.Struct('>d')}
 
 RIG_OPTION_PARAMETERS = (
@@ -242,6 +244,11 @@ DESCRIPTION = (
 )
 
 
+def imu_history_depth(rate: float) -> int:
+    """Keep-last depth of the IMU writer: WRITER_HISTORY_S at `rate` (Hz), 500 .. 50 000."""
+    return min(50_000, max(STATE_HISTORY_DEPTH, round(WRITER_HISTORY_S * rate)))
+
+
 def rope_state_labels(modes: int) -> tuple[str, ...]:
     """Names of the entries of the rope-state array, in order, for n = modes."""
     index = range(1, modes + 1)
@@ -329,12 +336,12 @@ class RosOutputs:
         self._bag = bag
         self.publish_failures = 0
         self._warning_ns = -WARNING_INTERVAL_NS
-        # Reliable writers keep about 1 s of each stream (100 at the default rates): a
-        # subscriber's acknowledgements may stall that long on a loaded machine, and a shorter
-        # writer history then overwrites samples it never delivered (a recorder lost a joint
-        # state with 10). A late sample is caught up in a burst: the IMU history holds 0.1 s more.
-        reliable = QoSProfile(depth=LOCKSTEP_DEPTH)
-        samples = QoSProfile(depth=max(100, round(rig.config.accelerometer.rate * 1.1)))
+        # Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements
+        # may stall on a loaded machine, and a writer history shorter than the stall overwrites
+        # samples it never delivered (a recorder lost joint states with 10, and with 1 s under
+        # load average 6). Memory: about 2 MB for the IMU at 1 kHz.
+        reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
+        samples = QoSProfile(depth=imu_history_depth(rig.config.accelerometer.rate))
         self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, samples)
         self._joint_publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
         self._rope_publisher = node.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
