@@ -303,14 +303,18 @@ def test_as_fast_as_possible_equals_the_offline_rig_and_pauses_steps_refuses(
         success, reason = probe.set_parameter('travel.max_length', 0.5)
         assert not success and 'travel.max_length' in reason
         assert not probe.set_parameter('model.nonlinearity', 'bogus')[0]
-        assert not probe.set_parameter('rope.linear_density', -1.0)[0]  # rcl's range check
+        success, reason = probe.set_parameter('rope.linear_density', -1.0)  # the schema's line
+        assert (success, reason) == (
+            False,
+            'rope.linear_density must be within [0.0001, 100] kg/m, got -1',
+        )
         success, reason = probe.set_parameter('real_time_factor', 1.0)
         assert not success and 'restart' in reason
         assert probe.set_parameter('rope_state_rate', 10.0) == (True, '')
         assert probe.set_parameter('car.mass', 20.0) == (True, '')  # paused: rebuilt at rest
         values = probe.fresh_diagnostics()[2]
         assert float(values['sim_time_s']) == 0.0
-        assert int(values['refused_parameter_changes']) == 4  # all but the range check
+        assert int(values['refused_parameter_changes']) == 5
         assert probe.trigger('resume')[0]
 
 

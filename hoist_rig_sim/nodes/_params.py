@@ -4,7 +4,8 @@ A `ParameterSpec` is the core's `ParameterSchema` (name, type, unit, meaning, ra
 plus what only ROS knows (read-only). The shared rig and plant parameters are built from the
 schemas of the ROS-free core (`_rig_parameters`, `_plant_parameters`); a node's own parameters
 are written as specs in its module. Either way `ParameterSchema.check` decides what is accepted,
-so a node refuses a value with the same message as `offline` and `compare`.
+so a node refuses a value with the same message as `offline` and `compare`: at start-up
+(`declare_parameters`) and at run time (`SchemaCheckedNode`).
 """
 
 from __future__ import annotations
@@ -14,8 +15,14 @@ import dataclasses
 from dataclasses import dataclass
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
@@ -109,14 +116,58 @@ def parameters_help(specs: Sequence[ParameterSpec]) -> str:
     )
 
 
-def check_value(spec: ParameterSpec, value: object) -> str | None:
-    """Return the reason why `value` is refused for `spec` (type, range, choices), or None."""
-    try:
-        spec.check(value)
-    except ParameterError as error:
-        return str(error)
-    return None
+def checked_parameter(spec: ParameterSpec, parameter: Parameter) -> Parameter:
+    """`parameter` with its value checked and converted by `spec` (an integer for a double).
+
+    Raises:
+        ParameterError: the value is refused by the schema, with its message.
+    """
+    value = spec.check(parameter.value)
+    if type(value) is type(parameter.value):
+        return parameter
+    kind = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER}.get(type(value))
+    return parameter if kind is None else Parameter(parameter.name, kind, value)
 
 
-# The name under which the nodes imported it first; it checks more than choices now.
-check_choice = check_value
+class SchemaCheckedNode(Node):
+    """A node whose run-time parameter changes are refused with the schema's message.
+
+    rclpy applies a descriptor's range before any on-set-parameters callback runs, and refuses
+    with its own words ('Parameter gravity out of range Min: 0.1, Max: 30.0, value: 1000.0'),
+    so a callback never sees such a value. Both parameter services and `set_parameters` go
+    through `set_parameters_atomically`, which is overridden here: every value of a parameter
+    declared with `declare_checked` is checked by its schema first, and a refusal carries the
+    line the node prints at start-up (`gravity must be within [0.1, 30] m/s^2, got 1000`).
+    Values that pass (converted, e.g. an integer for a double, as at start-up) go on to rclpy's
+    own checks (read-only, type, the descriptor's range) and then to the node's callbacks.
+    """
+
+    _checked_specs: dict[str, ParameterSpec]
+
+    def declare_checked(self, specs: Sequence[ParameterSpec]) -> None:
+        """`declare_parameters`, and check the run-time changes of `specs` by their schemas."""
+        declare_parameters(self, specs)
+        self._checked_specs = getattr(self, '_checked_specs', {}) | {s.name: s for s in specs}
+
+    def refuse_parameters(self, reason: str) -> SetParametersResult:
+        """The result of a refused change (a node may count or log it)."""
+        return SetParametersResult(successful=False, reason=reason)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """Check the values by their schemas, then set them all or none (rclpy)."""
+        specs = getattr(self, '_checked_specs', {})
+        checked = []
+        for parameter in parameter_list:
+            spec = specs.get(parameter.name)
+            if spec is None or spec.read_only or parameter.type_ == Parameter.Type.NOT_SET:
+                checked.append(parameter)  # rclpy's own, or refused by rclpy as it should
+                continue
+            try:
+                checked.append(checked_parameter(spec, parameter))
+            except ParameterError as error:
+                return self.refuse_parameters(str(error))
+        return super().set_parameters_atomically(checked)
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Set each parameter on its own, checked as by `set_parameters_atomically`."""
+        return [self.set_parameters_atomically([parameter]) for parameter in parameter_list]

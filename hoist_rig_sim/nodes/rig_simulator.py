@@ -46,8 +46,7 @@ from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
-    check_choice,
-    declare_parameters,
+    SchemaCheckedNode,
     parameters_help,
 )
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
@@ -484,7 +483,7 @@ class _AppliedInputsTemplate:
         return bytes(self._buffer)
 
 
-class RigSimulator(Node):
+class RigSimulator(SchemaCheckedNode):
     """The simulator node: parameters, interfaces and diagnostics around a RigEngine."""
 
     def __init__(self, **node_options: object) -> None:
@@ -499,7 +498,7 @@ class RigSimulator(Node):
         self._bag: BagSink | None = None
         self.engine: RigEngine | None = None
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
-        declare_parameters(self, PARAMETERS)
+        self.declare_checked(PARAMETERS)
         values = self._values()
         self._graph = rig_guard(self)  # one rig per graph, right types on the commands
         rig = RigSimulation(rig_config(values))
@@ -675,10 +674,7 @@ class RigSimulator(Node):
             spec = SPECS.get(parameter.name)
             if spec is None:
                 continue  # rclpy's own (use_sim_time ...)
-            reason = check_choice(spec, parameter.value)
-            if reason:
-                return self._refuse_parameters(reason)
-            changes[parameter.name] = parameter.value
+            changes[parameter.name] = parameter.value  # it passed its schema (SchemaCheckedNode)
         if not changes:
             return SetParametersResult(successful=True)
         engine = self._engine()
@@ -689,9 +685,9 @@ class RigSimulator(Node):
             rig = new_rig or engine.rig
             settings = engine_settings(values, rig.config.accelerometer.rate)
         except HoistRigSimError as error:
-            return self._refuse_parameters(str(error))
+            return self.refuse_parameters(str(error))
         if settings.sim_time != engine.settings.sim_time:
-            return self._refuse_parameters(
+            return self.refuse_parameters(
                 'real_time_factor cannot switch between 1 (wall-clock stamps) and other values '
                 '(simulated time and /clock) while running: restart the node with the new value'
             )
@@ -712,10 +708,11 @@ class RigSimulator(Node):
 
         successful, reason = engine.request(apply)
         if not successful:
-            return self._refuse_parameters(reason)
+            return self.refuse_parameters(reason)
         return SetParametersResult(successful=True)
 
-    def _refuse_parameters(self, reason: str) -> SetParametersResult:
+    def refuse_parameters(self, reason: str) -> SetParametersResult:
+        """Count and log a refused change (diagnostics: refused_parameter_changes)."""
         self._refused_parameters += 1
         self.get_logger().warning(f'parameter change refused: {reason}')
         return SetParametersResult(successful=False, reason=reason)

@@ -29,8 +29,7 @@ from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
-    check_choice,
-    declare_parameters,
+    SchemaCheckedNode,
     parameters_help,
 )
 from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
@@ -82,7 +81,6 @@ PARAMETERS = (
         read_only=True,
     ),
 )
-SPECS = {spec.name: spec for spec in PARAMETERS}
 DESCRIPTION = (
     'Function generator of the hoisting rig: publishes the exciter command [m] on\n'
     f'{COMMAND_TOPIC} (std_msgs/Float64): sine, square, triangle, linear or log chirp,\n'
@@ -126,12 +124,12 @@ def _positive_stroke(value: object) -> float:
     return ExciterParameters(stroke_limit=value).stroke_limit  # type: ignore[arg-type]
 
 
-class SignalGenerator(LockstepParticipant):
+class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
     """Feeds a `GeneratorCore` with time and rope speed and publishes its output."""
 
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
-        declare_parameters(self, PARAMETERS)
+        self.declare_checked(PARAMETERS)
         self._core = GeneratorCore(*settings_from_values(self._values()))
         self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
         self._rate = float(self.get_parameter('publish_rate').value)
@@ -155,13 +153,8 @@ class SignalGenerator(LockstepParticipant):
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """Validate the changed set as a whole; a refusal says why and changes nothing."""
-        values = self._values()
-        for parameter in parameters:
-            spec = SPECS.get(parameter.name)
-            reason = check_choice(spec, parameter.value) if spec else None
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            values[parameter.name] = parameter.value
+        values = self._values()  # each value passed its schema (SchemaCheckedNode)
+        values.update((parameter.name, parameter.value) for parameter in parameters)
         try:
             waveform, gate = settings_from_values(values)
         except (HoistRigSimError, TypeError, ValueError) as error:

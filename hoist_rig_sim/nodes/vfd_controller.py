@@ -41,8 +41,7 @@ from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
-    check_choice,
-    declare_parameters,
+    SchemaCheckedNode,
     parameters_help,
 )
 from hoist_rig_sim.nodes._plant_parameters import drive_geometry_specs
@@ -112,7 +111,6 @@ PLAN_PARAMETERS = (
 )
 TRAVEL_PARAMETERS = rig_parameter_specs(prefixes=('travel.',))
 PARAMETERS = PLAN_PARAMETERS + TRAVEL_PARAMETERS + drive_geometry_specs()
-SPECS = {spec.name: spec for spec in PARAMETERS}
 DESCRIPTION = (
     "Frequency-converter controller of the hoisting rig: plays a motion plan (the paper's\n"
     'cycle, a move to a length, or a plan file) and publishes the motor speed setpoint\n'
@@ -150,12 +148,12 @@ def status_json(core: VfdCore) -> str:
     )
 
 
-class VfdController(LockstepParticipant):
+class VfdController(LockstepParticipant, SchemaCheckedNode):
     """Feeds a `VfdCore` with time and feedback, publishes its setpoints and status."""
 
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
-        declare_parameters(self, PARAMETERS)
+        self.declare_checked(PARAMETERS)
         self._core = self._build_core(self._values())
         self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
         self._length: float | None = None
@@ -209,13 +207,8 @@ class VfdController(LockstepParticipant):
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """Validate a change; plan changes apply at the next ~/start, tuning at once."""
-        values = self._values()
-        for parameter in parameters:
-            spec = SPECS.get(parameter.name)
-            reason = check_choice(spec, parameter.value) if spec else None
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            values[parameter.name] = parameter.value
+        values = self._values()  # each value passed its schema (SchemaCheckedNode)
+        values.update((parameter.name, parameter.value) for parameter in parameters)
         try:
             new = self._build_core(values)
         except HoistRigSimError as error:
