@@ -13,8 +13,8 @@ EXECUTABLES = {
     'signal_generator': 'hoist_rig_sim.nodes.signal_generator:main',
     'mcap_recorder': 'hoist_rig_sim.nodes.mcap_recorder:main',
     'demo': 'hoist_rig_sim.tools.demo:main',
-    'offline': 'hoist_rig_sim.tools.offline:main',
-    'compare': 'hoist_rig_sim.tools.compare:main',
+    'offline': 'hoist_rig_sim.tools._start:offline',
+    'compare': 'hoist_rig_sim.tools._start:compare',
     'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',

@@ -3,10 +3,13 @@
 Timed side by side (best of --repeat, each a fresh process started as `ros2 run` starts it):
 - `offline --profile constant --length 2 --duration 60 --excitation-amplitude 1e-4
   --excitation-frequency 3 --csv F` (60 001 rows), and the same for the paper's down run;
-- what any such process costs before it computes: the interpreter alone, and the interpreter
-  importing `offline` (numpy, numba, the model);
-- in one process: loading the compiled kernels from numba's cache (first call), the 60 s run,
-  and writing its CSV;
+- the same constant run with numba's JIT kernels (HOIST_RIG_SIM_NO_AOT=1: what `offline` costs
+  where `make build` could not build the ahead-of-time module, hoist_rig_sim/model/_compiled.py);
+- what any such process costs before it computes: the interpreter alone, importing numpy,
+  importing numba, numba's floor (import + first call of a trivial kernel from its cache), and
+  the interpreter importing `offline` (numpy, the model);
+- in one process: the first call of the kernels (the prebuilt module, or numba's cache), the
+  60 s run, and writing its CSV;
 and a plain Python loop iteration (`x += i * 0.5`) in ns beside them (this machine ~90 ns, the
 slow target 200-250 ns). Target: 60 s simulated in at most 0.6 s (100x real time).
 
@@ -16,6 +19,7 @@ Run from the repository root after `make build`: python bench/bench_offline.py [
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 import subprocess
 import sys
@@ -27,6 +31,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_compare import loop_ns
 
 SIMULATED_S = 60.0
+NUMBA_FLOOR = """
+from numba import njit
+
+
+@njit(cache=True)
+def one_more(x):
+    return x + 1.0
+
+
+one_more(1.0)
+"""
 PHASES = """
 import time
 start = time.perf_counter()
@@ -46,12 +61,15 @@ print(imported - start, loaded - imported, ran - loaded, written - ran)
 """
 
 
-def best(command: list[str], repeat: int) -> float:
+def best(command: list[str], repeat: int, env: dict[str, str] | None = None) -> float:
     """Best wall time (s) of a fresh process."""
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
-        subprocess.run(command, check=True, capture_output=True)
+        # from elsewhere than the checkout: `python -c` would import its source tree first
+        subprocess.run(
+            command, check=True, capture_output=True, env=env, cwd=tempfile.gettempdir()
+        )
         times.append(time.perf_counter() - start)
     return min(times)
 
@@ -82,10 +100,19 @@ def main() -> int:
         ]
         down = [offline, '--profile', 'down', '--duration', '60', '--initial-amplitude', '1e-3',
                 '--csv', csv]  # fmt: skip
-        best([*constant], 1)  # numba's cache is filled (a no-op when it already is)
+        jit_env = {**os.environ, 'HOIST_RIG_SIM_NO_AOT': '1'}
+        one_blas_thread = {'OPENBLAS_NUM_THREADS': '1', **os.environ}  # as `offline` runs
+        best([*constant], 1, env=jit_env)  # numba's cache is filled (a no-op when it already is)
+        floor_script = Path(folder) / 'numba_floor.py'
+        floor_script.write_text(NUMBA_FLOOR)
+        best([sys.executable, str(floor_script)], 1)  # its cache too
         whole = best(constant, options.repeat)
         whole_down = best(down, options.repeat)
+        whole_jit = best(constant, options.repeat, env=jit_env)
         bare = best([sys.executable, '-c', 'pass'], options.repeat)
+        numpy_only = best([sys.executable, '-c', 'import numpy'], options.repeat)
+        numba_only = best([sys.executable, '-c', 'import numba'], options.repeat)
+        numba_floor = best([sys.executable, str(floor_script)], options.repeat)
         imports = best(
             [sys.executable, '-c', 'import hoist_rig_sim.tools.offline'], options.repeat
         )
@@ -93,7 +120,7 @@ def main() -> int:
             (
                 [float(x) for x in subprocess.run(
                     [sys.executable, '-c', PHASES.format(csv=csv)],
-                    check=True, capture_output=True, text=True,
+                    check=True, capture_output=True, text=True, env=one_blas_thread, cwd=folder,
                 ).stdout.split()]
                 for _ in range(options.repeat)
             ),
@@ -103,10 +130,14 @@ def main() -> int:
     rows = [
         ('whole process, constant 2 m, forced', whole, SIMULATED_S / whole),
         ('whole process, down run + rest, free', whole_down, SIMULATED_S / whole_down),
-        ('interpreter alone', bare, None),
-        ('interpreter + import offline (numpy, numba, model)', imports, None),
+        ('whole process, constant 2 m, numba JIT kernels', whole_jit, SIMULATED_S / whole_jit),
+        ('interpreter alone (`python -c pass`)', bare, None),
+        ('`python -c "import numpy"`', numpy_only, None),
+        ('`python -c "import numba"`', numba_only, None),
+        ('numba floor: import + a trivial kernel from its cache', numba_floor, None),
+        ('interpreter + import offline (numpy, model)', imports, None),
         ('in one process: imports', phases[0], None),
-        ('in one process: kernels loaded from the cache', phases[1], None),
+        ('in one process: first call of the kernels', phases[1], None),
         ('in one process: the 60 s run', phases[2], SIMULATED_S / phases[2]),
         ('in one process: CSV of 60 001 rows', phases[3], None),
     ]

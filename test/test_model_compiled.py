@@ -112,6 +112,7 @@ print(aot)
 def test_a_stamp_of_another_source_or_cpu_is_not_used(tmp_path, monkeypatch):
     monkeypatch.setattr(_compiled, '_HERE', tmp_path)
     (tmp_path / '_kernels.py').write_text('# a source\n')
+    (tmp_path / '_aot_build.py').write_text('# its export\n')
     _compiled.prebuilt.cache_clear()
     try:
         assert _compiled.prebuilt() is None  # no stamp

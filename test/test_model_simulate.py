@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import csv
+import dataclasses
+import io
+
 import numpy as np
 import pytest
 
@@ -20,6 +24,7 @@ from hoist_rig_sim.model import (
     paper_up,
     simulate,
 )
+from hoist_rig_sim.model.simulate import _texts_of_runs
 
 
 def _params(modes: int, nonlinearity: str = 'none') -> RigParameters:
@@ -194,6 +199,29 @@ def test_csv_has_the_contract_columns_and_round_trips(tmp_path):
     assert table.shape == (101, 8)
     for k, name in enumerate(CSV_COLUMNS):
         np.testing.assert_allclose(table[:, k], getattr(result, name), rtol=1e-11, atol=1e-300)
+
+
+def test_csv_text_is_the_csv_modules_with_12_digits_for_repeated_and_signed_zeros(tmp_path):
+    result = simulate(
+        _params(4), ConstantLength(1.0), NoExcitation(), duration=0.05, rate=1000.0,
+        initial_amplitude=1e-3,
+    )  # fmt: skip
+    count = result.t.size
+    # runs of repeated values (formatted once per run), -0.0 beside 0.0, and a column of
+    # distinct values, each written as the csv module writes '%.12g' texts
+    signed = np.where(np.arange(count) % 20 < 10, 0.0, -0.0)
+    signed[-3:] = [1.0 / 3.0, 1.0 / 3.0, 2e-300]
+    result = dataclasses.replace(result, v=signed, e=np.full(count, -1.25e-7))
+    assert _texts_of_runs(result.v) is not None and _texts_of_runs(result.t) is None
+    path = tmp_path / 'run.csv'
+    result.to_csv(path)
+    expected = io.StringIO(newline='')
+    writer = csv.writer(expected)
+    writer.writerow(CSV_COLUMNS)
+    columns = [getattr(result, name) for name in CSV_COLUMNS]
+    writer.writerows([[f'{value:.12g}' for value in row] for row in zip(*columns, strict=True)])
+    assert path.read_bytes() == expected.getvalue().encode()
+    assert b',-0,' in path.read_bytes() and b',0,' in path.read_bytes()
 
 
 @pytest.mark.parametrize(

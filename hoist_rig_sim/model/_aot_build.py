@@ -37,6 +37,8 @@ def build() -> str:
     stamp = _compiled.build_stamp()
     if stamp is None:
         return 'not built: this CPU cannot be identified (/proc/cpuinfo); numba JIT is used'
+    if _compiled.prebuilt() is not None:
+        return f'{_compiled.AOT_MODULE} is up to date in {_compiled._HERE}'
     stamp_path = _compiled._HERE / _compiled.AOT_STAMP
     stamp_path.unlink(missing_ok=True)  # no stamp while the module may be half-written
     import llvmlite.binding as llvm

@@ -7,9 +7,10 @@ of the rope at 1 kHz. So `make build` also compiles the two kernels of the fixed
 (`run`, `diverged`) from the same source into an extension module beside this one
 (`_kernels_aot`, numba.pycc, for this machine's CPU; see `_aot_build`), whose import needs no
 numba and costs well under a millisecond. It is used only where it matches: the same
-`_kernels.py` (SHA-256), numpy and CPU (/proc/cpuinfo model name and flags) as at its build;
-otherwise, or with HOIST_RIG_SIM_NO_AOT=1, numba's kernels are used. Both are the LLVM code of the
-same source for the same CPU; test_model_compiled checks that they give identical bits.
+`_kernels.py` and `_aot_build.py` (SHA-256), numpy and CPU (/proc/cpuinfo model name and flags)
+as at its build; otherwise, or with HOIST_RIG_SIM_NO_AOT=1, numba's kernels are used. Both are
+the LLVM code of the same source for the same CPU; test_model_compiled checks that they give
+identical bits.
 
 Everything else (the rig's sample, the per-tick step) is numba's.
 """
@@ -66,8 +67,10 @@ def build_stamp() -> dict[str, str] | None:
     cpu = cpu_identity()
     if cpu is None:
         return None
-    source = hashlib.sha256((_HERE / '_kernels.py').read_bytes()).hexdigest()
-    return {'kernels_sha256': source, 'numpy': np.__version__, 'cpu': cpu}
+    sources = hashlib.sha256()
+    for name in ('_kernels.py', '_aot_build.py'):  # the kernels, and how they were exported
+        sources.update((_HERE / name).read_bytes())
+    return {'sources_sha256': sources.hexdigest(), 'numpy': np.__version__, 'cpu': cpu}
 
 
 @functools.cache

@@ -42,6 +42,8 @@ REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-14
 _CSV_LINE_END = '\r\n'  # as csv.writer writes rows
 _CSV_BLOCK_ROWS = 4096
+_CSV_FORMAT = '%.12g'
+_CSV_RUNS_WORTH = 4  # format runs of equal values once when there are at most 1/4 as many runs
 _ENERGY_BLOCK_ROWS = 20_000  # rows per quadrature of the energy: bounds its memory
 
 
@@ -81,17 +83,40 @@ class SimulationResult:
         """Write the CONTRACT's columns t,l,v,a,e,y_sensor,accel_sensor,energy (SI) to path.
 
         Values as '%.12g', rows ended by CRLF (the csv module's dialect 'excel'). The rows are
-        formatted in blocks by one %-operation each: C speed, not a Python loop per row.
+        formatted in blocks by one %-operation each: C speed, not a Python loop per row. A column
+        that mostly repeats its value (the length at rest, a zero excitation) is formatted once
+        per run of equal values and enters the rows as text.
         """
         width = len(CSV_COLUMNS)
-        values = np.column_stack([getattr(self, name) for name in CSV_COLUMNS]).ravel().tolist()
-        row = ','.join(['%.12g'] * width) + _CSV_LINE_END
+        cells = np.empty((self.t.size, width), dtype=object)
+        formats = []
+        for j, name in enumerate(CSV_COLUMNS):
+            column = np.asarray(getattr(self, name), dtype=np.float64)
+            texts = _texts_of_runs(column)
+            cells[:, j] = column if texts is None else texts
+            formats.append(_CSV_FORMAT if texts is None else '%s')
+        values = cells.ravel().tolist()
+        row = ','.join(formats) + _CSV_LINE_END
         block = _CSV_BLOCK_ROWS * width
         with Path(path).open('w', newline='', encoding='utf-8') as stream:
             stream.write(','.join(CSV_COLUMNS) + _CSV_LINE_END)
             for start in range(0, len(values), block):
                 chunk = tuple(values[start : start + block])
                 stream.write((row * (len(chunk) // width)) % chunk)
+
+
+def _texts_of_runs(column: FloatArray) -> NDArray[np.object_] | None:
+    """The column's texts (_CSV_FORMAT), formatted once per run of equal values.
+
+    Equal means bit for bit (-0.0 is not 0.0: '-0' and '0'). None when the column has too many
+    runs for that to pay.
+    """
+    bits = np.ascontiguousarray(column).view(np.int64)
+    starts = np.flatnonzero(np.concatenate(([True], bits[1:] != bits[:-1])))
+    if starts.size * _CSV_RUNS_WORTH > column.size:
+        return None
+    texts = np.array([_CSV_FORMAT % value for value in column[starts].tolist()], dtype=object)
+    return np.repeat(texts, np.diff(np.append(starts, column.size)))
 
 
 def simulate(
