@@ -8,7 +8,11 @@ the rope's motion as the joint states report it.
 from __future__ import annotations
 
 from collections.abc import Callable
+import os
+import signal
+import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lockstep_fake import FakeLockstepSimulator
 import numpy as np
 from rcl_interfaces.srv import SetParametersAtomically
@@ -149,3 +153,37 @@ def test_square_in_lockstep_is_the_closed_form_at_the_stamps(ros_env: dict[str, 
         out = np.array(fake.run(100))
     t = np.arange(100) * 0.01
     np.testing.assert_allclose(out, Square(2e-3, 3.0).values(t), atol=0.0)
+
+
+def test_a_starved_generator_reports_the_gap_in_its_output_in_diagnostics(
+    ros_env: dict[str, str],
+) -> None:
+    args = ['--ros-args', '-p', 'publish_rate:=200.0']
+    with NodeProcess('signal_generator', args, ros_env) as generator, GraphProbe() as probe:
+        statuses: list[DiagnosticStatus] = []
+        values: list[float] = []
+        probe.node.create_subscription(
+            DiagnosticArray,
+            '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if 'signal_generator' in s.name),
+            10,
+        )
+        probe.node.create_subscription(Float64, COMMAND_TOPIC, lambda m: values.append(0.0), 100)
+        assert probe.spin_until(lambda: len(values) >= 10 and statuses, 20.0), 'no output'
+        statuses.clear()  # a loaded machine may have late outputs of its own before this
+        os.killpg(generator.process.pid, signal.SIGSTOP)  # as if the scheduler starved it
+        time.sleep(0.3)
+        os.killpg(generator.process.pid, signal.SIGCONT)
+
+        def reported_gap() -> dict[str, str] | None:
+            for status in statuses:
+                keyed = {v.key: v.value for v in status.values}
+                if float(keyed['longest_output_gap_s']) >= 0.3:
+                    return {'level': status.level, 'message': status.message, **keyed}
+            return None
+
+        reported = probe.spin_until(reported_gap, 10.0)
+        assert reported, [s.message for s in statuses]
+        assert reported['level'] == DiagnosticStatus.WARN
+        assert reported['message'].startswith('output late: ')
+        assert int(reported['output_gaps']) >= 1

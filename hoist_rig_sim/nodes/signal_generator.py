@@ -81,6 +81,10 @@ PARAMETERS = (
         read_only=True,
     ),
 )
+NS_PER_S = 1_000_000_000
+# An output interval longer than both is a gap in the schedule: reported, never hidden.
+LATE_PERIODS = 2.0  # periods of publish_rate
+LATE_FLOOR_NS = 10_000_000  # 10 ms: shorter hiccups of a 1 kHz timer are scheduling jitter
 DESCRIPTION = (
     'Function generator of the hoisting rig: publishes the exciter command [m] on\n'
     f'{COMMAND_TOPIC} (std_msgs/Float64): sine, square, triangle, linear or log chirp,\n'
@@ -124,6 +128,34 @@ def _positive_stroke(value: object) -> float:
     return ExciterParameters(stroke_limit=value).stroke_limit  # type: ignore[arg-type]
 
 
+class OutputTiming:
+    """Gaps in the output schedule: intervals over LATE_PERIODS periods and LATE_FLOOR_NS.
+
+    rcl skips the periods a late timer missed, so a starved process shows as long intervals,
+    not as a burst. A clock that goes back (a reset on simulated time) starts afresh.
+    """
+
+    def __init__(self, period_ns: int) -> None:
+        self._late_ns = max(LATE_PERIODS * period_ns, LATE_FLOOR_NS)
+        self._last_ns = 0
+        self._reported = 0
+        self.gaps = 0
+        self.longest_gap_ns = 0
+
+    def tick(self, now_ns: int) -> None:
+        """One output at `now_ns` (ns on the node's clock)."""
+        interval = now_ns - self._last_ns
+        if self._last_ns and interval > self._late_ns:
+            self.gaps += 1
+            self.longest_gap_ns = max(self.longest_gap_ns, interval)
+        self._last_ns = now_ns
+
+    def new_gaps(self) -> int:
+        """Gaps since the last call."""
+        new, self._reported = self.gaps - self._reported, self.gaps
+        return new
+
+
 class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
     """Feeds a `GeneratorCore` with time and rope speed and publishes its output."""
 
@@ -138,6 +170,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         self._last_stamp_ns = -1
         self._stamp_period: float | None = None
         self._published = 0
+        self._output_timing = OutputTiming(round(NS_PER_S / self._rate))
         if not self.get_parameter('lockstep').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
@@ -176,6 +209,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         now_ns = self.get_clock().now().nanoseconds
         if now_ns == 0:  # sim time before the first /clock message
             return
+        self._output_timing.tick(now_ns)
         with self._lock:
             value = self._core.output(now_ns * 1e-9, self._rope_speed)
         self._publisher.publish(Float64(data=value))
@@ -213,6 +247,20 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
             values['noise_rms_m'] = rms
         level = diag.OK
         state = 'publishing' if self._published else 'waiting for the clock or joint states'
+        timing = self._output_timing
+        values['output_gaps'] = timing.gaps
+        values['longest_output_gap_s'] = timing.longest_gap_ns / NS_PER_S
+        late = timing.new_gaps()
+        if late:
+            level = diag.WARN
+            state = (
+                f'output late: {late} intervals of more than {LATE_PERIODS:g} periods of '
+                f'publish_rate {self._rate:g} Hz (and {LATE_FLOOR_NS / 1e6:g} ms) since the '
+                f'last report, the longest '
+                f'{timing.longest_gap_ns / 1e6:.1f} ms so far; the exciter held its last '
+                f'command meanwhile (is this process short of CPU?)'
+            )
+            self.get_logger().warning(state)
         if self._lockstep is not None:
             values['lockstep_repeated_stamps'] = self._lockstep.repeated
             if self._lockstep.error:
