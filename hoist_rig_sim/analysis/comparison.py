@@ -64,6 +64,7 @@ class Comparison:
         labels: names of the recorded and the reference signal.
         energy: energy curves (recorded, reference) where known.
         spectrogram: (f (Hz), segment times (s), power of recorded, power of reference).
+        envelopes: running maxima of |recorded| and |reference| over ENVELOPE_WINDOW_S (m/s^2).
     """
 
     t: FloatArray
@@ -78,6 +79,7 @@ class Comparison:
     labels: tuple[str, str]
     energy: list[EnergyCurve] = field(default_factory=list)
     spectrogram: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+    envelopes: tuple[FloatArray, FloatArray] | None = None
     _figures: dict[str, object] = field(default_factory=dict)
 
     def figures(self) -> dict[str, object]:
@@ -157,6 +159,7 @@ def compare_signals(
     signal_rms = _rms(recorded)
     envelope_recorded = envelope(t, recorded, ENVELOPE_WINDOW_S)
     envelope_reference = envelope(t, reference, ENVELOPE_WINDOW_S)
+    comparison.envelopes = (envelope_recorded, envelope_reference)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     phases: dict[str, object] = {}
     for index, name in enumerate(PHASES):
