@@ -121,7 +121,45 @@ def test_a_run_that_fits_is_counted_exactly() -> None:
 
 
 def test_a_refusal_prints_plain_numbers(tmp_path: Path) -> None:
-    result = run_installed('offline', *offline_args(tmp_path, '--initial-amplitude', '1.0'))
+    args = offline_args(
+        tmp_path, '-p', 'travel.min_length:=0.1', '-p', 'sensor.distance_above_car:=0.05',
+        '--initial-amplitude', '0.1',
+    )  # fmt: skip
+    result = run_installed('offline', *args)
     assert result.returncode == 1
     assert 'np.float64' not in result.stderr
-    assert 'at 0.8 m' in result.stderr
+    assert 'at 0.1 m' in result.stderr  # too steep for the small-slope model at that length
+
+
+GENERATOR_REFUSALS = [
+    ('--excitation-frequency', 'frequency', '6000'),
+    ('--excitation-frequency', 'frequency', '-1'),
+    ('--excitation-frequency', 'frequency', 'abc'),
+    ('--excitation-frequency', 'frequency', 'nan'),
+    ('--excitation-amplitude', 'amplitude', '-0.001'),
+]
+
+
+@pytest.mark.parametrize(('option', 'name', 'value'), GENERATOR_REFUSALS)
+def test_offline_and_the_signal_generator_refuse_an_excitation_with_the_same_line(
+    option: str, name: str, value: str, tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    offline = run_installed('offline', *offline_args(tmp_path, f'{option}={value}'))
+    node = run_installed('signal_generator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
+    assert offline.returncode == node.returncode == 1
+    (line,) = output_lines(node)
+    assert output_lines(offline) == [line]
+    assert line.startswith(f'ERROR: {name} must be '), line
+    assert not (tmp_path / 'r.csv').exists()
+
+
+def test_the_out_of_range_line_is_the_schemas(tmp_path: Path) -> None:
+    result = run_installed('offline', *offline_args(tmp_path, '--excitation-frequency', '6000'))
+    assert output_lines(result) == [
+        'ERROR: frequency must be within [0, 5000] Hz, got 6000 '
+        '(half the highest publish_rate, 10000 Hz)'
+    ]
+    result = run_installed('offline', *offline_args(tmp_path, '--initial-amplitude', '1'))
+    assert output_lines(result) == ['ERROR: initial_amplitude must be within [-0.1, 0.1] m, got 1']
+    result = run_installed('offline', *offline_args(tmp_path, '--rate', '0'))
+    assert output_lines(result) == ['ERROR: rate must be > 0 Hz, got 0']

@@ -10,8 +10,10 @@ from types import ModuleType
 
 import pytest
 
+from hoist_rig_sim.model.schema import ParameterSchema
 import hoist_rig_sim.nodes
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
+from hoist_rig_sim.tools.offline import OPTION_SCHEMAS
 
 REPO = Path(__file__).resolve().parents[1]
 MSG_DOCS = REPO / 'msg_docs'
@@ -81,16 +83,16 @@ def number(text: str) -> float:
     return float(eval(text.replace('^', '**')))  # digits and operators only
 
 
-def documented_range(cell: str) -> tuple[float | None, float | None, tuple[str, ...]]:
-    """(minimum, maximum, choices) as a range cell writes them: [a, b], >= a, `x`, `y`, -."""
+def documented_range(cell: str) -> tuple[float | None, float | None, tuple[str, ...], bool]:
+    """(minimum, maximum, choices, exclusive minimum) of a cell: [a, b], (a, b], >= a, > a, -."""
     cell = cell.replace('`', '')
-    if match := re.fullmatch(r'\[([^,]+), ([^\]]+)\]', cell):
-        return number(match[1]), number(match[2]), ()
-    if match := re.fullmatch(r'>= (.+)', cell):
-        return number(match[1]), None, ()
+    if match := re.fullmatch(r'([\[(])([^,]+), ([^\]]+)\]', cell):
+        return number(match[2]), number(match[3]), (), match[1] == '('
+    if match := re.fullmatch(r'(>=?) (.+)', cell):
+        return number(match[2]), None, (), match[1] == '>'
     if cell in ('-', '', 'not empty'):
-        return None, None, ()
-    return None, None, tuple(part.strip() for part in re.split(r'[,|]', cell))
+        return None, None, (), False
+    return None, None, tuple(part.strip() for part in re.split(r'[,|]', cell)), False
 
 
 def declared_specs() -> list[tuple[str, object]]:
@@ -113,15 +115,26 @@ def test_documented_type_range_and_unit_are_the_schemas(doc, spec) -> None:
     }
     if spec.name not in rows:
         pytest.skip(f'{spec.name} is documented in a table without a range column')
-    row = rows[spec.name]
+    assert_row_is_the_schema(rows[spec.name], spec)
+
+
+def assert_row_is_the_schema(row: dict[str, str], spec: ParameterSchema) -> None:
     assert row['type'] == spec.type_name
-    minimum, maximum, choices = documented_range(row['range'])
+    minimum, maximum, choices, exclusive = documented_range(row['range'])
     assert choices == spec.choices
     assert (row['range'] == 'not empty') == (not spec.allow_empty)
     assert minimum == (None if spec.minimum is None else pytest.approx(spec.minimum))
     assert maximum == (None if spec.maximum is None else pytest.approx(spec.maximum))
+    assert exclusive == spec.exclusive_minimum
     if spec.unit:
         assert row['unit'] == (spec.unit if spec.unit != '1' else '-') or row['unit'] == spec.unit
+
+
+@pytest.mark.parametrize('option', OPTION_SCHEMAS)
+def test_offline_options_are_documented_with_their_schemas_ranges(option: str) -> None:
+    rows = parameter_rows((MSG_DOCS / 'offline.md').read_text())
+    assert option in rows, f'msg_docs/offline.md lacks {option}'
+    assert_row_is_the_schema(rows[option], OPTION_SCHEMAS[option])
 
 
 def test_shared_parameter_defaults_in_the_docs_are_the_code_defaults() -> None:

@@ -67,7 +67,12 @@ def test_run_time_changes_are_validated_with_the_reason(ros_env: dict[str, str])
                 {'waveform': 'chirp_linear', 'chirp__end_frequency': 150.0},
                 'chirp_linear ends at 150 Hz, above half the output rate (200 Hz / 2 = 100 Hz)',
             ),
-            'negative duration': ({'duration': -1.0}, 'duration must be >= 0, got -1.0'),
+            'negative duration': ({'duration': -1.0}, 'duration must be >= 0 s, got -1'),
+            'frequency beyond its schema': (
+                {'frequency': 6000.0},
+                'frequency must be within [0, 5000] Hz, got 6000 (half the highest publish_rate',
+            ),
+            'an integer seed below the schema': ({'noise__seed': -1}, 'noise.seed must be >= 0'),
             'negative fade': ({'gate__fade_time': -0.5}, 'gate.fade_time must be >= 0'),
             'unknown waveform': ({'waveform': 'sawtooth'}, 'waveform must be one of'),
         }

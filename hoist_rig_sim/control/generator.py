@@ -24,14 +24,46 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import Any
 
 from hoist_rig_sim.control.waveforms import Off, Waveform
-from hoist_rig_sim.model.checks import require_non_negative
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.model.checks import set_field
+from hoist_rig_sim.model.schema import ParameterSchema
 
-__all__ = ['GATE_MODES', 'GateSettings', 'GeneratorCore', 'raised_cosine']
+__all__ = ['GATE_MODES', 'GATE_SCHEMAS', 'GateSettings', 'GeneratorCore', 'raised_cosine']
 
 GATE_MODES = ('on', 'off', 'moving')
+
+#: One schema per gate parameter (the generator's ROS names): type, unit, range, default.
+GATE_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema(
+        'gate.mode', 'on', 'on, off, or moving (while the rope moves)', choices=GATE_MODES
+    ),
+    ParameterSchema(
+        'gate.fade_time', 0.2, 'raised-cosine fade in and out; 0 = step', 0.0, unit='s'
+    ),
+    ParameterSchema(
+        'gate.speed_threshold', 0.02, '|rope speed| above which the rope moves', 0.0, unit='m/s'
+    ),
+    ParameterSchema(
+        'start_delay', 0.0, 'waveform starts this long after the first tick', 0.0, unit='s'
+    ),
+    ParameterSchema(
+        'duration', 0.0, 'window closes this long after t0; 0 = forever', 0.0, unit='s'
+    ),
+)
+_SCHEMAS = {schema.name: schema for schema in GATE_SCHEMAS}
+_ROS_NAMES = {
+    'mode': 'gate.mode',
+    'fade_time': 'gate.fade_time',
+    'speed_threshold': 'gate.speed_threshold',
+    'start_delay': 'start_delay',
+    'duration': 'duration',
+}
+
+
+def _default(attribute: str) -> Any:
+    return _SCHEMAS[_ROS_NAMES[attribute]].default
 
 
 def raised_cosine(p: float) -> float:
@@ -52,21 +84,16 @@ class GateSettings:
         duration: window length from t0 (s), 0 = for ever (`duration`).
     """
 
-    mode: str = 'on'
-    fade_time: float = 0.2
-    speed_threshold: float = 0.02
-    start_delay: float = 0.0
-    duration: float = 0.0
+    mode: str = _default('mode')
+    fade_time: float = _default('fade_time')
+    speed_threshold: float = _default('speed_threshold')
+    start_delay: float = _default('start_delay')
+    duration: float = _default('duration')
 
     def __post_init__(self) -> None:
-        if self.mode not in GATE_MODES:
-            raise ParameterError(
-                'gate.mode', f'gate.mode must be one of {", ".join(GATE_MODES)}, got {self.mode!r}'
-            )
-        require_non_negative('gate.fade_time', self.fade_time)
-        require_non_negative('gate.speed_threshold', self.speed_threshold)
-        require_non_negative('start_delay', self.start_delay)
-        require_non_negative('duration', self.duration)
+        """Check (and convert) every field by its schema (GATE_SCHEMAS), naming it."""
+        for attribute, name in _ROS_NAMES.items():
+            set_field(self, attribute, _SCHEMAS[name].check(getattr(self, attribute)))
 
 
 class GeneratorCore:

@@ -25,17 +25,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hoist_rig_sim.model.checks import require_real
+from hoist_rig_sim.model.checks import require_real, set_field
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.excitation import SineExcitation
+from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
 __all__ = [
+    'MAX_OUTPUT_RATE',
+    'OUTPUT_RATE',
     'WAVEFORMS',
+    'WAVEFORM_SCHEMAS',
     'Burst',
     'Chirp',
     'Noise',
@@ -54,6 +58,66 @@ TWO_PI = 2.0 * math.pi
 # The noise peak is found on a grid this many times finer than the band edge's period.
 _NOISE_OVERSAMPLING = 32
 MAX_NOISE_LINES = 20_000
+#: The highest output rate (Hz) of the generator; half of it bounds every frequency.
+MAX_OUTPUT_RATE = 10_000.0
+_NYQUIST_NOTE = f'half the highest publish_rate, {MAX_OUTPUT_RATE:g} Hz'
+
+#: The generator's output rate (`publish_rate`): every frequency stays at or below its half.
+OUTPUT_RATE = ParameterSchema(
+    'publish_rate',
+    1000.0,
+    'output rate; in lockstep set it to 1 / lockstep.period',
+    1.0,
+    MAX_OUTPUT_RATE,
+    unit='Hz',
+)
+
+
+def _frequency(name: str, default: float, description: str, **options: object) -> ParameterSchema:
+    return ParameterSchema(
+        name,
+        default,
+        description,
+        0.0,
+        MAX_OUTPUT_RATE / 2.0,
+        unit='Hz',
+        limit_note=_NYQUIST_NOTE,
+        **options,  # type: ignore[arg-type]
+    )
+
+
+def _time(name: str, default: float, description: str) -> ParameterSchema:
+    return ParameterSchema(name, default, description, 0.0, unit='s', exclusive_minimum=True)
+
+
+#: One schema per waveform parameter (the generator's ROS names): type, unit, range, default.
+#: What depends on other parameters (the stroke, the output rate in use, a burst that fits its
+#: period, the noise's line count) is checked by `make_waveform`.
+WAVEFORM_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema('waveform', 'sine', 'output waveform; off publishes 0 m', choices=WAVEFORMS),
+    ParameterSchema(
+        'amplitude',
+        5e-4,
+        'peak A (paper: 5e-4); A + |offset| <= exciter.stroke_limit',
+        0.0,
+        unit='m',
+    ),
+    _frequency('frequency', 0.5, 'f (paper: 0.5); chirp start f0; burst sine'),
+    ParameterSchema('phase', 0.0, 'phase phi of sine, square, triangle, chirp, burst', unit='rad'),
+    ParameterSchema('offset', 0.0, 'offset o', unit='m'),
+    _frequency('chirp.end_frequency', 20.0, 'chirp end f1'),
+    _time('chirp.sweep_time', 10.0, 'chirp sweep time T, f1 after it'),
+    ParameterSchema('burst.cycles', 5, 'burst: sine cycles n per burst', 1),
+    _time('burst.period', 2.0, 'burst: a burst starts every T_b'),
+    _frequency('noise.bandwidth', 20.0, 'noise: band edge B', exclusive_minimum=True),
+    ParameterSchema('noise.seed', 0, 'noise: seed of the phases', 0),
+    _time('noise.period', 100.0, 'noise: repeats after this; lines 1 / period apart'),
+)
+_SCHEMAS = {schema.name: schema for schema in WAVEFORM_SCHEMAS}
+
+
+def _default(name: str) -> Any:
+    return _SCHEMAS[name].default
 
 
 class Waveform(Protocol):
@@ -342,32 +406,38 @@ class WaveformSettings:
         noise_period: repetition period (s) (`noise.period`).
     """
 
-    waveform: str = 'sine'
-    amplitude: float = 5e-4
-    frequency: float = 0.5
-    phase: float = 0.0
-    offset: float = 0.0
-    chirp_end_frequency: float = 20.0
-    chirp_sweep_time: float = 10.0
-    burst_cycles: int = 5
-    burst_period: float = 2.0
-    noise_bandwidth: float = 20.0
-    noise_seed: int = 0
-    noise_period: float = 100.0
+    waveform: str = _default('waveform')
+    amplitude: float = _default('amplitude')
+    frequency: float = _default('frequency')
+    phase: float = _default('phase')
+    offset: float = _default('offset')
+    chirp_end_frequency: float = _default('chirp.end_frequency')
+    chirp_sweep_time: float = _default('chirp.sweep_time')
+    burst_cycles: int = _default('burst.cycles')
+    burst_period: float = _default('burst.period')
+    noise_bandwidth: float = _default('noise.bandwidth')
+    noise_seed: int = _default('noise.seed')
+    noise_period: float = _default('noise.period')
+
+    def __post_init__(self) -> None:
+        """Check (and convert) every field by its schema (WAVEFORM_SCHEMAS), naming it."""
+        for attribute in self.__dataclass_fields__:
+            schema = _SCHEMAS[_ros_name(attribute)]
+            set_field(self, attribute, schema.check(getattr(self, attribute)))
 
 
-def _positive(name: str, value: float) -> float:
-    number = require_real(name, value)
-    if not number > 0.0:
-        raise ParameterError(name, f'{name} must be > 0, got {number!r}')
-    return number
+def _ros_name(attribute: str) -> str:
+    """The parameter name of a WaveformSettings field: chirp_end_frequency -> chirp.end_..."""
+    if attribute.startswith(('chirp_', 'burst_', 'noise_')):
+        return attribute.replace('_', '.', 1)
+    return attribute
 
 
-def _non_negative(name: str, value: float) -> float:
-    number = require_real(name, value)
-    if number < 0.0:
-        raise ParameterError(name, f'{name} must be >= 0, got {number!r}')
-    return number
+def _positive(name: str, value: float, waveform: str) -> None:
+    if not value > 0.0:
+        raise ParameterError(
+            name, f'{name} must be > 0 Hz for {waveform}, got {format_number(value)}'
+        )
 
 
 def make_waveform(
@@ -383,19 +453,14 @@ def make_waveform(
 
     Raises:
         ParameterError: naming the parameter, with the reason (beyond the stroke, above half
-            the output rate, a negative or zero time, an unknown waveform).
+            the output rate, a zero frequency of chirp_log or burst, a burst longer than its
+            period, too few or too many noise lines); each value by itself has passed its
+            schema in WaveformSettings.
     """
-    s = settings
-    if s.waveform not in WAVEFORMS:
-        raise ParameterError(
-            'waveform', f'waveform must be one of {", ".join(WAVEFORMS)}, got {s.waveform!r}'
-        )
+    s = settings  # each value passed its schema (WaveformSettings)
     if s.waveform == 'off':
         return Off()
-    amplitude = _non_negative('amplitude', s.amplitude)
-    offset = require_real('offset', s.offset)
-    phase = require_real('phase', s.phase)
-    frequency = _non_negative('frequency', s.frequency)
+    amplitude, offset, phase, frequency = s.amplitude, s.offset, s.phase, s.frequency
     if amplitude + abs(offset) > stroke_limit:
         raise ParameterError(
             'amplitude',
@@ -420,20 +485,16 @@ def make_waveform(
         waveform = cls(amplitude, frequency, phase, offset)
     elif s.waveform in ('chirp_linear', 'chirp_log'):
         logarithmic = s.waveform == 'chirp_log'
-        end = _non_negative('chirp.end_frequency', s.chirp_end_frequency)
-        sweep = _positive('chirp.sweep_time', s.chirp_sweep_time)
+        end, sweep = s.chirp_end_frequency, s.chirp_sweep_time
         if logarithmic:
-            _positive('frequency', frequency)
-            _positive('chirp.end_frequency', end)
+            _positive('frequency', frequency, s.waveform)
+            _positive('chirp.end_frequency', end, s.waveform)
         below_nyquist('chirp.end_frequency', end)
         below_nyquist('frequency', frequency)
         waveform = Chirp(amplitude, frequency, end, sweep, phase, offset, logarithmic)
     elif s.waveform == 'burst':
-        period = _positive('burst.period', s.burst_period)
-        cycles = int(s.burst_cycles)
-        if cycles < 1:
-            raise ParameterError('burst.cycles', f'burst.cycles must be >= 1, got {cycles}')
-        _positive('frequency', frequency)
+        period, cycles = s.burst_period, s.burst_cycles
+        _positive('frequency', frequency, s.waveform)
         below_nyquist('frequency', frequency)
         if cycles / frequency > period:
             raise ParameterError(
@@ -443,10 +504,9 @@ def make_waveform(
             )
         waveform = Burst(amplitude, frequency, cycles, period, phase, offset)
     else:
-        bandwidth = _positive('noise.bandwidth', s.noise_bandwidth)
-        noise_period = _positive('noise.period', s.noise_period)
+        bandwidth = s.noise_bandwidth
         below_nyquist('noise.bandwidth', bandwidth)
         waveform = Noise(
-            amplitude, bandwidth, seed=int(s.noise_seed), period=noise_period, offset=offset
+            amplitude, bandwidth, seed=s.noise_seed, period=s.noise_period, offset=offset
         )
     return waveform

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import cast
 
-from hoist_rig_sim.model.checks import require_positive
 from hoist_rig_sim.model.errors import ParameterError
-from hoist_rig_sim.model.schema import format_number
+from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
-__all__ = ['available_memory', 'check_run_size', 'run_memory']
+__all__ = ['RUN_DURATION', 'SAMPLE_RATE', 'available_memory', 'check_run_size', 'run_memory']
 
 #: The rig's tick (s): below 1 kHz an offline sample interval is split into steps of this.
 MAX_FIXED_STEP = 1e-3
@@ -25,6 +25,20 @@ MEMORY_SHARE = 0.5
 _BYTES_PER_MODE = 2 * 8 * 4
 _BYTES_PER_STEP = 2 * 8 * 16
 _FALLBACK_MEMORY = 2 * 1024**3
+
+#: An offline run's end time T and sample rate R (offline's --duration and --rate); how many
+#: samples fit is `check_run_size`'s to say.
+RUN_DURATION = ParameterSchema(
+    'duration', 10.0, 'end time T of the run', 0.0, unit='s', exclusive_minimum=True
+)
+SAMPLE_RATE = ParameterSchema(
+    'rate',
+    1000.0,
+    'sample rate R of the run; below 1 kHz each interval is split into 1 ms steps',
+    0.0,
+    unit='Hz',
+    exclusive_minimum=True,
+)
 
 
 def available_memory() -> int:
@@ -48,8 +62,9 @@ def check_run_size(*, duration: float, rate: float, modes: int, memory: int | No
     """Return the number of samples of a run, or refuse a run too large for this machine.
 
     Args:
-        duration: end time T (s), > 0.
-        rate: sample rate R (Hz), > 0; below 1 kHz each interval is split into 1 ms steps.
+        duration: end time T (s), > 0 (RUN_DURATION).
+        rate: sample rate R (Hz), > 0 (SAMPLE_RATE); below 1 kHz each interval is split into
+            1 ms steps.
         modes: number n of Galerkin modes.
         memory: bytes available (default: MemAvailable now).
 
@@ -58,8 +73,8 @@ def check_run_size(*, duration: float, rate: float, modes: int, memory: int | No
             above 1 kHz is blamed first); the message gives the estimate, the memory available
             and how many samples would fit.
     """
-    duration = require_positive('duration', duration)
-    rate = require_positive('rate', rate)
+    duration = cast(float, RUN_DURATION.check(duration))
+    rate = cast(float, SAMPLE_RATE.check(rate))
     samples = duration * rate + 1.0
     split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9))
     available = available_memory() if memory is None else memory

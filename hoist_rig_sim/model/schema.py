@@ -60,12 +60,14 @@ class ParameterSchema:
         default: default value; its Python type is the parameter's type (float, int, str,
             bool or a list of strings).
         description: meaning, without the unit (or with it in brackets when `unit` is '').
-        minimum: inclusive lower bound of a number, or None.
+        minimum: lower bound of a number (inclusive unless `exclusive_minimum`), or None.
         maximum: inclusive upper bound of a number, or None.
         choices: the allowed values of a string, or empty.
         unit: SI unit ('m', 'kg/m', ...), '1' for a ratio, '' for none.
         allow_empty: False when an empty string is refused.
-        limit_note: appended to a range refusal: why the bound is there, what would be needed.
+        limit_note: appended to a refusal above the maximum: why the bound is there, what
+            would be needed.
+        exclusive_minimum: the minimum itself is refused (a time or rate that must be > 0).
     """
 
     name: str
@@ -77,6 +79,7 @@ class ParameterSchema:
     unit: str = ''
     allow_empty: bool = True
     limit_note: str = ''
+    exclusive_minimum: bool = False
 
     @property
     def kind(self) -> type:
@@ -98,13 +101,14 @@ class ParameterSchema:
         return self.description
 
     def range_text(self) -> str:
-        """'[1e-4, 100]', '>= 0', 'paper, kirchhoff, none' or '' (as msg_docs write it)."""
+        """'[1e-4, 100]', '(0, 5000]', '>= 0', '> 0', 'paper, kirchhoff, none' or ''."""
         if self.choices:
             return ', '.join(self.choices)
         if self.minimum is not None and self.maximum is not None:
-            return f'[{format_number(self.minimum)}, {format_number(self.maximum)}]'
+            bracket = '(' if self.exclusive_minimum else '['
+            return f'{bracket}{format_number(self.minimum)}, {format_number(self.maximum)}]'
         if self.minimum is not None:
-            return f'>= {format_number(self.minimum)}'
+            return f'{">" if self.exclusive_minimum else ">="} {format_number(self.minimum)}'
         if self.maximum is not None:
             return f'<= {format_number(self.maximum)}'
         return ''
@@ -138,9 +142,10 @@ class ParameterSchema:
         else:
             checked = number
         low, high = self.minimum, self.maximum
-        if (low is not None and checked < low) or (high is not None and checked > high):
+        below = low is not None and (checked <= low if self.exclusive_minimum else checked < low)
+        if below or (high is not None and checked > high):
             unit = f' {self.unit}' if self.unit and self.unit != '1' else ''
-            note = f' ({self.limit_note})' if self.limit_note else ''
+            note = f' ({self.limit_note})' if self.limit_note and not below else ''
             raise self._refuse(
                 f'must be {self._bounds_phrase()}{unit}, got {format_number(checked)}{note}'
             )
@@ -174,9 +179,9 @@ class ParameterSchema:
     def _bounds_phrase(self) -> str:
         low, high = self.minimum, self.maximum
         if low is not None and high is not None:
-            return f'within [{format_number(low)}, {format_number(high)}]'
+            return f'within {self.range_text()}'
         if low is not None:
-            return f'>= {format_number(low)}'
+            return self.range_text()
         return f'<= {format_number(high)}'  # type: ignore[arg-type]
 
     def _refuse(self, reason: str) -> ParameterError:

@@ -29,9 +29,9 @@ from hoist_rig_sim.model.galerkin import Integrator, RopeModel
 from hoist_rig_sim.model.limits import check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
-from hoist_rig_sim.model.schema import format_number
+from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
-__all__ = ['CSV_COLUMNS', 'SimulationResult', 'simulate', 'simulate_inputs']
+__all__ = ['CSV_COLUMNS', 'INITIAL_AMPLITUDE', 'SimulationResult', 'simulate', 'simulate_inputs']
 
 FloatArray = NDArray[np.float64]
 
@@ -45,6 +45,18 @@ _CSV_BLOCK_ROWS = 4096
 _CSV_FORMAT = '%.12g'
 _CSV_RUNS_WORTH = 4  # format runs of equal values once when there are at most 1/4 as many runs
 _ENERGY_BLOCK_ROWS = 20_000  # rows per quadrature of the energy: bounds its memory
+
+#: A0 of the initial rope shape (the simulator's `initial_amplitude`, offline's
+#: --initial-amplitude); a shape too steep for the small-slope model at its length is refused by
+#: `simulate` too.
+INITIAL_AMPLITUDE = ParameterSchema(
+    'initial_amplitude',
+    0.0,
+    'A0 of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest',
+    -0.1,
+    0.1,
+    unit='m',
+)
 
 
 @dataclass(frozen=True)

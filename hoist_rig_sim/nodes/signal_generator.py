@@ -21,8 +21,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.control.generator import GATE_MODES, GateSettings, GeneratorCore
-from hoist_rig_sim.control.waveforms import WAVEFORMS, Waveform, WaveformSettings, make_waveform
+from hoist_rig_sim.control.generator import GATE_SCHEMAS, GateSettings, GeneratorCore
+from hoist_rig_sim.control.waveforms import (
+    OUTPUT_RATE,
+    WAVEFORM_SCHEMAS,
+    Waveform,
+    WaveformSettings,
+    make_waveform,
+)
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -39,38 +45,13 @@ NODE_NAME = 'signal_generator'
 COMMAND_TOPIC = topics.EXCITER_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
 
-# Ranges are checked by the node itself (make_waveform, GateSettings), so that a refusal says
-# why (beyond the stroke, above half the output rate, negative); rcl only enforces types here.
+# Each parameter's own range is its schema in the core (control.waveforms, control.generator),
+# on the descriptor and checked before rclpy's checks; what depends on other parameters (the
+# stroke, half the publish_rate, a burst that fits its period) is checked by make_waveform.
 PARAMETERS = (
-    ParameterSpec('waveform', 'sine', 'output waveform; off publishes 0 m', choices=WAVEFORMS),
-    ParameterSpec(
-        'amplitude', 5e-4, 'peak A [m] (paper: 5e-4); A + |offset| <= exciter.stroke_limit'
-    ),
-    ParameterSpec('frequency', 0.5, 'f [Hz] (paper: 0.5); chirp start f0; burst sine'),
-    ParameterSpec('phase', 0.0, 'phase phi of sine, square, triangle, chirp, burst [rad]'),
-    ParameterSpec('offset', 0.0, 'offset o [m]'),
-    ParameterSpec('chirp.end_frequency', 20.0, 'chirp end f1 [Hz] (<= publish_rate / 2)'),
-    ParameterSpec('chirp.sweep_time', 10.0, 'chirp sweep time T [s], f1 after it'),
-    ParameterSpec('burst.cycles', 5, 'burst: sine cycles n per burst'),
-    ParameterSpec('burst.period', 2.0, 'burst: a burst starts every T_b [s]'),
-    ParameterSpec('noise.bandwidth', 20.0, 'noise: band edge B [Hz] (<= publish_rate / 2)'),
-    ParameterSpec('noise.seed', 0, 'noise: seed of the phases'),
-    ParameterSpec('noise.period', 100.0, 'noise: repeats after this [s]; lines 1 / period apart'),
-    ParameterSpec(
-        'gate.mode', 'on', 'on, off, or moving (while the rope moves)', choices=GATE_MODES
-    ),
-    ParameterSpec('gate.fade_time', 0.2, 'raised-cosine fade in and out [s]; 0 = step'),
-    ParameterSpec('gate.speed_threshold', 0.02, '|rope speed| above which the rope moves [m/s]'),
-    ParameterSpec('start_delay', 0.0, 'waveform starts this long after the first tick [s]'),
-    ParameterSpec('duration', 0.0, 'window closes this long after t0 [s]; 0 = forever'),
-    ParameterSpec(
-        'publish_rate',
-        1000.0,
-        'output rate [Hz]; in lockstep set it to 1 / lockstep.period',
-        1.0,
-        10000.0,
-        read_only=True,
-    ),
+    *(ParameterSpec.from_schema(schema) for schema in WAVEFORM_SCHEMAS),
+    *(ParameterSpec.from_schema(schema) for schema in GATE_SCHEMAS),
+    ParameterSpec.from_schema(OUTPUT_RATE, read_only=True),
     # Shared with the simulator's plant parameters (same names, ranges and defaults).
     *plant_parameter_specs(ExciterParameters(), only=('exciter.stroke_limit',)),
     *plant_parameter_specs(DriveParameters(), only=('drive.sheave_radius',)),

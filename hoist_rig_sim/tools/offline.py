@@ -1,7 +1,10 @@
 """`offline`: run one scenario of the rope model with no ROS graph and write it as CSV.
 
 Prescribed motion (the paper's down or up run, or a fixed length) and an ideal exciter
-e(t) = A sin(2 pi F t), exactly as CONTRACT.md specifies; see `--help`.
+e(t) = A sin(2 pi F t), exactly as CONTRACT.md specifies; see `--help` and msg_docs/offline.md.
+Its numeric options are checked by the core's schemas (`OPTION_SCHEMAS`): the excitation's by
+the signal generator's `amplitude` and `frequency`, --initial-amplitude by the simulator's
+`initial_amplitude`, so that each refuses a value with the same line.
 """
 
 from __future__ import annotations
@@ -11,8 +14,10 @@ from collections.abc import Sequence
 from pathlib import Path
 import sys
 
+from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
 from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
+from hoist_rig_sim.model.limits import RUN_DURATION, SAMPLE_RATE
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import (
     ConstantLength,
@@ -20,7 +25,8 @@ from hoist_rig_sim.model.profiles import (
     SCurveProfile,
     TrapezoidalProfile,
 )
-from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
+from hoist_rig_sim.model.schema import ParameterSchema
+from hoist_rig_sim.model.simulate import CSV_COLUMNS, INITIAL_AMPLITUDE, SimulationResult, simulate
 from hoist_rig_sim.tools._arguments import (
     OneLineParser,
     add_parameter_arguments,
@@ -30,6 +36,20 @@ from hoist_rig_sim.tools._arguments import (
 from hoist_rig_sim.tools._files import write_atomically
 
 REST_AFTER_MOTION_S = 1.0
+_GENERATOR = {schema.name: schema for schema in WAVEFORM_SCHEMAS}
+#: The numeric options and the core schema that checks each (its name is in the refusal).
+OPTION_SCHEMAS: dict[str, ParameterSchema] = {
+    '--excitation-amplitude': _GENERATOR['amplitude'],
+    '--excitation-frequency': _GENERATOR['frequency'],
+    '--initial-amplitude': INITIAL_AMPLITUDE,
+    '--duration': RUN_DURATION,
+    '--rate': SAMPLE_RATE,
+}
+
+
+def _range(option: str) -> str:
+    schema = OPTION_SCHEMAS[option]
+    return f'{schema.range_text()} {schema.unit}'.rstrip()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,37 +83,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         '--excitation-amplitude',
-        type=float,
         default=0.0,
         metavar='A',
-        help='A of e(t) = A sin(2 pi F t) at the rope top (m); default 0',
+        help="A of e(t) = A sin(2 pi F t) at the rope top (m), the signal generator's "
+        f'amplitude: {_range("--excitation-amplitude")}; default 0',
     )
     parser.add_argument(
         '--excitation-frequency',
-        type=float,
         default=0.5,
         metavar='F',
-        help='F of e(t) (Hz); default 0.5 (the paper: sin(pi t))',
+        help="F of e(t) (Hz), the signal generator's frequency: "
+        f'{_range("--excitation-frequency")}; default 0.5 (the paper: sin(pi t))',
     )
     parser.add_argument(
         '--initial-amplitude',
-        type=float,
         default=0.0,
         metavar='A0',
-        help='y(x, 0) = A0 sin(pi x / l(0)) at rest (m); default 0',
+        help="y(x, 0) = A0 sin(pi x / l(0)) at rest (m), the simulator's initial_amplitude: "
+        f'{_range("--initial-amplitude")}; default 0',
     )
     parser.add_argument(
         '--duration',
-        type=float,
         metavar='T',
-        help=f'end time (s); default: the motion plus {REST_AFTER_MOTION_S:g} s',
+        help=f'end time (s): {_range("--duration")}; default: the motion plus '
+        f'{REST_AFTER_MOTION_S:g} s',
     )
     parser.add_argument(
         '--rate',
-        type=float,
         default=1000.0,
         metavar='R',
-        help='sample rate of the CSV (Hz); default 1000',
+        help=f'sample rate of the CSV (Hz): {_range("--rate")}; default 1000',
     )
     parser.add_argument(
         '--method',
@@ -124,8 +143,22 @@ def build_profile(params: RigParameters, options: argparse.Namespace) -> MotionP
     return TrapezoidalProfile(start, end, travel.max_speed, travel.max_acceleration)
 
 
+def check_options(options: argparse.Namespace) -> None:
+    """Check and convert the numeric options by their schemas (OPTION_SCHEMAS), in place.
+
+    Raises:
+        ParameterError: the first refused option, in its schema's words.
+    """
+    for option, schema in OPTION_SCHEMAS.items():
+        attribute = option.removeprefix('--').replace('-', '_')
+        value = getattr(options, attribute)
+        if value is not None:
+            setattr(options, attribute, schema.check(value))
+
+
 def run(options: argparse.Namespace) -> SimulationResult:
     """Run the scenario described by the parsed options."""
+    check_options(options)
     params = parameters_from_arguments(options.params_file, options.param)
     profile = build_profile(params, options)
     excitation = (
