@@ -159,15 +159,22 @@ def _from_applied(recording: Recording, config: RigConfig) -> _Run:
         rows[1:, 0:3],
     )
     commands = np.concatenate([[0.0], applied['exciter_command']])
+    result = _simulate(config, rows, commands, dt)
+    return 'applied_inputs', start_ns, dt, result, commands
+
+
+def _simulate(
+    config: RigConfig, rows: FloatArray, commands: FloatArray, dt: float
+) -> SimulationResult:
+    """The model over `rows` (l, v, a given; e, e', e'' of the exciter driven by `commands`)."""
     rows[:, 3:6] = _excitation(config, commands, dt)
-    result = simulate_inputs(
+    return simulate_inputs(
         config.rig,
         rows,
         rate=config.accelerometer.rate,
         initial_amplitude=config.initial_amplitude,
         energy_stride=ENERGY_STRIDE,
     )
-    return 'applied_inputs', start_ns, dt, result, commands
 
 
 def _excitation(config: RigConfig, commands: FloatArray, dt: float) -> FloatArray:
@@ -220,14 +227,7 @@ def _from_feedback(recording: Recording, config: RigConfig) -> _Run:
     commands = _held(
         recording.exciter_command.stamp_ns, recording.exciter_command.values, start_ns, t
     )
-    rows[:, 3:6] = _excitation(config, commands, dt)
-    result = simulate_inputs(
-        config.rig,
-        rows,
-        rate=config.accelerometer.rate,
-        initial_amplitude=config.initial_amplitude,
-        energy_stride=ENERGY_STRIDE,
-    )
+    result = _simulate(config, rows, commands, dt)
     return 'drive_feedback', start_ns, dt, result, commands
 
 
