@@ -104,7 +104,10 @@ def decode_imu(raw: RawTopic) -> tuple[IntArray, FloatArray]:
         _deserialize_imu(raw, group[~usable], stamps, accel)
         for name_length in np.unique(names[usable]).tolist():
             inside = usable & (names == name_length)
-            indices, matrix = group[inside], whole[inside]
+            if inside.all():  # the usual case: no copy of the whole matrix (~0.5 s for 10 min)
+                indices, matrix = group, whole
+            else:
+                indices, matrix = group[inside], whole[inside]
             offset = _align8(16 + int(name_length)) + 200  # orientation, 2 covariances, gyro
             if offset + 24 > matrix.shape[1]:
                 _deserialize_imu(raw, indices, stamps, accel)
