@@ -160,6 +160,8 @@ def test_the_out_of_range_line_is_the_schemas(tmp_path: Path) -> None:
         '(half the highest publish_rate, 10000 Hz)'
     ]
     result = run_installed('offline', *offline_args(tmp_path, '--initial-amplitude', '1'))
-    assert output_lines(result) == ['ERROR: initial_amplitude must be within [-0.1, 0.1] m, got 1']
+    (line,) = output_lines(result)  # the bound is the slope's at l(0): model.limits
+    assert line.startswith('ERROR: initial_amplitude 1 m gives the initial shape a largest slope')
+    assert line.endswith('at 0.8 m |initial_amplitude| <= 0.02546 m')
     result = run_installed('offline', *offline_args(tmp_path, '--rate', '0'))
     assert output_lines(result) == ['ERROR: rate must be > 0 Hz, got 0']

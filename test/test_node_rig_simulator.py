@@ -312,9 +312,19 @@ def test_as_fast_as_possible_equals_the_offline_rig_and_pauses_steps_refuses(
         assert not success and 'restart' in reason
         assert probe.set_parameter('rope_state_rate', 10.0) == (True, '')
         assert probe.set_parameter('car.mass', 20.0) == (True, '')  # paused: rebuilt at rest
+        # the initial shape's slope limit at the start length (2 m here): |A0| <= 0.2 / pi m
+        success, reason = probe.set_parameter('initial_amplitude', 0.07)  # slope 0.11
+        assert not success and 'small-slope string model' in reason
+        assert reason.endswith('at 2 m |initial_amplitude| <= 0.06366 m')
+        assert probe.set_parameter('initial_amplitude', 0.06) == (True, '')
+        success, reason = probe.set_parameter('initial_length', 1.5)  # the same A0, steeper
+        assert not success and reason.endswith('at 1.5 m |initial_amplitude| <= 0.04774 m')
+        assert probe.get_parameter('initial_length') == 2.0
+        success, message = probe.trigger('reset')  # to the accepted shape, which runs
+        assert success and 'l = 2 m' in message
         values = probe.fresh_diagnostics()[2]
         assert float(values['sim_time_s']) == 0.0
-        assert int(values['refused_parameter_changes']) == 5
+        assert int(values['refused_parameter_changes']) == 7
         assert probe.trigger('resume')[0]
 
 

@@ -21,15 +21,15 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim.model import _compiled
 from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import Integrator, RopeModel
-from hoist_rig_sim.model.limits import check_run_size
+
+# INITIAL_AMPLITUDE is the simulator's initial_amplitude, offline's --initial-amplitude
+from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
-from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
 __all__ = ['CSV_COLUMNS', 'INITIAL_AMPLITUDE', 'SimulationResult', 'simulate', 'simulate_inputs']
 
@@ -45,18 +45,6 @@ _CSV_BLOCK_ROWS = 4096
 _CSV_FORMAT = '%.12g'
 _CSV_RUNS_WORTH = 4  # format runs of equal values once when there are at most 1/4 as many runs
 _ENERGY_BLOCK_ROWS = 20_000  # rows per quadrature of the energy: bounds its memory
-
-#: A0 of the initial rope shape (the simulator's `initial_amplitude`, offline's
-#: --initial-amplitude); a shape too steep for the small-slope model at its length is refused by
-#: `simulate` too.
-INITIAL_AMPLITUDE = ParameterSchema(
-    'initial_amplitude',
-    0.0,
-    'A0 of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest',
-    -0.1,
-    0.1,
-    unit='m',
-)
 
 
 @dataclass(frozen=True)
@@ -153,7 +141,8 @@ def simulate(
         rate: sample rate R (Hz), > 0; the 'fixed' method steps 1 / R, split into equal steps of
             at most 1 ms (the rig's tick) when R is below 1 kHz, so that the inputs it
             interpolates inside a step stay as close to the profile as on the rig.
-        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
+        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest;
+            |A0| <= 0.1 l(0) / pi (`limits.check_initial_amplitude`).
         method: 'fixed' (the real-time stepper) or 'reference' (DOP853, rtol 1e-10).
         max_step: upper bound of the sub-step ('fixed') or of the solver step ('reference') (s).
         integrator: Runge-Kutta scheme of the 'fixed' stepper, 'dop853' or 'rk4'.
@@ -179,13 +168,8 @@ def simulate(
     model = RopeModel(
         params, integrator=integrator, max_substep=max_step if method == 'fixed' else None
     )
+    check_initial_amplitude(amplitude, float(rows[0, 0]))
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
-    if _compiled.diverged(state.q, state.q_dot, rows[0, 0], rows[0, 3], model._vecs):
-        raise ParameterError(
-            'initial_amplitude',
-            f'initial_amplitude {format_number(amplitude)} m gives a mean-square slope above 1 '
-            f'at {format_number(rows[0, 0])} m, outside the small-slope string model',
-        )
     if method == 'fixed':
         split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9))
         if split == 1:
@@ -221,7 +205,8 @@ def simulate_inputs(
         rows: (N x 6) inputs [l (m), v (m/s), a (m/s^2), e (m), e' (m/s), e'' (m/s^2)] per
             sample, N >= 2; the rope is at rest in its initial shape at row 0.
         rate: sample rate (Hz), > 0; steps of 1 / rate (sub-stepped by the model as needed).
-        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest.
+        initial_amplitude: A0 (m) of the initial shape y(x, 0) = A0 sin(pi x / l(0)), at rest;
+            |A0| <= 0.1 l(0) / pi (`limits.check_initial_amplitude`).
         integrator: Runge-Kutta scheme of the stepper, 'dop853' or 'rk4'.
         energy_stride: evaluate the energy (Eq. 17, a quadrature of the paper's quartic term
             per sample) at every energy_stride-th sample and the last, linearly interpolated
@@ -246,6 +231,7 @@ def simulate_inputs(
         )
     t = np.arange(rows.shape[0]) / rate
     model = RopeModel(params, integrator=integrator)
+    check_initial_amplitude(amplitude, float(rows[0, 0]))
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
     q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
     if isinstance(energy_stride, bool) or not isinstance(energy_stride, int) or energy_stride < 1:

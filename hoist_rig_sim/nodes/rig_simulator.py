@@ -41,7 +41,7 @@ from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.model.errors import HoistRigSimError
-from hoist_rig_sim.model.simulate import INITIAL_AMPLITUDE
+from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard
@@ -106,6 +106,7 @@ RIG_OPTION_PARAMETERS = (
         0.0,
         100.0,
     ),
+    # |A0| <= 0.1 l / pi at the start length: checked with it when the rig is built
     ParameterSpec.from_schema(INITIAL_AMPLITUDE),
     ParameterSpec(
         'seed', 0, 'accelerometer noise seed; -1 = fresh entropy at start and reset', -1, 2**31 - 1

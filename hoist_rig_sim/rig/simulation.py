@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
+from hoist_rig_sim.model.limits import check_initial_amplitude
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
 from hoist_rig_sim.plant import (
     DRIVE_STATES,
@@ -75,7 +76,8 @@ class RigConfig:
         accelerometer: the sensor; its rate is the rig's sample rate.
         initial_length: rope length at rest at the start and after reset (m); None for
             travel.min_length (the car at the top, where the paper's runs start).
-        initial_amplitude: A0 (m) of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest.
+        initial_amplitude: A0 (m) of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest;
+            |A0| <= 0.1 l / pi at the start length (`model.limits.check_initial_amplitude`).
         seed: seed of the accelerometer's noise (same seed, same stream); None for fresh entropy.
         derivative_cutoff: f_c (Hz) of the ideal exciter's derivative estimator.
     """
@@ -92,11 +94,10 @@ class RigConfig:
     def __post_init__(self) -> None:
         if self.initial_length is not None:
             self.rig.travel.check_length(self.initial_length, name='initial_length')
-        amplitude = self.initial_amplitude
-        if isinstance(amplitude, bool) or not isinstance(amplitude, int | float):
-            raise ParameterError('initial_amplitude', 'initial_amplitude must be a number')
-        if not math.isfinite(amplitude):
-            raise ParameterError('initial_amplitude', 'initial_amplitude must be finite')
+        # within the small-slope limit at the start length (model.limits): the rig would
+        # otherwise start, and reset to, a rope outside its model
+        amplitude = check_initial_amplitude(self.initial_amplitude, self.start_length)
+        object.__setattr__(self, 'initial_amplitude', amplitude)
         seed = self.seed
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError('seed', f'seed must be an integer >= 0 or None, got {seed!r}')

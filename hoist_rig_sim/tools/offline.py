@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         metavar='A0',
         help="y(x, 0) = A0 sin(pi x / l(0)) at rest (m), the simulator's initial_amplitude: "
-        f'{_range("--initial-amplitude")}; default 0',
+        '|A0| <= 0.1 l(0) / pi (largest initial slope 0.1: the small-slope model); default 0',
     )
     parser.add_argument(
         '--duration',
