@@ -1,8 +1,10 @@
 """Build and install hoist_rig_sim as an ament_python package."""
 
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
+from setuptools.command.install_scripts import install_scripts
 
 PACKAGE_NAME = 'hoist_rig_sim'
 
@@ -19,6 +21,30 @@ EXECUTABLES = {
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }
+
+
+class LeanEntryPoints(install_scripts):
+    """Executables that import their entry point directly.
+
+    setuptools' wrapper finds the entry point through importlib.metadata (~40 ms of every
+    start: a tenth of `offline`'s whole run); the same two lines without it, as pip's wrappers
+    are. Only the scripts of EXECUTABLES that setuptools wrote are rewritten.
+    """
+
+    def run(self) -> None:
+        """Install the scripts as setuptools does, then rewrite the wrappers."""
+        super().run()
+        for name, target in EXECUTABLES.items():
+            path = Path(self.install_dir) / name
+            if not path.is_file() or 'EASY-INSTALL-ENTRY-SCRIPT' not in path.read_text():
+                continue
+            shebang = path.read_text().splitlines()[0]
+            module, function = target.split(':')
+            path.write_text(
+                f'{shebang}\nimport sys\n\nfrom {module} import {function}\n\n'
+                f"if __name__ == '__main__':\n    sys.exit({function}())\n"
+            )
+
 
 setup(
     name=PACKAGE_NAME,
@@ -38,6 +64,7 @@ setup(
     description='Emulated hoisting test rig: Galerkin rope model, drive, exciter, accelerometer.',
     license='Apache-2.0',
     tests_require=['pytest'],
+    cmdclass={'install_scripts': LeanEntryPoints},
     entry_points={
         'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
         # The test kit: pytest finds the fixture `rig` wherever this package is installed.

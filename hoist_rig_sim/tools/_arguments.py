@@ -19,8 +19,6 @@ import os
 from pathlib import Path
 import tempfile
 
-import yaml
-
 from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, load_parameter_file
@@ -68,6 +66,8 @@ def parse_assignment(text: str) -> tuple[str, object]:
     name, separator, raw = text.partition(':=')
     if not separator or not name:
         raise ParameterError('-p', f'-p expects NAME:=VALUE, got {text!r}')
+    import yaml  # here: a run without -p (offline's usual one) does not import it
+
     try:
         value = yaml.safe_load(raw) if raw else ''
     except yaml.YAMLError as err:
