@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from ros_support import output_lines, run_installed
 
+from hoist_rig_sim.control.waveforms import check_below_nyquist
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.limits import check_run_size, run_memory
 from hoist_rig_sim.model.parameters import PARAMETER_SCHEMAS, RIG_SCHEMAS, RigParameters
@@ -165,3 +166,33 @@ def test_the_out_of_range_line_is_the_schemas(tmp_path: Path) -> None:
     assert line.endswith('at 0.8 m |initial_amplitude| <= 0.02546 m')
     result = run_installed('offline', *offline_args(tmp_path, '--rate', '0'))
     assert output_lines(result) == ['ERROR: rate must be > 0 Hz, got 0']
+
+
+def test_offline_refuses_an_excitation_above_half_its_rate_as_the_generator_does(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    expected = ['ERROR: sine reaches 600 Hz, above half the output rate (1000 Hz / 2 = 500 Hz)']
+    offline = run_installed(
+        'offline',
+        *offline_args(tmp_path, '--excitation-amplitude', '1e-4', '--excitation-frequency', '600'),
+    )
+    node = run_installed(
+        'signal_generator', '--ros-args', '-p', 'frequency:=600.0', '-p', 'publish_rate:=1000.0',
+        env=ros_env,
+    )  # fmt: skip
+    assert offline.returncode == node.returncode == 1
+    assert output_lines(offline) == output_lines(node) == expected
+    assert not (tmp_path / 'r.csv').exists()
+    # Without an excitation the frequency samples nothing: only its schema applies.
+    quiet = run_installed('offline', *offline_args(tmp_path, '--excitation-frequency', '600'))
+    assert quiet.returncode == 0, quiet.stderr
+
+
+def test_the_nyquist_refusal_is_one_core_function() -> None:
+    check_below_nyquist('frequency', 'sine', 500.0, 1000.0)  # at half the rate: accepted
+    with pytest.raises(ParameterError, match=r'^sine reaches 500.5 Hz, above half') as caught:
+        check_below_nyquist('frequency', 'sine', 500.5, 1000.0)
+    assert caught.value.name == 'frequency'
+    chirp = r'^chirp_log ends at 30 Hz, .* \(50 Hz / 2 = 25 Hz\)$'
+    with pytest.raises(ParameterError, match=chirp):
+        check_below_nyquist('chirp.end_frequency', 'chirp_log', 30.0, 50.0)

@@ -49,6 +49,7 @@ __all__ = [
     'Triangle',
     'Waveform',
     'WaveformSettings',
+    'check_below_nyquist',
     'make_waveform',
 ]
 
@@ -440,6 +441,25 @@ def _positive(name: str, value: float, waveform: str) -> None:
         )
 
 
+def check_below_nyquist(name: str, waveform: str, top: float, output_rate: float) -> None:
+    """Refuse a frequency `top` (Hz) of `waveform` above half the output rate (Hz).
+
+    The one Nyquist refusal of the generator and of `offline` (whose output rate is --rate):
+    `sine reaches 600 Hz, above half the output rate (1000 Hz / 2 = 500 Hz)`.
+
+    Raises:
+        ParameterError: named `name`.
+    """
+    nyquist = output_rate / 2.0
+    if top > nyquist:
+        reaches = 'ends at' if waveform.startswith('chirp') else 'reaches'
+        raise ParameterError(
+            name,
+            f'{waveform} {reaches} {format_number(top)} Hz, above half the output rate '
+            f'({format_number(output_rate)} Hz / 2 = {format_number(nyquist)} Hz)',
+        )
+
+
 def make_waveform(
     settings: WaveformSettings, *, stroke_limit: float, output_rate: float
 ) -> Waveform:
@@ -467,16 +487,9 @@ def make_waveform(
             f'amplitude + |offset| = {amplitude + abs(offset):g} m is beyond the exciter stroke '
             f'exciter.stroke_limit = {stroke_limit:g} m',
         )
-    nyquist = output_rate / 2.0
 
     def below_nyquist(name: str, top: float) -> None:
-        if top > nyquist:
-            ends = 'ends' if s.waveform.startswith('chirp') else 'reaches'
-            raise ParameterError(
-                name,
-                f'{s.waveform} {ends} at {top:g} Hz, above half the output rate '
-                f'({output_rate:g} Hz / 2 = {nyquist:g} Hz)',
-            )
+        check_below_nyquist(name, s.waveform, top, output_rate)
 
     waveform: Waveform
     if s.waveform in ('sine', 'square', 'triangle'):

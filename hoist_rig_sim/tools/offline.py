@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 import sys
 
-from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
+from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS, check_below_nyquist
 from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
 from hoist_rig_sim.model.limits import RUN_DURATION, SAMPLE_RATE
@@ -93,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.5,
         metavar='F',
         help="F of e(t) (Hz), the signal generator's frequency: "
-        f'{_range("--excitation-frequency")}; default 0.5 (the paper: sin(pi t))',
+        f'{_range("--excitation-frequency")} and at most --rate / 2 (with an amplitude); '
+        'default 0.5 (the paper: sin(pi t))',
     )
     parser.add_argument(
         '--initial-amplitude',
@@ -146,6 +147,9 @@ def build_profile(params: RigParameters, options: argparse.Namespace) -> MotionP
 def check_options(options: argparse.Namespace) -> None:
     """Check and convert the numeric options by their schemas (OPTION_SCHEMAS), in place.
 
+    An excitation frequency above half of --rate (the Nyquist frequency of the CSV) is refused
+    as the signal generator refuses one above half its publish_rate.
+
     Raises:
         ParameterError: the first refused option, in its schema's words.
     """
@@ -154,6 +158,8 @@ def check_options(options: argparse.Namespace) -> None:
         value = getattr(options, attribute)
         if value is not None:
             setattr(options, attribute, schema.check(value))
+    if options.excitation_amplitude != 0.0:  # the CSV samples e(t) at --rate
+        check_below_nyquist('frequency', 'sine', options.excitation_frequency, options.rate)
 
 
 def run(options: argparse.Namespace) -> SimulationResult:
