@@ -29,11 +29,16 @@ _SENTINELS = {
 
 
 def _set(message: Any, path: str, value: object) -> None:
+    """Set a dotted field; a last part 'name[i]' sets element i of a sequence field."""
     *parents, name = path.split('.')
     target = message
     for parent in parents:
         target = getattr(target, parent)
-    setattr(target, name, value)
+    if name.endswith(']'):
+        name, index = name[:-1].split('[')
+        getattr(target, name)[int(index)] = value
+    else:
+        setattr(target, name, value)
 
 
 class SerializedTemplate:
@@ -58,10 +63,7 @@ class SerializedTemplate:
         self._buffer = bytearray(serialize_message(message))
         if bytes(self._buffer[:2]) not in _CDR_LITTLE_ENDIAN:
             raise ValueError(f'not little-endian CDR: {bytes(self._buffer[:4])!r}')
-        self._packers = tuple(
-            (struct.Struct('<' + code).pack_into, offset)
-            for (_, code), offset in zip(self._fields, offsets, strict=True)
-        )
+        self._packers = _merged_packers([code for _, code in self._fields], offsets)
 
     def _locate(self, message: Any, index: int, path: str, code: str) -> int:
         """Byte offset of one field: where two different sentinels show up."""
@@ -84,7 +86,31 @@ class SerializedTemplate:
 
     def render(self, values: Sequence[float | int]) -> bytes:
         """The serialized message with `values` in the fields, in their order."""
+        if len(values) != len(self._fields):
+            raise ValueError(f'{len(self._fields)} values expected, got {len(values)}')
         buffer = self._buffer
-        for (pack_into, offset), value in zip(self._packers, values, strict=True):
-            pack_into(buffer, offset, value)
+        for pack_into, offset, start, stop in self._packers:
+            pack_into(buffer, offset, *values[start:stop])
         return bytes(buffer)
+
+
+def _merged_packers(
+    codes: Sequence[str], offsets: Sequence[int]
+) -> tuple[tuple[Any, int, int, int], ...]:
+    """(pack_into, offset, first, end) per run of fields that follow each other in the buffer.
+
+    A stamp's sec and nanosec, or a vector's x, y, z, are then written by one pack_into.
+    """
+    runs: list[list[Any]] = []  # [format, offset, first, end, next free byte]
+    for index, (code, offset) in enumerate(zip(codes, offsets, strict=True)):
+        if runs and runs[-1][4] == offset and runs[-1][3] == index:
+            run = runs[-1]
+            run[0] += code
+            run[3] = index + 1
+        else:
+            run = ['<' + code, offset, index, index + 1, offset]
+            runs.append(run)
+        run[4] = offset + struct.calcsize('<' + code)
+    return tuple(
+        (struct.Struct(fmt).pack_into, offset, first, end) for fmt, offset, first, end, _ in runs
+    )

@@ -92,6 +92,13 @@ IMU_FIELDS = (
     ('linear_acceleration.z', 'd'),
 )
 CLOCK_FIELDS = (('clock.sec', 'i'), ('clock.nanosec', 'I'))
+JOINT_FIELDS = (
+    ('header.stamp.sec', 'i'),
+    ('header.stamp.nanosec', 'I'),
+    ('position[0]', 'd'),
+    ('velocity[0]', 'd'),
+    ('effort[0]', 'd'),
+)
 WARNING_INTERVAL_NS = 2 * NS_PER_S
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 on the command topics in lockstep
 WRITER_HISTORY_S = 5.0  # s of each published stream a reliable writer keeps for a slow reader
@@ -344,6 +351,12 @@ class RosOutputs:
         if sim_time:  # rclpy's time source subscribes to /clock best effort, depth 1
             clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
             self._clock_publisher = node.create_publisher(ClockMessage, CLOCK_TOPIC, clock_qos)
+        self._imu_handle = self._imu_publisher.handle
+        self._joint_handle = self._joint_publisher.handle
+        self._rope_handle = self._rope_publisher.handle
+        self._clock_handle = (
+            None if self._clock_publisher is None else self._clock_publisher.handle
+        )
         self.configure(rig, frame_id=frame_id, joint_name=joint_name)
 
     @property
@@ -365,39 +378,41 @@ class RosOutputs:
         self._imu_bytes = _template(imu, IMU_FIELDS)
         self._clock_message = ClockMessage()
         self._clock_bytes = _template(self._clock_message, CLOCK_FIELDS)
-        self._joint = JointState(name=[joint_name])
-        labels = rope_state_labels(rig.config.rig.model.modes)
-        self._rope_layout = [
-            MultiArrayDimension(label=','.join(labels), size=len(labels), stride=len(labels))
-        ]
-        self._applied = _AppliedInputsTemplate()
+        self._joint = JointState(name=[joint_name], position=[0.0], velocity=[0.0], effort=[0.0])
+        self._joint_bytes = _template(self._joint, JOINT_FIELDS)
+        self._rope = _Float64ArrayTemplate(rope_state_labels(rig.config.rig.model.modes))
+        self._applied = _Float64ArrayTemplate(topics.APPLIED_INPUTS_LAYOUT)
 
     def imu(self, stamp_ns: int, measured: Sequence[float]) -> None:
         """One accelerometer sample."""
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
-        a_x, a_y, a_z = measured
         if self._imu_bytes is not None:
-            data = self._imu_bytes.render((sec, nanosec, a_x, a_y, a_z))
+            data = self._imu_bytes.render((sec, nanosec, *measured))
         else:
             imu = self._imu
             imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nanosec
             acceleration = imu.linear_acceleration
-            acceleration.x, acceleration.y, acceleration.z = a_x, a_y, a_z
+            acceleration.x, acceleration.y, acceleration.z = measured
             data = serialize_message(imu)
-        self._send(self._imu_publisher, IMU_TOPIC, stamp_ns, data)
+        self._send(self._imu_handle, IMU_TOPIC, stamp_ns, data)
 
     def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
         """The sheave joint."""
-        joint = self._joint
-        joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
-        joint.position = [position]
-        joint.velocity = [velocity]
-        joint.effort = [effort]
-        self._send(self._joint_publisher, JOINT_STATES_TOPIC, stamp_ns, serialize_message(joint))
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        if self._joint_bytes is not None:
+            data = self._joint_bytes.render((sec, nanosec, position, velocity, effort))
+        else:
+            joint = self._joint
+            joint.header.stamp.sec, joint.header.stamp.nanosec = sec, nanosec
+            joint.position = [position]
+            joint.velocity = [velocity]
+            joint.effort = [effort]
+            data = serialize_message(joint)
+        self._send(self._joint_handle, JOINT_STATES_TOPIC, stamp_ns, data)
 
     def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
         """The rope-state array (layout in msg_docs)."""
-        head = [
+        head = (
             stamp_ns / NS_PER_S,
             sample.time,
             sample.length,
@@ -413,15 +428,13 @@ class RosOutputs:
             sample.transverse_acceleration,
             rope.top_tension_change,
             rope.energy,
-        ]
-        message = Float64MultiArray()
-        message.layout.dim = self._rope_layout
-        message.data = head + list(rope.q) + list(rope.q_dot) + list(rope.natural_frequencies)
-        self._send(self._rope_publisher, ROPE_STATE_TOPIC, stamp_ns, serialize_message(message))
+        )
+        data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
+        self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
 
     def clock(self, stamp_ns: int) -> None:
         """/clock (only created on simulated time)."""
-        if self._clock_publisher is None:
+        if self._clock_handle is None:
             return
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         if self._clock_bytes is not None:
@@ -429,21 +442,25 @@ class RosOutputs:
         else:
             self._clock_message.clock.sec, self._clock_message.clock.nanosec = sec, nanosec
             data = serialize_message(self._clock_message)
-        self._send(self._clock_publisher, CLOCK_TOPIC, stamp_ns, data)
+        self._send(self._clock_handle, CLOCK_TOPIC, stamp_ns, data)
 
     def applied_inputs(
         self, stamp_ns: int, motor_setpoint: float, exciter_command: float, command_age: float
     ) -> None:
         """The inputs of the sample: into the bag only (no topic is published)."""
         if self._bag is not None:
-            data = self._applied.render(stamp_ns, motor_setpoint, exciter_command, command_age)
+            data = self._applied.render(
+                (stamp_ns / NS_PER_S, motor_setpoint, exciter_command, command_age)
+            )
             self._bag.put(APPLIED_INPUTS_TOPIC, stamp_ns, data)
 
-    def _send(self, publisher: Publisher, topic: str, stamp_ns: int, data: bytes) -> None:
+    def _send(self, handle: Any, topic: str, stamp_ns: int, data: bytes) -> None:
+        """Record and publish serialized bytes (`Publisher.publish` without its type checks)."""
         if self._bag is not None:
             self._bag.put(topic, stamp_ns, data)
         try:
-            publisher.publish(data)
+            with handle:
+                handle.publish_raw(data)
         except RCLError as error:  # e.g. a reliable writer whose history a stalled reader holds
             self.publish_failures += 1
             now_ns = time.monotonic_ns()
@@ -455,11 +472,15 @@ class RosOutputs:
                 )
 
 
-class _AppliedInputsTemplate:
-    """topics.APPLIED_INPUTS as CDR bytes: the four doubles are the buffer's last 32 bytes."""
+class _Float64ArrayTemplate:
+    """A Float64MultiArray of fixed labels as CDR bytes: its doubles are the buffer's end.
 
-    def __init__(self) -> None:
-        layout = topics.APPLIED_INPUTS_LAYOUT
+    The applied inputs (topics.APPLIED_INPUTS_LAYOUT) and the rope state (rope_state_labels):
+    one dimension labelled with the entries joined by commas, the data written in place.
+    """
+
+    def __init__(self, layout: Sequence[str]) -> None:
+        """Serialize the message once with `layout` and check where its data lies."""
         message = Float64MultiArray(data=[0.0] * len(layout))
         message.layout.dim = [
             MultiArrayDimension(label=','.join(layout), size=len(layout), stride=len(layout))
@@ -471,11 +492,11 @@ class _AppliedInputsTemplate:
         self._pack(self._buffer, self._offset, *(range(1, len(layout) + 1)))
         check = deserialize_message(bytes(self._buffer), Float64MultiArray)
         if list(check.data) != [float(i) for i in range(1, len(layout) + 1)]:
-            raise RuntimeError('the applied-inputs buffer does not end with its data')
+            raise RuntimeError('the Float64MultiArray buffer does not end with its data')
 
-    def render(self, stamp_ns: int, setpoint: float, command: float, age: float) -> bytes:
-        """The message for one sample (stamp in s, as the layout says)."""
-        self._pack(self._buffer, self._offset, stamp_ns / NS_PER_S, setpoint, command, age)
+    def render(self, values: Sequence[float]) -> bytes:
+        """The message with `values` as its data (as many as the layout has entries)."""
+        self._pack(self._buffer, self._offset, *values)
         return bytes(self._buffer)
 
 
