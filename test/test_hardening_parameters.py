@@ -196,3 +196,17 @@ def test_the_nyquist_refusal_is_one_core_function() -> None:
     chirp = r'^chirp_log ends at 30 Hz, .* \(50 Hz / 2 = 25 Hz\)$'
     with pytest.raises(ParameterError, match=chirp):
         check_below_nyquist('chirp.end_frequency', 'chirp_log', 30.0, 50.0)
+
+
+@pytest.mark.parametrize('amplitude', ['-0.001', '0.01'])
+def test_the_demo_refuses_an_excitation_amplitude_with_the_generators_line(
+    amplitude: str, tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    node = run_installed('signal_generator', '--ros-args', '-p', f'amplitude:={amplitude}',
+                         env=ros_env)  # fmt: skip
+    demo = run_installed('demo', '--bag', str(tmp_path / 'bag'),
+                         '--excitation-amplitude', amplitude, env=ros_env)  # fmt: skip
+    assert node.returncode == 1 and demo.returncode == 2  # 2: the demo's usage error
+    (line,) = output_lines(node)
+    assert output_lines(demo) == [f'{line} (see demo --help)']
+    assert not (tmp_path / 'bag').exists() and not (tmp_path / 'bag_logs').exists()

@@ -244,7 +244,22 @@ def test_a_node_that_refuses_its_parameters_fails_the_demo_with_exit_1_naming_it
 @pytest.mark.parametrize(
     ('arguments', 'reason'),
     [
-        (['--excitation-amplitude', '-1'], '--excitation-amplitude must lie in (0, 0.05] m'),
+        # --excitation-amplitude is the generator's amplitude, refused in the generator's words
+        (['--excitation-amplitude', '-1'], 'ERROR: amplitude must be >= 0 m, got -1'),
+        (['--excitation-amplitude', 'x'], "ERROR: amplitude must be a number, got 'x'"),
+        (
+            ['--excitation-amplitude', '0.01'],
+            'ERROR: amplitude + |offset| = 0.01 m is beyond the exciter stroke '
+            'exciter.stroke_limit = 0.005 m',
+        ),
+        (  # the generator's own parameters of the user's ROS arguments count
+            ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'offset:=0.002'],
+            'ERROR: amplitude + |offset| = 0.006 m is beyond the exciter stroke',
+        ),
+        (
+            ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'exciter.stroke_limit:=0.003'],
+            'exciter.stroke_limit = 0.003 m',
+        ),
         (['--ros-args', '-p', 'model.modes:=0'], 'model.modes'),
         (['--no-such-option'], 'unrecognized arguments: --no-such-option'),
     ],

@@ -21,7 +21,7 @@ from datetime import datetime
 from pathlib import Path
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,8 +38,9 @@ from hoist_rig_sim import topics
 from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
+from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
 from hoist_rig_sim.model.errors import HoistRigSimError
-from hoist_rig_sim.nodes import vfd_controller
+from hoist_rig_sim.nodes import signal_generator, vfd_controller
 from hoist_rig_sim.nodes._cli import own_arguments
 from hoist_rig_sim.nodes._params import declare_parameters
 from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
@@ -61,6 +62,8 @@ CYCLES = 2
 END_MARGIN_S = 1.0  # the run goes on this long after the plan, at rest
 # The exciter interpolates its command linearly: 200 Hz carries a ~10 Hz sine.
 GENERATOR_RATE_HZ = 200.0
+#: --excitation-amplitude is the signal generator's `amplitude` (control.waveforms).
+AMPLITUDE = next(schema for schema in WAVEFORM_SCHEMAS if schema.name == 'amplitude')
 LENGTH_TOLERANCE_M = 5e-3
 DEMO_SCENARIO = (
     'demo: two down - pause - up cycles, cycle 1 forced at f_1 of mid-travel, cycle 2 free'
@@ -168,10 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         '--excitation-amplitude',
-        type=float,
         default=3e-5,
-        help='exciter amplitude of cycle 1 (m), in (0, 0.05]; the paper: 5e-4, which makes '
-        'the undamped rope leave the accelerometer range after resonance',
+        help="exciter amplitude of cycle 1 (m), the signal generator's amplitude: "
+        f'{AMPLITUDE.range_text()} {AMPLITUDE.unit}, and with |offset| within '
+        'exciter.stroke_limit (checked as the generator checks it); 0 = no excitation; '
+        'the paper: 5e-4, which makes the undamped rope leave the accelerometer range after '
+        'resonance',
     )
     return parser
 
@@ -196,11 +201,13 @@ def controller_overrides() -> dict[str, Any]:
     return {'cycles': CYCLES, 'initial_wait': INITIAL_WAIT_S, 'pause': PAUSE_S}
 
 
-def resolve_scenario(context: Context, amplitude: float) -> Scenario:
+def resolve_scenario(context: Context, amplitude: float, *, lockstep: bool = False) -> Scenario:
     """The scenario for the parameters the nodes will get (the user's ROS arguments).
 
     Each node's parameters are resolved as that node resolves them: a short-lived node of the
     same name declares them with the same command line (parameter files match by node name).
+    The generator's settings, with the demo's excitation switched on, are checked by the
+    generator's own code (its schemas, the stroke, half its publish_rate).
 
     Raises:
         HoistRigSimError: a parameter is invalid; the message names it.
@@ -238,13 +245,20 @@ def resolve_scenario(context: Context, amplitude: float) -> Scenario:
         )
     names = [segment.name for segment in plan.segments]
     between_cycles = plan.segments[names.index('up') + 1]  # the pause at the top
-    return Scenario(
+    scenario = Scenario(
         plan=plan,
         excitation_end=between_cycles.start_time + 0.5 * PAUSE_S,
         excitation_frequency=crossing_frequency(params),
         excitation_amplitude=amplitude,
         imu_rate=imu_rate,
     )
+    switched_on = {**generator_arguments(scenario, lockstep), 'waveform': 'sine'}
+    overrides = [Parameter(name, value=value) for name, value in switched_on.items()]
+    with short_lived('signal_generator', overrides) as node:
+        declare_parameters(node, signal_generator.PARAMETERS)
+        values = {s.name: node.get_parameter(s.name).value for s in signal_generator.PARAMETERS}
+        signal_generator.settings_from_values(values)
+    return scenario
 
 
 def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> dict[str, Any]:
@@ -267,6 +281,11 @@ def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> 
         return {'start_paused': True}
     if name == 'vfd_controller':
         return {**controller_overrides(), **({'lockstep': True} if lockstep else {})}
+    return generator_arguments(scenario, lockstep)
+
+
+def generator_arguments(scenario: Scenario, lockstep: bool) -> dict[str, Any]:
+    """What the demonstration sets on the signal generator (see `node_arguments`)."""
     excitation = {
         'amplitude': scenario.excitation_amplitude,
         'frequency': scenario.excitation_frequency,
@@ -647,10 +666,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv if argv is None else argv)
     parser = build_parser()
     options = parser.parse_args(own_arguments(parser, args))
-    if not 0.0 < options.excitation_amplitude <= 0.05:
-        parser.error(
-            f'--excitation-amplitude must lie in (0, 0.05] m, got {options.excitation_amplitude}'
-        )
+    try:
+        amplitude = cast(float, AMPLITUDE.check(options.excitation_amplitude))
+    except HoistRigSimError as error:
+        parser.error(str(error))
     bag = (options.bag or Path('bags') / datetime.now().strftime('demo_%Y%m%d-%H%M%S')).absolute()
     if bag.exists():
         parser.error(f'--bag {bag} exists already: the recorder writes a new bag')
@@ -663,7 +682,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f'bad ROS arguments: {error}')
     try:
         try:
-            scenario = resolve_scenario(context, options.excitation_amplitude)
+            scenario = resolve_scenario(context, amplitude, lockstep=options.lockstep)
         except (HoistRigSimError, ParameterException) as error:
             parser.error(str(error))
         return run_demo(scenario, bag, user_ros_args, env, context, lockstep=options.lockstep)
