@@ -4,9 +4,10 @@ The bag: a forced down run (the reference-bag generator, full travel, seed 0, ex
 f_1 of mid-travel, EXCITATION_M), then free up and down runs, strung together to 10 minutes,
 every stamp and log time shifted on: about 600 000 IMU samples, as many exciter commands and
 applied inputs, 60 000 joint states and speed commands, 30 000 rope states, written with mcap's
-writer (zstd chunks) the way the simulator's own bag holds them; a second copy without the
-applied inputs is what `ros2 bag record` gives. The bags are built once into --work-dir and
-reused.
+writer (zstd chunks) the way the simulator's own bag holds them, with the first run's
+parameters in the file's context record (where compare reads them in a plain MCAP file); a
+second copy without the applied inputs is what `ros2 bag record` gives. The bags are built once
+into --work-dir and reused.
 
 Timed (wall clock, whole process as `ros2 run` starts it, best of --repeat):
 - `compare BAG --against-model --json F` on the simulator's bag (applied inputs replayed);
@@ -34,7 +35,7 @@ import time
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.analysis.bag_reader import RawBag, read_raw
+from hoist_rig_sim.analysis.bag_reader import CONTEXT_RECORD, RawBag, read_raw
 from hoist_rig_sim.tools.reference_bags import Scenario, write_scenario
 
 MINUTES = 10.0
@@ -73,7 +74,8 @@ def _shift(topic: str, data: bytes, shift_ns: int, widths: dict[str, int]) -> by
 
 def build_bags(folder: Path) -> tuple[Path, Path]:
     """The 10-minute bags (with and without applied inputs) in `folder`, built once."""
-    own, recorded = folder / 'ten_minutes_own.mcap', folder / 'ten_minutes_recorded.mcap'
+    # v2: with the run's parameters (the first bags had none)
+    own, recorded = folder / 'ten_minutes_own_v2.mcap', folder / 'ten_minutes_recorded_v2.mcap'
     if own.exists() and recorded.exists():
         return own, recorded
     from mcap.writer import CompressionType, Writer
@@ -102,6 +104,10 @@ def build_bags(folder: Path) -> tuple[Path, Path]:
         with path.open('wb') as stream:
             writer = Writer(stream, compression=CompressionType.ZSTD)
             writer.start(profile='ros2', library='bench_compare')
+            # the run's parameters, where compare finds them in a plain MCAP file: without
+            # them it compared against a model of the default rig, not the one recorded
+            custom = runs[0].metadata.get('custom_data', {})
+            writer.add_metadata(CONTEXT_RECORD, {str(k): str(v) for k, v in custom.items()})
             channels = {}
             for topic, raw in runs[0].topics.items():
                 if topic in drop:
