@@ -12,12 +12,29 @@ from pathlib import Path
 import pytest
 from ros_support import output_lines, run_installed
 
+from hoist_rig_sim.control import (
+    COMMANDER_SCHEMAS,
+    CONTROLLER_SCHEMAS,
+    PLAN_SCHEMAS,
+    PlanError,
+    SpeedCommander,
+    VfdCore,
+    cycle_spec,
+)
 from hoist_rig_sim.control.waveforms import check_below_nyquist
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.limits import check_run_size, run_memory
-from hoist_rig_sim.model.parameters import PARAMETER_SCHEMAS, RIG_SCHEMAS, RigParameters
+from hoist_rig_sim.model.parameters import (
+    PARAMETER_SCHEMAS,
+    RIG_SCHEMAS,
+    RigParameters,
+    TravelParameters,
+)
+from hoist_rig_sim.model.schema import field_schemas
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
+from hoist_rig_sim.nodes.vfd_controller import PARAMETERS as CONTROLLER_PARAMETERS
+from hoist_rig_sim.plant import DriveParameters
 
 OUT_OF_RANGE = [
     ('gravity', '1000'),
@@ -210,3 +227,54 @@ def test_the_demo_refuses_an_excitation_amplitude_with_the_generators_line(
     (line,) = output_lines(node)
     assert output_lines(demo) == [f'{line} (see demo --help)']
     assert not (tmp_path / 'bag').exists() and not (tmp_path / 'bag_logs').exists()
+
+
+def _core_refusal(name: str, value: object) -> str:
+    """The line the controller's ROS-free core refuses `name` = `value` with."""
+    commander = {'sheave_radius': 0.05, 'gear_ratio': 10.0}
+    with pytest.raises(PlanError) as caught:
+        if name in ('profile', 'initial_wait', 'pause', 'cycles'):
+            cycle_spec(**{'kind' if name == 'profile' else name: value})
+        elif name in ('position_gain', 'lag_compensation'):
+            SpeedCommander(**commander, **{name: value})
+        else:
+            VfdCore(SpeedCommander(**commander), TravelParameters(), **{name: value})
+    assert caught.value.name == name
+    return str(caught.value)
+
+
+CONTROLLER_REFUSALS = [
+    ('pause', '-1', -1.0, 'pause must be >= 0 s, got -1'),
+    ('initial_wait', '-0.5', -0.5, 'initial_wait must be >= 0 s, got -0.5'),
+    ('cycles', '0', 0, 'cycles must be within [1, 100000], got 0'),
+    ('profile', 'jerky', 'jerky', "profile must be one of trapezoidal, s_curve, got 'jerky'"),
+    ('position_gain', '-1.0', -1.0, 'position_gain must be within [0, 50] 1/s, got -1'),
+    ('lag_compensation', '11.0', 11.0, 'lag_compensation must be within [0, 10] s, got 11'),
+    ('tolerance', '0.0', 0.0, 'tolerance must be within [1e-06, 1] m, got 0'),
+    ('rest_speed', '2.0', 2.0, 'rest_speed must be within [1e-06, 1] m/s, got 2'),
+    ('settle_timeout', '-1.0', -1.0, 'settle_timeout must be >= 0 s, got -1'),
+]
+
+
+@pytest.mark.parametrize(('name', 'text', 'value', 'line'), CONTROLLER_REFUSALS)
+def test_the_controller_and_its_core_refuse_a_plan_value_with_the_schemas_line(
+    name: str, text: str, value: object, line: str, ros_env: dict[str, str]
+) -> None:
+    node = run_installed('vfd_controller', '--ros-args', '-p', f'{name}:={text}', env=ros_env)
+    assert node.returncode == 1
+    assert output_lines(node) == [f'ERROR: {line}']
+    assert _core_refusal(name, value) == line
+
+
+def test_the_controllers_descriptors_are_the_core_schemas() -> None:
+    by_name = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
+    for schema in PLAN_SCHEMAS + COMMANDER_SCHEMAS + CONTROLLER_SCHEMAS:
+        spec = by_name[schema.name]
+        assert (spec.default, spec.minimum, spec.maximum, spec.choices) == (
+            schema.default, schema.minimum, schema.maximum, schema.choices,
+        )  # fmt: skip
+    lead = by_name['lag_compensation']  # it compensates the drive's motor lag: same range
+    (motor_lag,) = (
+        s for s in field_schemas(DriveParameters, 'drive') if 'time_constant' in s.name
+    )
+    assert (lead.minimum, lead.maximum) == (motor_lag.minimum, motor_lag.maximum)

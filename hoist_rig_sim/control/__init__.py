@@ -1,7 +1,16 @@
 """ROS-free logic of the rig's devices: motion plans and the controller, waveforms, gating."""
 
-from hoist_rig_sim.control.controller import Braking, ControllerState, ControllerStatus, VfdCore
+from hoist_rig_sim.control.controller import (
+    CONTROLLER_SCHEMAS,
+    Braking,
+    ControllerState,
+    ControllerStatus,
+    VfdCore,
+)
 from hoist_rig_sim.control.motion_plan import (
+    COMMANDER_SCHEMAS,
+    PLAN_SCHEMAS,
+    PLAN_TYPES,
     PROFILE_KINDS,
     CyclePlan,
     MotionPlan,
@@ -19,9 +28,14 @@ from hoist_rig_sim.control.motion_plan import (
     load_plan_file,
     move_spec,
     plan_spec_from_mapping,
+    plan_spec_from_parameters,
 )
 
 __all__ = [
+    'COMMANDER_SCHEMAS',
+    'CONTROLLER_SCHEMAS',
+    'PLAN_SCHEMAS',
+    'PLAN_TYPES',
     'PROFILE_KINDS',
     'Braking',
     'ControllerState',
@@ -43,4 +57,5 @@ __all__ = [
     'load_plan_file',
     'move_spec',
     'plan_spec_from_mapping',
+    'plan_spec_from_parameters',
 ]

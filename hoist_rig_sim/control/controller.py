@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import enum
 import math
+from typing import cast
 
 from hoist_rig_sim.control.motion_plan import (
     MotionPlan,
@@ -32,10 +33,57 @@ from hoist_rig_sim.control.motion_plan import (
     SpeedCommander,
     build_plan,
 )
+from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import MotionSample
+from hoist_rig_sim.model.schema import ParameterSchema, Value
 
-__all__ = ['Braking', 'ControllerState', 'ControllerStatus', 'VfdCore']
+__all__ = [
+    'CONTROLLER_SCHEMAS',
+    'Braking',
+    'ControllerState',
+    'ControllerStatus',
+    'VfdCore',
+    'check_controller_value',
+]
+
+#: One schema per parameter of the controller's core and its clocks (the controller's ROS
+#: names). A tolerance or rest speed of 0 could never be met by a measured float (every target
+#: would be missed): both are > 0 from 1 um and 1 um/s; a wait >= 0 s; the rates > 0.
+CONTROLLER_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema('tolerance', 1e-3, 'end-of-move tolerance at rest', 1e-6, 1.0, unit='m'),
+    ParameterSchema(
+        'rest_speed',
+        5e-3,
+        'rope speed below which the car counts as at rest',
+        1e-6,
+        1.0,
+        unit='m/s',
+    ),
+    ParameterSchema(
+        'settle_timeout', 10.0, 'longest wait at the plan end for the tolerance', 0.0, unit='s'
+    ),
+    ParameterSchema(
+        'wait_for_drive', True, 'hold a started plan until the first joint_states message'
+    ),
+    ParameterSchema(
+        'command_rate', 100.0, 'setpoint rate without lockstep', 1.0, 2000.0, unit='Hz'
+    ),
+    ParameterSchema('status_rate', 10.0, '~/status rate', 0.1, 1000.0, unit='Hz'),
+)
+_SCHEMAS = {schema.name: schema for schema in CONTROLLER_SCHEMAS}
+
+
+def check_controller_value(name: str, value: object) -> Value:
+    """`value` checked (and converted) by the schema of the controller parameter `name`.
+
+    Raises:
+        PlanError: refused by the schema, in its words (as the node refuses it).
+    """
+    try:
+        return _SCHEMAS[name].check(value)
+    except ParameterError as error:
+        raise PlanError(error.name, str(error)) from None
 
 
 class ControllerState(enum.Enum):
@@ -140,13 +188,16 @@ class VfdCore:
             rest_speed: measured rope speed (m/s) below which the car counts as at rest.
             settle_timeout: longest wait at the plan's end for the tolerance (s).
             wait_for_drive: a requested plan waits for the first measured length.
+
+        Raises:
+            PlanError: a value refused by its schema (CONTROLLER_SCHEMAS), naming it.
         """
         self.commander = commander
         self.travel = travel
-        self.tolerance = tolerance
-        self.rest_speed = rest_speed
-        self.settle_timeout = settle_timeout
-        self.wait_for_drive = wait_for_drive
+        self.tolerance = cast(float, check_controller_value('tolerance', tolerance))
+        self.rest_speed = cast(float, check_controller_value('rest_speed', rest_speed))
+        self.settle_timeout = cast(float, check_controller_value('settle_timeout', settle_timeout))
+        self.wait_for_drive = cast(bool, check_controller_value('wait_for_drive', wait_for_drive))
         self._spec: PlanSpec | None = None
         self._plan: MotionPlan | None = None
         self._plan_start = 0.0

@@ -34,8 +34,13 @@ from hoist_rig_sim.model.profiles import (
     SCurveProfile,
     TrapezoidalProfile,
 )
+from hoist_rig_sim.model.schema import ParameterSchema, Value, field_schemas
+from hoist_rig_sim.plant.drive import DriveParameters
 
 __all__ = [
+    'COMMANDER_SCHEMAS',
+    'PLAN_SCHEMAS',
+    'PLAN_TYPES',
     'PROFILE_KINDS',
     'CyclePlan',
     'MotionPlan',
@@ -49,10 +54,12 @@ __all__ = [
     'SpeedCommander',
     'build_cycle_plan',
     'build_plan',
+    'check_plan_value',
     'cycle_spec',
     'load_plan_file',
     'move_spec',
     'plan_spec_from_mapping',
+    'plan_spec_from_parameters',
 ]
 
 ProfileKind = Literal['trapezoidal', 's_curve']
@@ -60,6 +67,82 @@ PROFILE_KINDS: tuple[ProfileKind, ...] = ('trapezoidal', 's_curve')
 # Symbolic targets of a move: the travel limits themselves.
 NAMED_TARGETS = {'top': 'travel.min_length', 'bottom': 'travel.max_length'}
 MAX_REPEAT = 100000
+PLAN_TYPES = ('cycle', 'move', 'file')
+
+_TRAVEL = {schema.name: schema for schema in field_schemas(TravelParameters, 'travel')}
+_DRIVE = {schema.name: schema for schema in field_schemas(DriveParameters, 'drive')}
+
+#: One schema per plan parameter (the controller's ROS names). Ranges are what the plans need:
+#: rests >= 0, at least one cycle and at most MAX_REPEAT (as a plan file's repeat), a target
+#: no longer than the longest travel.max_length; where the target lies within the travel
+#: limits in use is `build_plan`'s to check.
+PLAN_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema(
+        'plan.type',
+        'cycle',
+        'plan a start plays: cycle (the paper), move (to plan.target_length), file (plan.file)',
+        choices=PLAN_TYPES,
+    ),
+    ParameterSchema('plan.file', '', 'plan file (YAML) for plan.type file; loaded when set'),
+    ParameterSchema(
+        'plan.target_length',
+        0.0,
+        'target of plan.type move, within the travel limits; 0 = travel.max_length',
+        0.0,
+        _TRAVEL['travel.max_length'].maximum,
+        unit='m',
+        limit_note='the longest travel.max_length',
+    ),
+    ParameterSchema(
+        'profile', 'trapezoidal', 'speed curve of cycle and move', choices=PROFILE_KINDS
+    ),
+    ParameterSchema(
+        'initial_wait', 1.0, 'cycle: rest at the top before the first run', 0.0, unit='s'
+    ),
+    ParameterSchema('pause', 2.0, 'cycle: rest at the bottom and between cycles', 0.0, unit='s'),
+    ParameterSchema(
+        'cycles',
+        1,
+        'cycle: number of down-pause-up cycles',
+        1,
+        MAX_REPEAT,
+        limit_note='the most repetitions a plan may have',
+    ),
+)
+#: The speed commander's own parameters: the lead compensates the drive's motor lag, so it has
+#: the range of drive.motor_time_constant; a negative gain would push the error further.
+COMMANDER_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema(
+        'position_gain',
+        1.0,
+        'length error feedback at rest; 0 = open loop',
+        0.0,
+        50.0,
+        unit='1/s',
+    ),
+    ParameterSchema(
+        'lag_compensation',
+        _DRIVE['drive.motor_time_constant'].default,
+        "lead on the planned speed, v + T a, for the drive's motor lag (its range: "
+        'drive.motor_time_constant)',
+        _DRIVE['drive.motor_time_constant'].minimum,
+        _DRIVE['drive.motor_time_constant'].maximum,
+        unit='s',
+    ),
+)
+_SCHEMAS = {schema.name: schema for schema in PLAN_SCHEMAS + COMMANDER_SCHEMAS} | _DRIVE
+
+
+def check_plan_value(name: str, value: object) -> Value:
+    """`value` checked (and converted) by the schema of the plan parameter `name`.
+
+    Raises:
+        PlanError: refused by the schema, in its words (as the node refuses it).
+    """
+    try:
+        return _SCHEMAS[name].check(value)
+    except ParameterError as error:
+        raise PlanError(error.name, str(error)) from None
 
 
 class PlanError(ParameterError):
@@ -349,12 +432,14 @@ def cycle_spec(
     """The paper's cycle (Fig. 5): wait at the top, then `cycles` x (down, pause, up, pause).
 
     The pause after the last up run is left out: the plan ends when the car is back at the top.
+
+    Raises:
+        PlanError: a value refused by its schema (PLAN_SCHEMAS), in the controller's words.
     """
-    for what, value in (('initial_wait', initial_wait), ('pause', pause)):
-        if not value >= 0.0:
-            raise PlanError(what, f'{what} must be >= 0 s, got {value}')
-    if cycles < 1:
-        raise PlanError('cycles', f'cycles must be >= 1, got {cycles}')
+    kind = cast(ProfileKind, check_plan_value('profile', kind))
+    initial_wait = cast(float, check_plan_value('initial_wait', initial_wait))
+    pause = cast(float, check_plan_value('pause', pause))
+    cycles = cast(int, check_plan_value('cycles', cycles))
     steps: list[Step] = [RestStep(initial_wait, 'wait')]
     for cycle in range(cycles):
         steps += [MoveStep('bottom', 'down'), RestStep(pause, 'pause'), MoveStep('top', 'up')]
@@ -364,7 +449,8 @@ def cycle_spec(
 
 
 def move_spec(target_length: float, *, kind: ProfileKind = 'trapezoidal') -> PlanSpec:
-    """A single move to `target_length` (m)."""
+    """A single move to `target_length` (m), checked against the travel limits when built."""
+    kind = cast(ProfileKind, check_plan_value('profile', kind))
     return PlanSpec(name='move', steps=(MoveStep(target_length),), profile=kind)
 
 
@@ -387,6 +473,31 @@ def build_cycle_plan(
     """
     spec = cycle_spec(kind=kind, initial_wait=initial_wait, pause=pause, cycles=cycles)
     return build_plan(spec, travel, travel.min_length)
+
+
+def plan_spec_from_parameters(values: Mapping[str, object], travel: TravelParameters) -> PlanSpec:
+    """The plan the controller's parameter values (PLAN_SCHEMAS names) select.
+
+    Raises:
+        PlanError: a value refused by its schema, or plan.type file with no plan.file; a plan
+            file that is malformed (ParameterFileError when it cannot be read).
+    """
+    plan_type = check_plan_value('plan.type', values['plan.type'])
+    kind = cast(ProfileKind, check_plan_value('profile', values['profile']))
+    if plan_type == 'file':
+        path = str(check_plan_value('plan.file', values['plan.file']))
+        if not path:
+            raise PlanError('plan.file', 'plan.type is file but plan.file is empty')
+        return load_plan_file(path)
+    if plan_type == 'move':
+        target = cast(float, check_plan_value('plan.target_length', values['plan.target_length']))
+        return move_spec(target or travel.max_length, kind=kind)
+    return cycle_spec(
+        kind=kind,
+        initial_wait=cast(float, values['initial_wait']),
+        pause=cast(float, values['pause']),
+        cycles=cast(int, values['cycles']),
+    )
 
 
 # -- plan files ------------------------------------------------------------------------------
@@ -520,6 +631,20 @@ class SpeedCommander:
     lag_compensation: float = 0.0
     position_gain: float = 1.0
     max_correction: float = 0.05
+
+    def __post_init__(self) -> None:
+        """Check the parameters by their schemas (COMMANDER_SCHEMAS, drive.*), naming them."""
+        for attribute, name in (
+            ('sheave_radius', 'drive.sheave_radius'),
+            ('gear_ratio', 'drive.gear_ratio'),
+            ('lag_compensation', 'lag_compensation'),
+            ('position_gain', 'position_gain'),
+        ):
+            checks.set_field(self, attribute, check_plan_value(name, getattr(self, attribute)))
+        if not self.max_correction > 0.0:
+            raise PlanError(
+                'max_correction', f'max_correction must be > 0 m/s, got {self.max_correction!r}'
+            )
 
     def motor_speed(self, planned: MotionSample, measured_length: float | None) -> float:
         """Motor speed setpoint (rad/s) for the planned kinematics and the measured length (m)."""

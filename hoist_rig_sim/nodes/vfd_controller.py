@@ -25,17 +25,15 @@ from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.control import (
-    PROFILE_KINDS,
+    COMMANDER_SCHEMAS,
+    CONTROLLER_SCHEMAS,
+    PLAN_SCHEMAS,
     ControllerState,
-    PlanSpec,
     SpeedCommander,
     VfdCore,
-    cycle_spec,
-    load_plan_file,
-    move_spec,
+    plan_spec_from_parameters,
 )
-from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
-from hoist_rig_sim.model.parameters import TravelParameters
+from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
@@ -46,62 +44,23 @@ from hoist_rig_sim.nodes._params import (
 )
 from hoist_rig_sim.nodes._plant_parameters import drive_geometry_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
-from hoist_rig_sim.plant import DriveParameters
 
 NODE_NAME = 'vfd_controller'
 COMMAND_TOPIC = topics.SPEED_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
 STATUS_TOPIC = '~/status'
-PLAN_TYPES = ('cycle', 'move', 'file')
 
+# Each parameter is its schema in the ROS-free core (control.motion_plan PLAN_SCHEMAS and
+# COMMANDER_SCHEMAS, control.controller CONTROLLER_SCHEMAS), which VfdCore, SpeedCommander and
+# cycle_spec check with too; what depends on other parameters (a target within the travel
+# limits in use, a plan file's limits) is checked when the plan is built.
+READ_ONLY = frozenset({'command_rate', 'status_rate'})
 PLAN_PARAMETERS = (
-    ParameterSpec(
-        'plan.type',
-        'cycle',
-        'plan a start plays: cycle (the paper), move (to plan.target_length), file (plan.file)',
-        choices=PLAN_TYPES,
+    *(
+        ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
+        for schema in PLAN_SCHEMAS + COMMANDER_SCHEMAS + CONTROLLER_SCHEMAS
     ),
-    ParameterSpec('plan.file', '', 'plan file (YAML) for plan.type file; loaded when set'),
-    ParameterSpec(
-        'plan.target_length',
-        0.0,
-        'target of plan.type move [m]; 0 = travel.max_length',
-        0.0,
-        100.0,
-    ),
-    ParameterSpec(
-        'profile', 'trapezoidal', 'speed curve of cycle and move', choices=PROFILE_KINDS
-    ),
-    ParameterSpec(
-        'initial_wait', 1.0, 'cycle: rest at the top before the first run [s]', 0.0, 3600.0
-    ),
-    ParameterSpec('pause', 2.0, 'cycle: rest at the bottom and between cycles [s]', 0.0, 3600.0),
-    ParameterSpec('cycles', 1, 'cycle: number of down-pause-up cycles', 1, 100000),
-    ParameterSpec(
-        'position_gain', 1.0, 'length error feedback at rest [1/s]; 0 = open loop', 0.0, 50.0
-    ),
-    ParameterSpec(
-        'lag_compensation',
-        DriveParameters().motor_time_constant,
-        'lead on the planned speed, v + T a, for the drive motor lag [s]',
-        0.0,
-        1.0,
-    ),
-    ParameterSpec('tolerance', 1e-3, 'end-of-move tolerance at rest [m]', 1e-6, 1.0),
-    ParameterSpec(
-        'rest_speed', 5e-3, 'rope speed below which the car counts as at rest [m/s]', 1e-6, 1.0
-    ),
-    ParameterSpec(
-        'settle_timeout', 10.0, 'longest wait at the plan end for the tolerance [s]', 0.0, 3600.0
-    ),
-    ParameterSpec(
-        'command_rate', 100.0, 'setpoint rate without lockstep [Hz]', 1.0, 2000.0, read_only=True
-    ),
-    ParameterSpec('status_rate', 10.0, f'{STATUS_TOPIC} rate [Hz]', 0.1, 1000.0, read_only=True),
     ParameterSpec('autostart', True, 'start the plan at launch (else on ~/start)', read_only=True),
-    ParameterSpec(
-        'wait_for_drive', True, 'hold a started plan until the first joint_states message'
-    ),
     ParameterSpec(
         'lockstep',
         False,
@@ -118,26 +77,6 @@ DESCRIPTION = (
     '(std_srvs/Trigger): ~/start the configured plan, ~/stop (ramped to rest),\n'
     '~/emergency_stop (setpoint 0 at once). See msg_docs/vfd_controller.md.'
 )
-
-
-def plan_spec_from_values(values: dict[str, object], travel: TravelParameters) -> PlanSpec:
-    """The plan the parameter values select (raises ParameterError / PlanError)."""
-    kind = str(values['profile'])
-    plan_type = values['plan.type']
-    if plan_type == 'file':
-        path = str(values['plan.file'])
-        if not path:
-            raise ParameterError('plan.file', 'plan.type is file but plan.file is empty')
-        return load_plan_file(path)
-    if plan_type == 'move':
-        target = float(values['plan.target_length']) or travel.max_length  # type: ignore[arg-type]
-        return move_spec(target, kind=kind)  # type: ignore[arg-type]
-    return cycle_spec(
-        kind=kind,  # type: ignore[arg-type]
-        initial_wait=float(values['initial_wait']),  # type: ignore[arg-type]
-        pause=float(values['pause']),  # type: ignore[arg-type]
-        cycles=int(values['cycles']),  # type: ignore[call-overload]
-    )
 
 
 def status_json(core: VfdCore) -> str:
@@ -202,7 +141,7 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
             settle_timeout=float(values['settle_timeout']),  # type: ignore[arg-type]
             wait_for_drive=bool(values['wait_for_drive']),
         )
-        core.load(plan_spec_from_values(values, travel))
+        core.load(plan_spec_from_parameters(values, travel))
         return core
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
