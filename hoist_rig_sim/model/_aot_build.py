@@ -43,9 +43,12 @@ def build() -> str:
     stamp_path.unlink(missing_ok=True)  # no stamp while the module may be half-written
     import llvmlite.binding as llvm
 
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore')  # numba.pycc is pending deprecation
-        from numba.pycc import CC
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')  # numba.pycc is pending deprecation
+            from numba.pycc import CC
+    except ImportError as error:  # a numba without pycc: the JIT stays the only path
+        return f'not built (numba.pycc: {error}); numba JIT is used'
 
     kernels = _compiled.jit()
     cc = CC(_compiled.AOT_MODULE)
