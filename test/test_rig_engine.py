@@ -57,6 +57,7 @@ class Recorder:
         self.events: list[tuple[str, int, tuple[float, ...]]] = []
         self._clock = clock
         self._cost_ns = cost_ns  # wall time each IMU sample takes (a slow machine)
+        self.rope_wanted = True  # a rope-state subscriber or a bag
 
     def imu(self, stamp_ns: int, measured: tuple[float, float, float]) -> None:
         self._clock.now_ns += self._cost_ns
@@ -67,6 +68,9 @@ class Recorder:
 
     def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
         self.events.append(('rope', stamp_ns, (sample.length, rope.energy, *rope.q)))
+
+    def rope_state_wanted(self) -> bool:
+        return self.rope_wanted
 
     def clock(self, stamp_ns: int) -> None:
         self.events.append(('clock', stamp_ns, ()))
@@ -225,6 +229,27 @@ def test_as_fast_as_possible_advances_blocks_between_command_polls() -> None:
     assert bench.engine.stamp_index == 5 * AFAP_BLOCK
     assert bench.speed.takes == 5 and bench.exciter.takes == 5  # one empty take per block
     assert bench.clock.sleeps == []
+
+
+def test_a_rope_state_no_one_receives_is_not_computed_and_the_rest_is_the_same() -> None:
+    wanted, unwanted = Bench(settings(real_time_factor=0.0)), Bench(settings(real_time_factor=0.0))
+    unwanted.outputs.rope_wanted = False
+    snapshots = 0
+    snapshot = unwanted.rig.rope_snapshot
+
+    def counted() -> RopeSnapshot:
+        nonlocal snapshots
+        snapshots += 1
+        return snapshot()
+
+    unwanted.rig.rope_snapshot = counted  # type: ignore[method-assign]
+    for _ in range(10):
+        wanted.engine.run_once()
+        unwanted.engine.run_once()
+    assert len(wanted.outputs.of('rope')) == 10 * AFAP_BLOCK // 20 > 0
+    assert unwanted.outputs.of('rope') == [] and snapshots == 0
+    others = [event for event in wanted.outputs.events if event[0] != 'rope']
+    assert unwanted.outputs.events == others  # the samples do not depend on it
 
 
 # -- the command gate ---------------------------------------------------------------------------

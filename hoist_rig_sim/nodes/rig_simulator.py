@@ -432,6 +432,10 @@ class RosOutputs:
         data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
         self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
 
+    def rope_state_wanted(self) -> bool:
+        """A rope-state reader is matched, or the bag records it (else it is not computed)."""
+        return self._bag is not None or self._rope_publisher.get_subscription_count() > 0
+
     def clock(self, stamp_ns: int) -> None:
         """/clock (only created on simulated time)."""
         if self._clock_handle is None:

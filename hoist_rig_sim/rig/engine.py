@@ -144,6 +144,14 @@ class Outputs(Protocol):
         """The rope's state after `sample`."""
         ...
 
+    def rope_state_wanted(self) -> bool:
+        """True when a rope state would reach anyone (a subscriber, a bag).
+
+        The rope snapshot (energy, tension, modal state) is computed only then: a message no
+        one receives is not worth its arithmetic.
+        """
+        ...
+
     def clock(self, stamp_ns: int) -> None:
         """Simulated time (only when the engine runs on simulated time)."""
         ...
@@ -547,8 +555,12 @@ class RigEngine:
                     outputs.joint_state(stamp_ns, angle[offset], speed[offset], torque[offset])
                 self.stamp_index = index
             done += block.done
-            sample = rig.last_sample
-            if block.done and self.stamp_index % rope_every == 0 and sample is not None:
+            if (
+                block.done
+                and self.stamp_index % rope_every == 0
+                and outputs.rope_state_wanted()
+                and (sample := rig.last_sample) is not None
+            ):
                 outputs.rope_state(pacer.stamp_ns(self.stamp_index), sample, rig.rope_snapshot())
             if block.fault is not None:
                 self._logger.error(f'FAULT, the rig stopped: {block.fault}; call ~/reset')
