@@ -34,7 +34,12 @@ from hoist_rig_sim.model.schema import field_schemas
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
 from hoist_rig_sim.nodes.vfd_controller import PARAMETERS as CONTROLLER_PARAMETERS
-from hoist_rig_sim.plant import DriveParameters
+from hoist_rig_sim.plant import DriveParameters, ExciterParameters
+from hoist_rig_sim.rig import RigConfig
+from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
+from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
+
+RIG_OPTIONS = {schema.name: schema for schema in RIG_OPTION_SCHEMAS}
 
 OUT_OF_RANGE = [
     ('gravity', '1000'),
@@ -278,3 +283,38 @@ def test_the_controllers_descriptors_are_the_core_schemas() -> None:
         s for s in field_schemas(DriveParameters, 'drive') if 'time_constant' in s.name
     )
     assert (lead.minimum, lead.maximum) == (motor_lag.minimum, motor_lag.maximum)
+
+
+RIG_OPTION_REFUSALS = [
+    ('initial_length', '200.0', 'initial_length must be within [0, 100] m, got 200'),
+    ('initial_length', '5.0', 'initial_length must lie within the travel limits [0.8, 4.8] m'),
+    ('seed', '-2', 'seed must be within [-1, 2147483647], got -2'),
+    ('ideal_exciter.derivative_cutoff', '0.0', 'ideal_exciter.derivative_cutoff must be within'),
+]
+
+
+@pytest.mark.parametrize(('name', 'value', 'start'), RIG_OPTION_REFUSALS)
+def test_the_simulator_and_rig_config_refuse_a_start_option_with_the_same_line(
+    name: str, value: str, start: str, ros_env: dict[str, str]
+) -> None:
+    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
+    assert node.returncode == 1
+    (line,) = output_lines(node)
+    with pytest.raises(ParameterError) as caught:
+        RigConfig.from_flat({name: float(value) if '.' in value else int(value)})
+    assert caught.value.name == name
+    assert line == f'ERROR: {caught.value}' and line.startswith(f'ERROR: {start}'), line
+
+
+def test_rig_config_takes_the_simulators_encodings_and_schemas() -> None:
+    assert RigConfig(seed=-1).seed is None and RigConfig(initial_length=0.0).initial_length is None
+    assert [spec.name for spec in SIMULATOR_PARAMETERS if spec.name in RIG_OPTIONS] == list(
+        RIG_OPTIONS
+    )
+    with pytest.raises(ParameterError, match=r'^seed must be an integer, got 1.5$'):
+        RigConfig(seed=1.5)  # type: ignore[arg-type]
+    cutoff = RIG_OPTIONS['ideal_exciter.derivative_cutoff']
+    (natural,) = (s for s in field_schemas(ExciterParameters, 'exciter') if 'natural' in s.name)
+    assert (cutoff.minimum, cutoff.maximum) == (natural.minimum, natural.maximum)
+    with pytest.raises(ParameterError, match=r'^ideal_exciter\.derivative_cutoff must be within'):
+        CommandDerivativeEstimator(0.0)

@@ -41,7 +41,6 @@ from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.model.errors import HoistRigSimError
-from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard
@@ -64,6 +63,7 @@ from hoist_rig_sim.rig.engine import (
     SystemClock,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
+from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
 
 _rclpy = rclpy_implementation
 RCLError = rclpy_implementation.RCLError
@@ -105,27 +105,9 @@ WRITER_HISTORY_S = 5.0  # s of each published stream a reliable writer keeps for
 STATE_HISTORY_DEPTH = 500  # joint and rope state: 5 s at the default 100 Hz (10 s at 50 Hz)
 _CDR_DOUBLE = {b'\x00\x01': struct.Struct('<d'), b'\x00\x00': struct.Struct('>d')}
 
-RIG_OPTION_PARAMETERS = (
-    ParameterSpec(
-        'initial_length',
-        0.0,
-        'rope length at rest at the start and after ~/reset [m]; 0 = travel.min_length',
-        0.0,
-        100.0,
-    ),
-    # |A0| <= 0.1 l / pi at the start length: checked with it when the rig is built
-    ParameterSpec.from_schema(INITIAL_AMPLITUDE),
-    ParameterSpec(
-        'seed', 0, 'accelerometer noise seed; -1 = fresh entropy at start and reset', -1, 2**31 - 1
-    ),
-    ParameterSpec(
-        'ideal_exciter.derivative_cutoff',
-        20.0,
-        "cutoff f_c of the estimator of e' and e'' from the command stream (exciter.ideal) [Hz]",
-        0.01,
-        1000.0,
-    ),
-)
+# The start options are the core's schemas (rig.simulation RIG_OPTION_SCHEMAS), which RigConfig
+# validates with: the ROS-free rig refuses a value with the same line.
+RIG_OPTION_PARAMETERS = tuple(ParameterSpec.from_schema(schema) for schema in RIG_OPTION_SCHEMAS)
 OUTPUT_PARAMETERS = (
     ParameterSpec(
         'real_time_factor',

@@ -22,10 +22,25 @@ linear between samples), reused as a filter. Its properties:
 
 from __future__ import annotations
 
-from hoist_rig_sim.model.errors import ParameterError
+from dataclasses import fields
+
+from hoist_rig_sim.model.schema import ParameterSchema
 from hoist_rig_sim.plant import Exciter, ExciterParameters
 
-__all__ = ['CommandDerivativeEstimator']
+__all__ = ['DERIVATIVE_CUTOFF', 'CommandDerivativeEstimator']
+
+_NATURAL_FREQUENCY = next(f for f in fields(ExciterParameters) if f.name == 'natural_frequency')
+#: f_c of the estimator (the simulator's `ideal_exciter.derivative_cutoff`): the filter is the
+#: exciter model with f_c as its natural frequency, so f_c has exciter.natural_frequency's range.
+DERIVATIVE_CUTOFF = ParameterSchema(
+    'ideal_exciter.derivative_cutoff',
+    20.0,
+    "cutoff f_c of the estimator of e' and e'' from the command stream (exciter.ideal); the "
+    'range of exciter.natural_frequency (the same filter)',
+    _NATURAL_FREQUENCY.metadata['minimum'],
+    _NATURAL_FREQUENCY.metadata['maximum'],
+    unit='Hz',
+)
 
 # The filter must never touch a stroke limit: the command itself is bounded by the node.
 _UNBOUNDED_STROKE = 1e30
@@ -38,17 +53,12 @@ class CommandDerivativeEstimator:
         """Set up the filter at rest at u = 0.
 
         Args:
-            cutoff: f_c (Hz), > 0.
+            cutoff: f_c (Hz), within DERIVATIVE_CUTOFF's range.
 
         Raises:
-            ParameterError: named 'ideal_exciter.derivative_cutoff'.
+            ParameterError: named 'ideal_exciter.derivative_cutoff', in its schema's words.
         """
-        if isinstance(cutoff, bool) or not isinstance(cutoff, int | float) or not cutoff > 0.0:
-            raise ParameterError(
-                'ideal_exciter.derivative_cutoff',
-                f'ideal_exciter.derivative_cutoff must be > 0 Hz, got {cutoff!r}',
-            )
-        self.cutoff = float(cutoff)
+        self.cutoff = float(DERIVATIVE_CUTOFF.check(cutoff))  # type: ignore[arg-type]
         self._filter = Exciter(
             ExciterParameters(
                 natural_frequency=self.cutoff,

@@ -41,8 +41,9 @@ from numpy.typing import NDArray
 
 from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
-from hoist_rig_sim.model.limits import check_initial_amplitude
-from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
+from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude
+from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, TravelParameters
+from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
 from hoist_rig_sim.plant import (
     DRIVE_STATES,
     Accelerometer,
@@ -54,15 +55,47 @@ from hoist_rig_sim.plant import (
     ExciterParameters,
 )
 from hoist_rig_sim.rig import _kernel
-from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
+from hoist_rig_sim.rig.estimator import DERIVATIVE_CUTOFF, CommandDerivativeEstimator
 
-__all__ = ['RigBlock', 'RigConfig', 'RigSample', 'RigSimulation', 'RopeSnapshot']
+__all__ = [
+    'INITIAL_LENGTH',
+    'RIG_OPTION_SCHEMAS',
+    'SEED',
+    'RigBlock',
+    'RigConfig',
+    'RigSample',
+    'RigSimulation',
+    'RopeSnapshot',
+]
 
 FloatArray = NDArray[np.float64]
 
-DEFAULT_DERIVATIVE_CUTOFF = 20.0
 _PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
 _OPTION_NAMES = ('initial_length', 'initial_amplitude', 'seed', 'ideal_exciter.derivative_cutoff')
+_TRAVEL = {schema.name: schema for schema in field_schemas(TravelParameters, 'travel')}
+
+#: The rig's start options (the simulator's ROS names; initial_amplitude is the model's
+#: INITIAL_AMPLITUDE, derivative_cutoff the estimator's DERIVATIVE_CUTOFF). A start length must
+#: lie within the travel limits in use, which `RigConfig` checks beyond the schema.
+INITIAL_LENGTH = ParameterSchema(
+    'initial_length',
+    0.0,
+    'rope length at rest at the start and after ~/reset; 0 = travel.min_length',
+    0.0,
+    _TRAVEL['travel.max_length'].maximum,
+    unit='m',
+    limit_note='the longest travel.max_length',
+)
+#: numpy's PCG64 takes any seed >= 0; -1 stands for fresh entropy (None in RigConfig).
+SEED = ParameterSchema(
+    'seed',
+    0,
+    'accelerometer noise seed; -1 = fresh entropy at start and reset',
+    -1,
+    2**31 - 1,
+)
+DEFAULT_DERIVATIVE_CUTOFF = cast(float, DERIVATIVE_CUTOFF.default)
+RIG_OPTION_SCHEMAS = (INITIAL_LENGTH, INITIAL_AMPLITUDE, SEED, DERIVATIVE_CUTOFF)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,12 +107,16 @@ class RigConfig:
         drive: frequency converter, motor and sheave.
         exciter: the shaker at the rope's top.
         accelerometer: the sensor; its rate is the rig's sample rate.
-        initial_length: rope length at rest at the start and after reset (m); None for
+        initial_length: rope length at rest at the start and after reset (m); None (or 0) for
             travel.min_length (the car at the top, where the paper's runs start).
         initial_amplitude: A0 (m) of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest;
             |A0| <= 0.1 l / pi at the start length (`model.limits.check_initial_amplitude`).
-        seed: seed of the accelerometer's noise (same seed, same stream); None for fresh entropy.
+        seed: seed of the accelerometer's noise (same seed, same stream); None (or -1) for
+            fresh entropy.
         derivative_cutoff: f_c (Hz) of the ideal exciter's derivative estimator.
+
+    The options are checked by their schemas (RIG_OPTION_SCHEMAS), so a value is refused with
+    the simulator's line.
     """
 
     rig: RigParameters = field(default_factory=RigParameters)
@@ -92,20 +129,25 @@ class RigConfig:
     derivative_cutoff: float = DEFAULT_DERIVATIVE_CUTOFF
 
     def __post_init__(self) -> None:
+        self._check_options()
         if self.initial_length is not None:
             self.rig.travel.check_length(self.initial_length, name='initial_length')
         # within the small-slope limit at the start length (model.limits): the rig would
         # otherwise start, and reset to, a rope outside its model
         amplitude = check_initial_amplitude(self.initial_amplitude, self.start_length)
         object.__setattr__(self, 'initial_amplitude', amplitude)
-        seed = self.seed
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            raise ParameterError('seed', f'seed must be an integer >= 0 or None, got {seed!r}')
-        if not self.derivative_cutoff > 0.0:
-            raise ParameterError(
-                'ideal_exciter.derivative_cutoff',
-                f'ideal_exciter.derivative_cutoff must be > 0 Hz, got {self.derivative_cutoff!r}',
-            )
+
+    def _check_options(self) -> None:
+        """initial_length, seed and derivative_cutoff by their schemas; 0 and -1 as None."""
+        if self.initial_length is not None:
+            length = INITIAL_LENGTH.check(self.initial_length)
+            object.__setattr__(self, 'initial_length', length or None)
+        if self.seed is not None:
+            seed = SEED.check(self.seed)
+            object.__setattr__(self, 'seed', None if seed == -1 else seed)
+        object.__setattr__(
+            self, 'derivative_cutoff', DERIVATIVE_CUTOFF.check(self.derivative_cutoff)
+        )
 
     @classmethod
     def from_flat(cls, mapping: Mapping[str, object]) -> RigConfig:
@@ -133,17 +175,15 @@ class RigConfig:
                 options[name] = value
             else:
                 raise ParameterError(name, f'unknown rig_simulator parameter {name!r}')
-        # The values' types are checked by RigConfig.__post_init__ (ParameterError).
-        initial_length = cast(float, options.get('initial_length', 0.0))
-        seed = cast(int, options.get('seed', 0))
+        # The values are checked by RigConfig.__post_init__ (ParameterError).
         return cls(
             rig=RigParameters.from_flat(rig),
             drive=DriveParameters().with_overrides(groups['drive']),
             exciter=ExciterParameters().with_overrides(groups['exciter']),
             accelerometer=AccelerometerParameters().with_overrides(groups['accelerometer']),
-            initial_length=None if initial_length == 0.0 else initial_length,
+            initial_length=cast(float, options.get('initial_length', INITIAL_LENGTH.default)),
             initial_amplitude=cast(float, options.get('initial_amplitude', 0.0)),
-            seed=None if seed == -1 else seed,
+            seed=cast(int, options.get('seed', SEED.default)),
             derivative_cutoff=cast(
                 float, options.get('ideal_exciter.derivative_cutoff', DEFAULT_DERIVATIVE_CUTOFF)
             ),
