@@ -40,6 +40,15 @@ from ros_support import acquire_domain, installed_executable
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 TOPIC = '/hoist/sensor/imu'  # the recorder checks this topic's stamp spacing
 START_NS = 1_700_000_000_000_000_000
+# The flood's writer sends from Fast DDS's own thread: a synchronous publish from Python costs
+# 50-100 us here (the shared-memory delivery in the caller), too slow for 20 000/s.
+PUBLISHER_ENV = {'RMW_FASTRTPS_PUBLICATION_MODE': 'ASYNCHRONOUS'}
+RECEIVERS = (  # key, receiver, take thread priority, row name
+    ('recorder', 'recorder', 0, 'mcap_recorder (counted from the bag)'),
+    ('recorder-fifo', 'recorder', 50, 'mcap_recorder thread_priority:=50'),
+    ('raw', 'raw', 0, 'bare rclpy raw-take loop'),
+    ('callbacks', 'callbacks', 0, 'bare rclpy executor callback per message'),
+)
 RIG_TOPICS = [
     '/hoist/motor/speed_command',
     '/hoist/exciter/command',
@@ -52,9 +61,12 @@ RIG_TOPICS = [
 class Process:
     """A child in its own session, ended by its pid (SIGINT, then SIGKILL)."""
 
-    def __init__(self, command: Sequence[str], *, capture: bool = False) -> None:
+    def __init__(
+        self, command: Sequence[str], *, capture: bool = False, env: dict[str, str] | None = None
+    ) -> None:
         self.popen = subprocess.Popen(
             list(command),
+            env={**os.environ, **(env or {})},
             stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
@@ -132,25 +144,41 @@ def role_publisher(rate: float, duration: float, subscribers: int) -> None:
     batch = max(1, round(rate / 1000))  # one batch per ms
     start = time.monotonic_ns()
     sent = failed = 0
+    slowest_ns = 0
+    first_error = ''
     for k in range(count):
         stamp = START_NS + k * period_ns
         data[4:12] = (stamp // 1_000_000_000).to_bytes(4, 'little', signed=True) + (
             stamp % 1_000_000_000
         ).to_bytes(4, 'little')
+        before = time.monotonic_ns()
         try:
             publisher.publish(bytes(data))
             sent += 1
-        except RCLError:  # a reliable reader that does not keep up blocks the writer, then this
+        except RCLError as error:  # the writer could not store or send the sample
             failed += 1
+            first_error = first_error or str(error).splitlines()[0]
             if failed > 50:
                 break
+        slowest_ns = max(slowest_ns, time.monotonic_ns() - before)
         if k % batch == batch - 1:
             due = start + (k + 1) * period_ns
             delay = due - time.monotonic_ns()
             if delay > 0:
                 time.sleep(delay / 1e9)
     elapsed = (time.monotonic_ns() - start) / 1e9
-    print(json.dumps({'sent': sent, 'failed': failed, 'publish_s': elapsed}), flush=True)
+    print(
+        json.dumps(
+            {
+                'sent': sent,
+                'failed': failed,
+                'error': first_error,
+                'publish_s': elapsed,
+                'slowest_s': slowest_ns / 1e9,
+            }
+        ),
+        flush=True,
+    )
     time.sleep(3.0)  # reliable delivery of the tail
     node.destroy_node()
     rclpy.try_shutdown()
@@ -297,6 +325,7 @@ def flood(
             *('--duration', str(duration), '--subscribers', '1'),
         ],
         capture=True,
+        env=PUBLISHER_ENV,
     )
     assert publisher.popen.stdout is not None
     started = publisher.popen.stdout.readline()  # after discovery: the receiver has started
@@ -314,6 +343,8 @@ def flood(
     figures: dict[str, object] = {
         'sent': sent['sent'],
         'failed': sent['failed'],
+        'slowest_s': sent['slowest_s'],
+        'error': sent['error'],
         'publish_rate': sent['sent'] / sent['publish_s'],
         'cpu_percent': 100.0 * cpu / wall,
         'exit_code': code,
@@ -376,6 +407,19 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=30.0, help='flood length (s)')
     parser.add_argument('--rig-duration', type=float, default=30.0, help='rig run (s)')
     parser.add_argument('--parts', nargs='+', choices=('flood', 'rig'), default=['flood', 'rig'])
+    parser.add_argument(
+        '--receivers',
+        nargs='+',
+        choices=[name for name, _, _, _ in RECEIVERS],
+        default=[name for name, _, _, _ in RECEIVERS],
+        help='what the flood goes into (default: all)',
+    )
+    parser.add_argument(
+        '--busy',
+        type=int,
+        default=0,
+        help='processes `while True: pass` running through the whole bench (a busy core each)',
+    )
     parser.add_argument('--role', choices=('publisher', 'subscriber'), help=argparse.SUPPRESS)
     parser.add_argument('--subscribers', type=int, default=1, help=argparse.SUPPRESS)
     parser.add_argument('--topics', nargs='+', default=[TOPIC], help=argparse.SUPPRESS)
@@ -390,32 +434,59 @@ def main() -> None:
     os.environ['ROS_DOMAIN_ID'] = str(acquire_domain()[0])  # held until the bench exits
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+    busy = [Process([sys.executable, '-c', 'while True: pass']) for _ in range(options.busy)]
+    try:
+        rows = measure(options)
+    finally:
+        for loop in busy:
+            loop.stop()
+    width = max(len(name) for name, _ in rows)
+    print(f'| {"measurement":{width}} | value |')
+    print(f'| {"-" * width} | ----- |')
+    for name, value in rows:
+        print(f'| {name:{width}} | {value} |')
+
+
+def flood_text(receiver: str, f: dict[str, object]) -> str:
+    """One flood's figures, from both ends: what the publisher saw and what arrived."""
+    text = (
+        f'{f["count"]} of {f["sent"]} ({f["publish_rate"]:.0f} msg/s sent), '
+        f'CPU {f["cpu_percent"]:.0f} % of a core'
+    )
+    if receiver.startswith('recorder'):
+        custom = f['custom']
+        assert isinstance(custom, dict)
+        text += (
+            f'; bag: missing from the stamps {f["stamp_lost"]}, repeated {f["repeated"]}; '
+            f'recorder: loss.total {custom.get("loss.total", "?")}, '
+            f'imu samples_lost {custom.get("loss.imu.samples_lost", "?")}, '
+            f'largest gap {float(custom.get("loss.imu.largest_gap_s", "nan")) * 1e3:.1f} ms, '
+            f'exit {f["exit_code"]}'
+        )
+    text += f'; publisher: slowest publish {float(f["slowest_s"]) * 1e3:.1f} ms'  # type: ignore[arg-type]
+    if f['failed']:
+        text += f', {f["failed"]} publishes failed ({f["error"]})'
+    return text
+
+
+def measure(options: argparse.Namespace) -> list[tuple[str, str]]:
+    """Every part asked for; one row per figure."""
     rows: list[tuple[str, str]] = [
         ('Python loop `x += i * 0.5`', f'{python_loop_ns():.0f} ns per iteration'),
     ]
+    if options.busy:
+        rows.append(('busy loops beside the bench', f'{options.busy} (`while True: pass`)'))
     with tempfile.TemporaryDirectory(prefix='bench_recorder_') as folder:
         if 'flood' in options.parts:
             rate, duration = options.rate, options.duration
-            for receiver, priority, name in (
-                ('recorder', 0, 'mcap_recorder (counted from the bag)'),
-                ('recorder', 50, 'mcap_recorder thread_priority:=50'),
-                ('raw', 0, 'bare rclpy raw-take loop'),
-                ('callbacks', 0, 'bare rclpy executor callback per message'),
-            ):
+            for key, receiver, priority, name in RECEIVERS:
+                if key not in options.receivers:
+                    continue
                 print(f'flood into {name} ...', file=sys.stderr, flush=True)
                 f = flood(rate, duration, receiver, Path(folder), priority)
-                text = (
-                    f'{f["count"]} of {f["sent"]} ({f["publish_rate"]:.0f} msg/s sent), '
-                    f'CPU {f["cpu_percent"]:.0f} % of a core'
+                rows.append(
+                    (f'flood {rate:.0f} Imu/s x {duration:.0f} s -> {name}', flood_text(key, f))
                 )
-                if receiver == 'recorder':
-                    text += (
-                        f', samples missing from the stamps {f["stamp_lost"]}, repeated '
-                        f'{f["repeated"]}, exit {f["exit_code"]}'
-                    )
-                if f['failed']:
-                    text += f'; the reader fell behind: {f["failed"]} publishes blocked and failed'
-                rows.append((f'flood {rate:.0f} Imu/s x {duration:.0f} s -> {name}', text))
         if 'rig' in options.parts:
             print('the rig with the recorder ...', file=sys.stderr, flush=True)
             r = rig(options.rig_duration, Path(folder))
@@ -433,11 +504,7 @@ def main() -> None:
                     f'CPU {r["bare_cpu_percent"]:.1f} % of a core, {r["bare_received"]} messages',
                 )
             )
-    width = max(len(name) for name, _ in rows)
-    print(f'| {"measurement":{width}} | value |')
-    print(f'| {"-" * width} | ----- |')
-    for name, value in rows:
-        print(f'| {name:{width}} | {value} |')
+    return rows
 
 
 if __name__ == '__main__':

@@ -42,9 +42,10 @@ NODE_NAME = 'mcap_recorder'
 RIG_TOPICS = list(topics.RIG_TOPICS)
 IMU_TOPIC = topics.IMU
 DISCOVERY_PERIOD_S = 0.2
-# Keep-last depth of each reader. Fast DDS holds at most 5000 samples per reader whatever the
-# depth (its default resource limit max_samples): 5 s of the 1 kHz IMU between two takes.
-QUEUE_DEPTH = 10000
+# Keep-last depth of each reader: 1.5 s of a 20 kHz stream (30 s of the 1 kHz IMU) between two
+# takes. Fast DDS caps a reader's history at its resource limit max_samples (5000 by default,
+# 100000 in config/dds_local_only.xml, the profile env.sh selects).
+QUEUE_DEPTH = 30000
 TAKE_PERIOD_S = 0.005  # the take loop drains every subscription this often (no busy loop)
 
 PARAMETERS = (
@@ -99,7 +100,8 @@ PARAMETERS = (
         'queue_depth',
         QUEUE_DEPTH,
         'keep-last depth of each subscription: the messages a topic may queue while the take '
-        'loop is held up; Fast DDS holds at most 5000 whatever the depth [messages]',
+        'loop is held up; Fast DDS holds at most its max_samples (5000 by default, 100000 '
+        'with the package profile) [messages]',
         minimum=100,
         maximum=10_000_000,
         read_only=True,
