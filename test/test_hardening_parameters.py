@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from ros_support import output_lines, run_installed
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.control import (
     COMMANDER_SCHEMAS,
     CONTROLLER_SCHEMAS,
@@ -36,6 +37,7 @@ from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
 from hoist_rig_sim.nodes.vfd_controller import PARAMETERS as CONTROLLER_PARAMETERS
 from hoist_rig_sim.plant import DriveParameters, ExciterParameters
 from hoist_rig_sim.rig import RigConfig
+from hoist_rig_sim.rig.engine import EngineSettings
 from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
 from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
 
@@ -318,3 +320,28 @@ def test_rig_config_takes_the_simulators_encodings_and_schemas() -> None:
     assert (cutoff.minimum, cutoff.maximum) == (natural.minimum, natural.maximum)
     with pytest.raises(ParameterError, match=r'^ideal_exciter\.derivative_cutoff must be within'):
         CommandDerivativeEstimator(0.0)
+
+
+ENGINE_REFUSALS = [
+    ('lockstep.timeout', '0.0', 'lockstep.timeout must be within [0.01, 3600] s, got 0'),
+    ('lockstep.period', '1e-06', 'lockstep.period must be within [1e-05, 10] s, got 1e-06'),
+    ('lockstep.on_timeout', 'later', "lockstep.on_timeout must be one of wait, stop, got 'later'"),
+    ('samples_per_wakeup', '51', 'samples_per_wakeup must be within [1, 50], got 51 (the most'),
+    ('joint_states_rate', '2e5', 'joint_states_rate must be within [0.1, 100000] Hz, got 200000'),
+    ('real_time_factor', '-1.0', 'real_time_factor must be within [0, 1000], got -1'),
+]
+
+
+@pytest.mark.parametrize(('name', 'value', 'start'), ENGINE_REFUSALS)
+def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
+    name: str, value: str, start: str, ros_env: dict[str, str]
+) -> None:
+    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
+    assert node.returncode == 1
+    (line,) = output_lines(node)
+    values = {spec.name: spec.default for spec in SIMULATOR_PARAMETERS}
+    values |= {'lockstep': True, name: value if name == 'lockstep.on_timeout' else float(value)}
+    with pytest.raises(ParameterError) as caught:
+        EngineSettings.from_values(values, 1000.0, known_topics=[topics.SPEED_COMMAND])
+    assert caught.value.name == name
+    assert line == f'ERROR: {caught.value}' and line.startswith(f'ERROR: {start}'), line

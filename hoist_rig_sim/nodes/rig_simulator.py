@@ -56,9 +56,10 @@ from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BagSink
 from hoist_rig_sim.rig.engine import (
+    ENGINE_SCHEMAS,
+    LOCKSTEP_SCHEMAS,
     CommandGate,
     EngineSettings,
-    LockstepSettings,
     RigEngine,
     SystemClock,
 )
@@ -108,92 +109,25 @@ _CDR_DOUBLE = {b'\x00\x01': struct.Struct('<d'), b'\x00\x00': struct.Struct('>d'
 # The start options are the core's schemas (rig.simulation RIG_OPTION_SCHEMAS), which RigConfig
 # validates with: the ROS-free rig refuses a value with the same line.
 RIG_OPTION_PARAMETERS = tuple(ParameterSpec.from_schema(schema) for schema in RIG_OPTION_SCHEMAS)
+# The engine's settings are the core's schemas (rig.engine ENGINE_SCHEMAS, LOCKSTEP_SCHEMAS),
+# which EngineSettings and LockstepSettings check with; frame_id and joint_name name ROS
+# message fields and are the node's own.
+READ_ONLY = frozenset(
+    {'start_paused', 'thread_priority', 'lockstep', 'lockstep.period', 'lockstep.topics'}
+)
 OUTPUT_PARAMETERS = (
-    ParameterSpec(
-        'real_time_factor',
-        1.0,
-        'simulated seconds per wall second; 0 = as fast as possible; other than 1: stamps in '
-        'simulated time from 0 and /clock published',
-        0.0,
-        1000.0,
-    ),
-    ParameterSpec(
-        'start_paused', False, 'start paused (~/resume or ~/step to go on)', read_only=True
-    ),
-    ParameterSpec(
-        'thread_priority',
-        50,
-        'SCHED_FIFO priority of the stepping thread while paced (real_time_factor > 0), as '
-        "ros2_control's controller manager; without the right (CAP_SYS_NICE or an rtprio "
-        'limit) it warns and runs normally; 0 = normal scheduling',
-        0,
-        99,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'samples_per_wakeup',
-        1,
-        'paced: the stepping thread wakes when this many samples are due and computes and '
-        'publishes them together; each is stamped exactly, and leaves up to '
-        '(samples_per_wakeup - 1) / accelerometer.rate after its stamp; fewer wake-ups cost '
-        'less CPU; 1 = every sample at its own deadline',
-        1,
-        50,
-    ),
-    ParameterSpec(
-        'joint_states_rate', 100.0, f'{JOINT_STATES_TOPIC} rate [Hz] (simulated)', 0.1, 1e5
-    ),
-    ParameterSpec('rope_state_rate', 50.0, f'{ROPE_STATE_TOPIC} rate [Hz] (simulated)', 0.1, 1e5),
-    ParameterSpec(
-        'clock_rate', 1000.0, '/clock rate [Hz] (simulated) when real_time_factor != 1', 0.1, 1e5
-    ),
-    ParameterSpec(
-        'max_command_rate',
-        10000.0,
-        'flood limit of each command topic [1/s of wall or simulated time, whichever runs faster]',
-        1.0,
-        1e6,
+    *(
+        ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
+        for schema in ENGINE_SCHEMAS
     ),
     ParameterSpec('frame_id', 'rope_sensor', 'frame_id of the IMU samples', allow_empty=False),
     ParameterSpec(
         'joint_name', 'sheave_joint', 'name of the sheave joint in joint_states', allow_empty=False
     ),
 )
-LOCKSTEP_PARAMETERS = (
-    ParameterSpec(
-        'lockstep',
-        False,
-        'synchronous mode: advance lockstep.period, publish, wait for every lockstep topic to '
-        'answer the joint state (msg_docs/rig_simulator.md, Lockstep)',
-        read_only=True,
-    ),
-    ParameterSpec(
-        'lockstep.period',
-        0.01,
-        'simulated time per lockstep period, a whole number of samples [s]',
-        1e-6,
-        10.0,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'lockstep.topics',
-        [SPEED_COMMAND_TOPIC],
-        'the command topics whose answer every lockstep period waits for',
-        read_only=True,
-    ),
-    ParameterSpec(
-        'lockstep.timeout',
-        5.0,
-        'steady-clock wait for a missing lockstep answer before it is reported [s]',
-        0.01,
-        3600.0,
-    ),
-    ParameterSpec(
-        'lockstep.on_timeout',
-        'wait',
-        'after a lockstep timeout: wait (republish the joint state, wait on) or stop (exit 1)',
-        choices=('wait', 'stop'),
-    ),
+LOCKSTEP_PARAMETERS = tuple(
+    ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
+    for schema in LOCKSTEP_SCHEMAS
 )
 RECORD_PARAMETERS = (
     ParameterSpec(
@@ -251,26 +185,8 @@ def rig_config(values: Mapping[str, object]) -> RigConfig:
 
 def engine_settings(values: Mapping[str, Any], sample_rate: float) -> EngineSettings:
     """The engine's live settings from parameter values (ParameterError if invalid)."""
-    lockstep = None
-    if values['lockstep']:
-        lockstep = LockstepSettings.create(
-            period_s=float(values['lockstep.period']),
-            rate=sample_rate,
-            topics=list(values['lockstep.topics']),
-            known_topics=(SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC),
-            timeout_s=float(values['lockstep.timeout']),
-            on_timeout=str(values['lockstep.on_timeout']),
-        )
-    factor = float(values['real_time_factor'])
-    return EngineSettings(
-        real_time_factor=factor,
-        sim_time=factor != 1.0 or lockstep is not None,
-        joint_states_every=EngineSettings.every(sample_rate, values['joint_states_rate']),
-        rope_state_every=EngineSettings.every(sample_rate, values['rope_state_rate']),
-        clock_every=EngineSettings.every(sample_rate, values['clock_rate']),
-        max_command_rate=float(values['max_command_rate']),
-        lockstep=lockstep,
-        samples_per_wakeup=int(values['samples_per_wakeup']),
+    return EngineSettings.from_values(
+        values, sample_rate, known_topics=(SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC)
     )
 
 

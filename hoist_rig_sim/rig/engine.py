@@ -42,12 +42,16 @@ import threading
 import time
 from typing import Any, Literal, Protocol
 
+from hoist_rig_sim import topics as rig_topics
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
-from hoist_rig_sim.plant import DriveState
+from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
+from hoist_rig_sim.plant import AccelerometerParameters, DriveState
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
 from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation, RopeSnapshot
 
 __all__ = [
+    'ENGINE_SCHEMAS',
+    'LOCKSTEP_SCHEMAS',
     'CommandGate',
     'EngineClock',
     'EngineSettings',
@@ -70,6 +74,115 @@ LOCKSTEP_POLL_NS = 50_000  # lockstep: the answers are looked for this often ...
 LOCKSTEP_FAST_WAIT_NS = 5_000_000  # ... during the first 5 ms of a wait, then
 LOCKSTEP_SLOW_POLL_NS = 500_000  # this often
 LOCKSTEP_WAIT_NS = 2_000_000  # with a wait set: longest wait before requests are served
+_SAMPLE_RATE = next(
+    schema
+    for schema in field_schemas(AccelerometerParameters, 'accelerometer')
+    if schema.name == 'accelerometer.rate'
+)
+_HIGHEST_RATE = _SAMPLE_RATE.maximum  # no output can come more often than the samples
+
+
+def _output_rate(name: str, default: float, description: str) -> ParameterSchema:
+    return ParameterSchema(
+        name,
+        default,
+        f'{description} (simulated); at most one per sample',
+        0.1,
+        _HIGHEST_RATE,
+        unit='Hz',
+        limit_note='the highest accelerometer.rate',
+    )
+
+
+#: One schema per setting of the engine (the simulator's ROS names). Ranges from what the engine
+#: does: an output at most once per sample (up to the highest accelerometer.rate), SCHED_FIFO
+#: priorities 1..99 (0 = normal), at most MAX_BLOCK samples per wake-up.
+ENGINE_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema(
+        'real_time_factor',
+        1.0,
+        'simulated seconds per wall second; 0 = as fast as possible; other than 1: stamps in '
+        'simulated time from 0 and /clock published',
+        0.0,
+        1000.0,
+    ),
+    ParameterSchema('start_paused', False, 'start paused (~/resume or ~/step to go on)'),
+    ParameterSchema(
+        'thread_priority',
+        50,
+        'SCHED_FIFO priority of the stepping thread while paced (real_time_factor > 0), as '
+        "ros2_control's controller manager; without the right (CAP_SYS_NICE or an rtprio "
+        'limit) it warns and runs normally; 0 = normal scheduling',
+        0,
+        99,
+        limit_note='the highest SCHED_FIFO priority',
+    ),
+    ParameterSchema(
+        'samples_per_wakeup',
+        1,
+        'paced: the stepping thread wakes when this many samples are due and computes and '
+        'publishes them together; each is stamped exactly, and leaves up to '
+        '(samples_per_wakeup - 1) / accelerometer.rate after its stamp; fewer wake-ups cost '
+        'less CPU; 1 = every sample at its own deadline',
+        1,
+        MAX_BLOCK,
+        limit_note='the most samples the engine advances between two request polls',
+    ),
+    _output_rate('joint_states_rate', 100.0, f'{rig_topics.JOINT_STATES} rate'),
+    _output_rate('rope_state_rate', 50.0, f'{rig_topics.ROPE_STATE} rate'),
+    _output_rate('clock_rate', 1000.0, '/clock rate when real_time_factor != 1'),
+    ParameterSchema(
+        'max_command_rate',
+        10000.0,
+        'flood limit of each command topic [1/s of wall or simulated time, whichever runs faster]',
+        1.0,
+        1e6,
+    ),
+)
+#: The lockstep settings: a period is a whole number of samples, so at least one sample of the
+#: highest accelerometer.rate.
+LOCKSTEP_SCHEMAS: tuple[ParameterSchema, ...] = (
+    ParameterSchema(
+        'lockstep',
+        False,
+        'synchronous mode: advance lockstep.period, publish, wait for every lockstep topic to '
+        'answer the joint state (msg_docs/rig_simulator.md, Lockstep)',
+    ),
+    ParameterSchema(
+        'lockstep.period',
+        0.01,
+        'simulated time per lockstep period, a whole number of samples',
+        1.0 / _HIGHEST_RATE,  # type: ignore[operator]
+        10.0,
+        unit='s',
+    ),
+    ParameterSchema(
+        'lockstep.topics',
+        [rig_topics.SPEED_COMMAND],
+        'the command topics whose answer every lockstep period waits for',
+    ),
+    ParameterSchema(
+        'lockstep.timeout',
+        5.0,
+        'steady-clock wait for a missing lockstep answer before it is reported',
+        0.01,
+        3600.0,
+        unit='s',
+    ),
+    ParameterSchema(
+        'lockstep.on_timeout',
+        'wait',
+        'after a lockstep timeout: wait (republish the joint state, wait on) or stop (exit 1)',
+        choices=('wait', 'stop'),
+    ),
+)
+_SCHEMAS = {schema.name: schema for schema in ENGINE_SCHEMAS + LOCKSTEP_SCHEMAS}
+
+
+def _checked(name: str, value: object) -> Any:
+    return _SCHEMAS[name].check(value)
+
+
 # Falling behind real time: the last sample left this long after its deadline, and later than at
 # the previous health check.
 BEHIND_LAG_NS = 50_000_000
@@ -190,7 +303,16 @@ class LockstepSettings:
         timeout_s: float,
         on_timeout: str,
     ) -> LockstepSettings:
-        """Checked settings; ParameterError naming the parameter otherwise."""
+        """Checked settings (LOCKSTEP_SCHEMAS, then a whole number of samples and topics).
+
+        Raises:
+            ParameterError: naming the parameter, in its schema's words where the schema
+                refuses it.
+        """
+        period_s = _checked('lockstep.period', period_s)
+        topics = _checked('lockstep.topics', list(topics))
+        timeout_s = _checked('lockstep.timeout', timeout_s)
+        on_timeout = _checked('lockstep.on_timeout', on_timeout)
         samples = period_s * rate
         count = round(samples)
         if count < 1 or abs(samples - count) > 1e-9 * max(1.0, samples):
@@ -207,11 +329,6 @@ class LockstepSettings:
                 'lockstep.topics',
                 f'lockstep.topics: {", ".join(unknown)} is not a command topic of the rig '
                 f'({", ".join(known_topics)})',
-            )
-        if on_timeout not in ('wait', 'stop'):
-            raise ParameterError(
-                'lockstep.on_timeout',
-                f"lockstep.on_timeout must be 'wait' or 'stop', got {on_timeout!r}",
             )
         return cls(count, tuple(dict.fromkeys(topics)), float(timeout_s), on_timeout)  # type: ignore[arg-type]
 
@@ -244,10 +361,52 @@ class EngineSettings:
     lockstep: LockstepSettings | None = None
     samples_per_wakeup: int = 1
 
+    def __post_init__(self) -> None:
+        """Check the settings that are parameters by their schemas (ENGINE_SCHEMAS)."""
+        for name in ('real_time_factor', 'max_command_rate', 'samples_per_wakeup'):
+            object.__setattr__(self, name, _checked(name, getattr(self, name)))
+
     @staticmethod
-    def every(sample_rate: float, rate: float) -> int:
-        """A topic rate (Hz) as a whole number of samples (>= 1)."""
+    def every(sample_rate: float, rate: float, *, name: str = 'rate') -> int:
+        """A topic rate (Hz) as a whole number of samples (>= 1); `name`'s schema if known."""
+        if name in _SCHEMAS:
+            rate = _checked(name, rate)
         return max(1, round(sample_rate / rate))
+
+    @classmethod
+    def from_values(
+        cls, values: Mapping[str, Any], sample_rate: float, known_topics: Sequence[str]
+    ) -> EngineSettings:
+        """The settings of the simulator's parameter values (ENGINE_SCHEMAS, LOCKSTEP_SCHEMAS).
+
+        Raises:
+            ParameterError: naming the first value refused, in its schema's words.
+        """
+        lockstep = None
+        if _checked('lockstep', values['lockstep']):
+            lockstep = LockstepSettings.create(
+                period_s=values['lockstep.period'],
+                rate=sample_rate,
+                topics=values['lockstep.topics'],
+                known_topics=known_topics,
+                timeout_s=values['lockstep.timeout'],
+                on_timeout=values['lockstep.on_timeout'],
+            )
+        factor = _checked('real_time_factor', values['real_time_factor'])
+        rates = {
+            name: cls.every(sample_rate, values[name], name=name)
+            for name in ('joint_states_rate', 'rope_state_rate', 'clock_rate')
+        }
+        return cls(
+            real_time_factor=factor,
+            sim_time=factor != 1.0 or lockstep is not None,
+            joint_states_every=rates['joint_states_rate'],
+            rope_state_every=rates['rope_state_rate'],
+            clock_every=rates['clock_rate'],
+            max_command_rate=values['max_command_rate'],
+            lockstep=lockstep,
+            samples_per_wakeup=values['samples_per_wakeup'],
+        )
 
 
 class CommandGate:
@@ -344,7 +503,7 @@ class RigEngine:
         self.exciter = exciter
         self._logger = logger
         self._paused = paused
-        self._thread_priority = thread_priority
+        self._thread_priority = _checked('thread_priority', thread_priority)
         self._lockstep_ready = lockstep_ready
         self._wait_for_answers_hook = wait_for_answers
         self._on_stop = on_stop
