@@ -177,6 +177,71 @@ def test_imu_loss_is_counted_reported_and_written_into_the_bag(
     assert all(now_ns - 600e9 < t <= now_ns for t in log_times), 'log time = reception time'
 
 
+STALL_MESSAGES = 8000  # more than Fast DDS keeps by default: 5000 per reader, 512 in a port queue
+AFTER_STALL = 10
+
+
+@pytest.mark.parametrize('profile', ['package', 'fast_dds_defaults'])
+def test_what_arrives_while_the_recorder_is_stopped_waits_in_its_dds_queues(
+    tmp_path: Path, ros_env: dict[str, str], profile: str
+) -> None:
+    """Samples sent while the recorder process is stopped wait in its DDS queues.
+
+    8000 best-effort IMU samples while the recorder is stopped (SIGSTOP: neither its take thread
+    nor Fast DDS's receiving thread runs), then 10 once it runs again (so that a loss at the end
+    of the stop shows as a gap): with the package's profile (deep reader history, 16384-entry
+    shared-memory port queue) every one is recorded; with Fast DDS's defaults what did not fit
+    is lost, and counted.
+    """
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from recording_support import imu_bytes
+    from sensor_msgs.msg import Imu
+
+    env = dict(ros_env)
+    if profile == 'package':
+        if not os.environ.get('HOIST_DDS_PROFILE'):
+            pytest.skip('env.sh selected no DDS profile (the user chose their own)')
+    else:
+        for name in ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE'):
+            env.pop(name, None)
+    bag = tmp_path / 'stalled'
+    arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{IMU_TOPIC}]']
+    arguments += ['-p', 'imu.rate:=1000.0']
+    with GraphProbe() as probe, NodeProcess('mcap_recorder', arguments, env) as recorder:
+        values = diagnostic_values(probe)
+        qos = QoSProfile(depth=STALL_MESSAGES, reliability=ReliabilityPolicy.BEST_EFFORT)
+        publisher = probe.node.create_publisher(Imu, IMU_TOPIC, qos)
+        matched = probe.spin_until(lambda: publisher.get_subscription_count() > 0, 20.0)
+        assert matched, 'the recorder never subscribed to the IMU'
+        probe.spin_until(lambda: False, 1.0)  # the recorder's side of the match settles
+        os.kill(recorder.process.pid, signal.SIGSTOP)
+        try:
+            for k in range(STALL_MESSAGES):
+                publisher.publish(imu_bytes(k))
+        finally:
+            os.kill(recorder.process.pid, signal.SIGCONT)
+        probe.spin_until(lambda: False, 1.0)
+        for k in range(STALL_MESSAGES, STALL_MESSAGES + AFTER_STALL):
+            publisher.publish(imu_bytes(k))
+        probe.spin_until(
+            lambda: values().get(f'messages {IMU_TOPIC}') == str(STALL_MESSAGES + AFTER_STALL),
+            20.0,
+        )
+        code, _ = recorder.interrupt(timeout_s=20.0)
+        output = recorder.output()
+    assert code == 0, output
+    custom = recorded_custom_data(bag)
+    recorded = int(custom['recorded./hoist/sensor/imu'])
+    if profile == 'package':
+        assert recorded == STALL_MESSAGES + AFTER_STALL, output
+        assert custom['loss.total'] == '0'
+    else:  # the port queue (512) or the reader's cap (5000) kept the first ones, the rest lost
+        assert AFTER_STALL < recorded <= 5000 + AFTER_STALL, output
+        lost = int(custom['loss.total'])
+        assert lost == STALL_MESSAGES + AFTER_STALL - recorded, custom
+        assert custom['loss.imu.samples_lost'] == str(lost)
+
+
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_bag_recovers(
     tmp_path: Path, ros_env: dict[str, str]
 ) -> None:
