@@ -78,6 +78,18 @@ class Process:
         fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
+    def thread_cpu_seconds(self) -> dict[str, float]:
+        """User + system CPU time so far (s) per thread name (threads of one name summed)."""
+        found: dict[str, float] = {}
+        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
+            try:
+                name = (task / 'comm').read_text().strip()
+                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:  # the thread ended
+                continue
+            found[name] = found.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+        return found
+
     def stop(self, timeout_s: float = 30.0) -> tuple[int, str, str]:
         """SIGINT (then SIGKILL); returns the exit code and the output."""
         if self.popen.poll() is None:
@@ -371,11 +383,16 @@ def rig(duration: float, folder: Path) -> dict[str, object]:
     try:
         time.sleep(10.0)  # start-up and discovery
         recorder_cpu, bare_cpu = recorder.cpu_seconds(), bare.cpu_seconds()
+        threads = recorder.thread_cpu_seconds()
         start = time.monotonic()
         time.sleep(duration)
         wall = time.monotonic() - start
         recorder_cpu = (recorder.cpu_seconds() - recorder_cpu) / wall
         bare_cpu = (bare.cpu_seconds() - bare_cpu) / wall
+        threads = {
+            name: (seconds - threads.get(name, 0.0)) / wall
+            for name, seconds in recorder.thread_cpu_seconds().items()
+        }
     finally:
         code, _, recorder_err = recorder.stop()
         _, bare_out, bare_err = bare.stop()
@@ -389,6 +406,11 @@ def rig(duration: float, folder: Path) -> dict[str, object]:
     received = json.loads(bare_out.strip().splitlines()[-1])
     return {
         'recorder_cpu_percent': 100.0 * recorder_cpu,
+        'recorder_threads': ', '.join(
+            f'{name} {100.0 * share:.1f}'
+            for name, share in sorted(threads.items(), key=lambda item: -item[1])
+            if share >= 0.001
+        ),
         'bare_cpu_percent': 100.0 * bare_cpu,
         'imu_recorded': figures['count'],
         'imu_stamp_lost': figures['stamp_lost'],
@@ -497,6 +519,9 @@ def measure(options: argparse.Namespace) -> list[tuple[str, str]]:
                     f'~{r["recorded_rate"]:.0f} msg/s, loss.total {r["loss_total"]}, '
                     f'IMU {r["imu_recorded"]} recorded, stamp gaps {r["imu_stamp_lost"]}',
                 )
+            )
+            rows.append(
+                ('rig at its own rates: mcap_recorder per thread (%)', r['recorder_threads'])
             )
             rows.append(
                 (
