@@ -6,6 +6,8 @@ reader and tool takes the names from here, and msg_docs/ documents each.
 
 from __future__ import annotations
 
+from hoist_rig_sim.model.schema import ParameterSchema
+
 SPEED_COMMAND = '/hoist/motor/speed_command'
 EXCITER_COMMAND = '/hoist/exciter/command'
 IMU = '/hoist/sensor/imu'
@@ -33,6 +35,14 @@ MESSAGE_TYPES = {
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
     CLOCK: 'rosgraph_msgs/msg/Clock',
 }
+
+# The names inside the simulator's messages (its `frame_id` and `joint_name` parameters).
+IMU_FRAME_ID = ParameterSchema(
+    'frame_id', 'rope_sensor', 'frame_id of the IMU samples', allow_empty=False
+)
+JOINT_NAME = ParameterSchema(
+    'joint_name', 'sheave_joint', 'name of the sheave joint in joint_states', allow_empty=False
+)
 
 # The topics `mcap_recorder` records by default: the rig's graph as a user sees it.
 RIG_TOPICS = (SPEED_COMMAND, EXCITER_COMMAND, IMU, JOINT_STATES, ROPE_STATE, DIAGNOSTICS, CLOCK)

@@ -54,7 +54,7 @@ from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
-from hoist_rig_sim.rig.bag_sink import BagSink
+from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
 from hoist_rig_sim.rig.engine import (
     ENGINE_SCHEMAS,
     LOCKSTEP_SCHEMAS,
@@ -110,8 +110,8 @@ _CDR_DOUBLE = {b'\x00\x01': struct.Struct('<d'), b'\x00\x00': struct.Struct('>d'
 # validates with: the ROS-free rig refuses a value with the same line.
 RIG_OPTION_PARAMETERS = tuple(ParameterSpec.from_schema(schema) for schema in RIG_OPTION_SCHEMAS)
 # The engine's settings are the core's schemas (rig.engine ENGINE_SCHEMAS, LOCKSTEP_SCHEMAS),
-# which EngineSettings and LockstepSettings check with; frame_id and joint_name name ROS
-# message fields and are the node's own.
+# which EngineSettings and LockstepSettings check with; frame_id and joint_name are the names in
+# its messages (topics.py), record.bag_path the bag sink's (rig.bag_sink).
 READ_ONLY = frozenset(
     {'start_paused', 'thread_priority', 'lockstep', 'lockstep.period', 'lockstep.topics'}
 )
@@ -120,24 +120,14 @@ OUTPUT_PARAMETERS = (
         ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
         for schema in ENGINE_SCHEMAS
     ),
-    ParameterSpec('frame_id', 'rope_sensor', 'frame_id of the IMU samples', allow_empty=False),
-    ParameterSpec(
-        'joint_name', 'sheave_joint', 'name of the sheave joint in joint_states', allow_empty=False
-    ),
+    ParameterSpec.from_schema(topics.IMU_FRAME_ID),
+    ParameterSpec.from_schema(topics.JOINT_NAME),
 )
 LOCKSTEP_PARAMETERS = tuple(
     ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
     for schema in LOCKSTEP_SCHEMAS
 )
-RECORD_PARAMETERS = (
-    ParameterSpec(
-        'record.bag_path',
-        '',
-        'the simulator writes its own outputs and applied inputs into this new bag (rosbag2, '
-        'MCAP); empty = off',
-        read_only=True,
-    ),
-)
+RECORD_PARAMETERS = (ParameterSpec.from_schema(BAG_PATH, read_only=True),)
 PLANT_PARAMETERS = rig_parameter_specs() + all_plant_specs()
 PARAMETERS = (
     PLANT_PARAMETERS

@@ -17,9 +17,18 @@ from pathlib import Path
 import threading
 import time
 
+from hoist_rig_sim.model.schema import ParameterSchema
 from hoist_rig_sim.recording import BagWriter
 
-__all__ = ['BagSink']
+__all__ = ['BAG_PATH', 'BagSink']
+
+#: Where the simulator records its own run (its `record.bag_path`); empty = not at all.
+BAG_PATH = ParameterSchema(
+    'record.bag_path',
+    '',
+    'the simulator writes its own outputs and applied inputs into this new bag (rosbag2, '
+    'MCAP); empty = off',
+)
 
 DEFAULT_CAPACITY = 200_000  # messages: about 100 s of the rig's output at 1 kHz
 DRAIN_INTERVAL_S = 0.005

@@ -24,11 +24,12 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 import sys
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.control.controller import CONTROLLER_SCHEMAS
 from hoist_rig_sim.control.motion_plan import CyclePlan, PlanSegment, Rest, SpeedCommander
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.galerkin import RopeModel
@@ -39,14 +40,15 @@ from hoist_rig_sim.rig.simulation import RigConfig, RigSimulation
 SCENARIOS = ('free_down', 'free_up', 'forced_down', 'forced_up')
 FREE_AMPLITUDE = 2e-3  # m, A0 of the free runs' initial shape
 FORCED_AMPLITUDE = 5e-4  # m, the paper's excitation amplitude
+CONTROLLER = {schema.name: schema for schema in CONTROLLER_SCHEMAS}
 REST_BEFORE_S = 0.5
 REST_AFTER_S = 0.5
-COMMAND_RATE = 100.0  # Hz, vfd_controller's default
+COMMAND_RATE = cast(float, CONTROLLER['command_rate'].default)  # Hz, vfd_controller's
 JOINT_STATES_EVERY = 10  # samples, rig_simulator's joint_states_rate 100 Hz at 1 kHz
 ROPE_STATE_EVERY = 20  # samples, rope_state_rate 50 Hz
-FRAME_ID = 'rope_sensor'
+FRAME_ID = cast(str, topics.IMU_FRAME_ID.default)  # rig_simulator's defaults
 SIMULATOR_NODE = '/rig_simulator'  # the parameters are the simulator's (custom_data key)
-JOINT_NAME = 'sheave_joint'
+JOINT_NAME = cast(str, topics.JOINT_NAME.default)
 NS_PER_S = 1_000_000_000
 # Stamps as on a real rig's clock (2025-12-15T12:00:00Z), not at the epoch.
 START_NS = 1_765_800_000 * NS_PER_S
