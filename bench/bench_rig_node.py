@@ -12,7 +12,9 @@ Run from a sourced checkout (the installed executables are used, as `ros2 run` f
    vfd_controller driving it: the lag from each IMU sample's stamp to its arrival in this
    process (p50, p99, max), the drift of the stamps against the wall clock, the node's CPU use
    (/proc/<pid>/stat), its late (caught-up) samples; and, for reference, the same lag for a
-   bare rclpy publisher on a 1 ms timer that stamps with now() (--reference-duration s).
+   bare rclpy publisher on a 1 ms timer that stamps with now() (--reference-duration s), and
+   its CPU. With --recorder, mcap_recorder records every rig topic in its own process beside the
+   rig: the lag from each IMU stamp to its receive time in the recorder's bag, the samples kept.
 
 4. Floods (--parts flood): the same real-time rig while another process floods the speed command
    topic at --flood-rate msg/s (default 20 000): IMU lag p99, samples lost, node CPU, and the
@@ -32,6 +34,7 @@ from array import array
 import math
 import os
 from pathlib import Path
+import shutil
 import signal
 import struct
 import subprocess
@@ -128,6 +131,7 @@ class Listener:
     """
 
     POLL_S = 0.0002
+    SPIN_S = 0.05
 
     def __init__(
         self, *, imu: bool, imu_topic: str = '/hoist/sensor/imu', raw: bool = True
@@ -142,6 +146,7 @@ class Listener:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.recording = False
+        self._next_spin_s = 0.0
         self.stamps = array('q')
         self.arrivals = array('q')
         self.count = 0
@@ -202,7 +207,10 @@ class Listener:
             self.executor.spin_once(timeout_sec=0.05)
             return
         self._take_raw()
-        self.executor.spin_once(timeout_sec=0.0)  # diagnostics
+        now = time.monotonic()
+        if now >= self._next_spin_s:  # diagnostics (1 Hz): an executor pass costs far more
+            self._next_spin_s = now + self.SPIN_S  # than a take, so not on every 0.2 ms pass
+            self.executor.spin_once(timeout_sec=0.0)
         time.sleep(self.POLL_S)
 
     def spin(self, seconds: float) -> None:
@@ -374,12 +382,52 @@ def lag_figures(stamps: array, arrivals: array) -> dict[str, float]:
     }
 
 
+def recorder_lags(bag: Path) -> dict[str, float]:
+    """Lag (ms) from each IMU stamp to its receive time in mcap_recorder's bag; samples kept."""
+    from hoist_rig_sim.analysis.bag_reader import read_raw
+
+    raw = read_raw(bag, topics={'/hoist/sensor/imu'}, allow_truncated=True).topics
+    imu = raw.get('/hoist/sensor/imu')
+    if imu is None or not imu.data:
+        return {}
+    stamps = np.array([_stamp_ns(data) for data in imu.data], dtype=np.int64)
+    lag_ms = (np.array(imu.log_time_ns, dtype=np.int64) - stamps) / 1e6
+    unique = np.unique(stamps)
+    gaps = np.flatnonzero(np.diff(unique) > 1_500_000)
+    first_gap_s = (unique[gaps[0]] - unique[0]) / 1e9 if len(gaps) else -1.0
+    return {
+        'first_gap_s': float(first_gap_s),
+        'p50': float(np.percentile(lag_ms, 50)),
+        'p99': float(np.percentile(lag_ms, 99)),
+        'max': float(lag_ms.max()),
+        'kept': float(len(unique)),
+        'expected': float((unique[-1] - unique[0]) // 1_000_000 + 1),
+    }
+
+
+def _stamp_ns(data: bytes) -> int:
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def real_time(
-    seconds: float, thread_priority: int, *, flood_rate: float = 0.0, samples_per_wakeup: int = 1
+    seconds: float,
+    thread_priority: int,
+    *,
+    flood_rate: float = 0.0,
+    samples_per_wakeup: int = 1,
+    recorder: bool = False,
 ) -> dict[str, float]:
-    """The rig in real time, driven by signal_generator and vfd_controller (or a flood)."""
+    """The rig in real time, driven by signal_generator and vfd_controller (or a flood).
+
+    With `recorder`, mcap_recorder records every rig topic in its own process beside it.
+    """
     parameters = {'thread_priority': thread_priority, 'samples_per_wakeup': samples_per_wakeup}
     node = Process(node_command('rig_simulator', parameters))
+    bag = Path(f'/tmp/bench_rig_node_{os.getpid()}_bag')
+    recording = (
+        Process(node_command('mcap_recorder', {'bag_path': str(bag)})) if recorder else None
+    )
     signal_generator = Process(node_command('signal_generator', {}))
     flood_out = Path(f'/tmp/bench_flood_{os.getpid()}.txt')
     if flood_rate:
@@ -407,7 +455,12 @@ def real_time(
         listener.close()
         for process in (controller, signal_generator, node):
             process.stop()
+        if recording is not None:
+            recording.stop()
     figures = lag_figures(listener.stamps, listener.arrivals)
+    if recording is not None:
+        figures |= {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
+        shutil.rmtree(bag, ignore_errors=True)
     figures['cpu_percent'] = 100.0 * cpu
     figures['late_samples'] = float(last['late_samples_total'])
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
@@ -456,12 +509,14 @@ def bare_publisher(seconds: float) -> dict[str, float]:
     try:
         if not listener.wait_for(lambda: listener.count > 100, 60.0):
             raise RuntimeError('no samples from the bare publisher')
+        cpu_start, wall_start = publisher.cpu_seconds(), time.monotonic()
         listener.recording = True
         listener.spin(seconds)
+        cpu = (publisher.cpu_seconds() - cpu_start) / (time.monotonic() - wall_start)
     finally:
         listener.close()
         publisher.stop()
-    return lag_figures(listener.stamps, listener.arrivals)
+    return lag_figures(listener.stamps, listener.arrivals) | {'cpu_percent': 100.0 * cpu}
 
 
 def main() -> None:
@@ -482,6 +537,11 @@ def main() -> None:
         nargs='+',
         default=[1, 2],
         help='rig_simulator samples_per_wakeup of the real-time runs (one run each)',
+    )
+    parser.add_argument(
+        '--recorder',
+        action='store_true',
+        help='real time: mcap_recorder records every rig topic in its own process beside it',
     )
     parser.add_argument('--flood-rate', type=float, default=20_000.0, help='commands/s')
     parser.add_argument(
@@ -533,7 +593,12 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
     reference = bare_publisher(options.reference_duration)
     rows = []
     for batch in options.samples_per_wakeup:
-        figures = real_time(options.duration, options.thread_priority, samples_per_wakeup=batch)
+        figures = real_time(
+            options.duration,
+            options.thread_priority,
+            samples_per_wakeup=batch,
+            recorder=options.recorder,
+        )
         rows += [(f'-- real time, samples_per_wakeup {batch}', '')]
         rows += real_time_figures(figures, reference)
     return rows
@@ -551,7 +616,8 @@ def real_time_figures(
         ),
         (
             f'bare rclpy 1 ms publisher, same lag ({reference["span_s"]:.0f} s)',
-            f'{reference["p50"]:.2f} / {reference["p99"]:.2f} / {reference["max"]:.1f} ms',
+            f'{reference["p50"]:.2f} / {reference["p99"]:.2f} / {reference["max"]:.1f} ms; '
+            f'its CPU {reference["cpu_percent"]:.1f} % of one core',
         ),
         (
             'drift of stamps vs wall clock (fit of lag over the run)',
@@ -559,6 +625,7 @@ def real_time_figures(
             f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
         ),
         ('node CPU at real time (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        *recorder_rows(figures),
         ('node CPU by thread name (busiest)', str(figures['threads'])),
         (
             'late samples caught up (node) / its max lateness',
@@ -568,6 +635,24 @@ def real_time_figures(
             'IMU samples received / stamped in the window',
             f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
         ),
+    ]
+
+
+def recorder_rows(figures: dict[str, float]) -> list[tuple[str, str]]:
+    if 'recorder_p50' not in figures:
+        return []
+    return [
+        (
+            'lag stamp -> mcap_recorder (its receive time in the bag), p50 / p99 / max',
+            f'{figures["recorder_p50"]:.2f} / {figures["recorder_p99"]:.2f} / '
+            f'{figures["recorder_max"]:.1f} ms; IMU samples in the bag '
+            f'{figures["recorder_kept"]:.0f} of {figures["recorder_expected"]:.0f} stamped'
+            + (
+                f' (first gap {figures["recorder_first_gap_s"]:.1f} s after the first sample)'
+                if figures['recorder_first_gap_s'] >= 0
+                else ''
+            ),
+        )
     ]
 
 
