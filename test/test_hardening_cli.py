@@ -146,6 +146,9 @@ def wait_until_joined(name: str, timeout_s: float = 20.0) -> bool:
         return bool(probe.spin_until(lambda: name in probe.node_names(), timeout_s))
 
 
+# What a node logs while it runs short of CPU (the suite runs beside a busy core): reported, as it
+# must be, and not an error of the stop.
+LOAD_WARNINGS = ('output late: ',)  # signal_generator, msg_docs/signal_generator.md
 STOPS = [(name, sig) for name in NODES for sig in (signal.SIGINT, signal.SIGTERM)]
 STOPS += [('rig_simulator', signal.SIGINT)] * 4 + [('rig_simulator', signal.SIGTERM)] * 2
 
@@ -162,5 +165,10 @@ def test_sigint_and_sigterm_stop_every_node_with_exit_0_and_no_error_line(
         code = node.process.wait(timeout=10.0)
         output = node.output()
     assert code == 0, output
-    noisy = [line for line in output.splitlines() if not line.startswith('[INFO]')]
+    noisy = [
+        line
+        for line in output.splitlines()
+        if not line.startswith('[INFO]')
+        and not (line.startswith('[WARN]') and any(w in line for w in LOAD_WARNINGS))
+    ]
     assert noisy == [], output
