@@ -32,8 +32,8 @@ from hoist_rig_sim.control.motion_plan import (
     PlanSpec,
     SpeedCommander,
     build_plan,
+    check_plan_value,
 )
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import MotionSample
 from hoist_rig_sim.model.schema import ParameterSchema, Value
@@ -80,10 +80,7 @@ def check_controller_value(name: str, value: object) -> Value:
     Raises:
         PlanError: refused by the schema, in its words (as the node refuses it).
     """
-    try:
-        return _SCHEMAS[name].check(value)
-    except ParameterError as error:
-        raise PlanError(error.name, str(error)) from None
+    return check_plan_value(name, value, _SCHEMAS)
 
 
 class ControllerState(enum.Enum):

@@ -133,14 +133,16 @@ COMMANDER_SCHEMAS: tuple[ParameterSchema, ...] = (
 _SCHEMAS = {schema.name: schema for schema in PLAN_SCHEMAS + COMMANDER_SCHEMAS} | _DRIVE
 
 
-def check_plan_value(name: str, value: object) -> Value:
-    """`value` checked (and converted) by the schema of the plan parameter `name`.
+def check_plan_value(
+    name: str, value: object, schemas: Mapping[str, ParameterSchema] | None = None
+) -> Value:
+    """`value` checked (and converted) by the schema `name` of `schemas` (default: the plan's).
 
     Raises:
         PlanError: refused by the schema, in its words (as the node refuses it).
     """
     try:
-        return _SCHEMAS[name].check(value)
+        return (_SCHEMAS if schemas is None else schemas)[name].check(value)
     except ParameterError as error:
         raise PlanError(error.name, str(error)) from None
 
