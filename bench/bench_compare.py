@@ -34,6 +34,8 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _support import python_loop_ns
+
 from hoist_rig_sim import topics
 from hoist_rig_sim.analysis.bag_reader import CONTEXT_RECORD, RawBag, read_raw
 from hoist_rig_sim.tools.reference_bags import Scenario, write_scenario
@@ -46,18 +48,6 @@ SLOW_LOOP_NS = 225.0  # the slow machine's plain loop iteration
 TARGET_SLOW_S = 60.0
 HEADER_TOPICS = (topics.IMU, topics.JOINT_STATES)
 STAMPED_ARRAYS = {topics.ROPE_STATE: None, topics.APPLIED_INPUTS: None}  # data[0] = stamp (s)
-
-
-def loop_ns(count: int = 2_000_000) -> float:
-    """Nanoseconds per iteration of a plain Python loop `x += i * 0.5` (best of 3)."""
-    best = float('inf')
-    for _ in range(3):
-        x = 0.0
-        start = time.perf_counter()
-        for i in range(count):
-            x += i * 0.5
-        best = min(best, time.perf_counter() - start)
-    return best / count * 1e9
 
 
 def _shift(topic: str, data: bytes, shift_ns: int, widths: dict[str, int]) -> bytes:
@@ -178,7 +168,7 @@ def main() -> int:
         ('drive feedback (recorded bag)', [executable, str(recorded), '--against-model', *out]),
         ('applied inputs + --report', [executable, str(own), '--against-model', *out, *report]),
     ]
-    loop = loop_ns()
+    loop = python_loop_ns()
     budget = TARGET_SLOW_S * loop / SLOW_LOOP_NS
     print(f'Python loop iteration here: {loop:.0f} ns (slow machine {SLOW_LOOP_NS:.0f} ns)')
     print(f'target: <= {TARGET_SLOW_S:.0f} s there, i.e. <= {budget:.1f} s here\n')

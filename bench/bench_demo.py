@@ -26,6 +26,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
+from _support import python_loop_ns
 from ros_support import installed_executable
 
 from hoist_rig_sim.testing import private_domain
@@ -34,18 +35,6 @@ from hoist_rig_sim.tools._processes import ros_environment
 TARGET_FRACTION = 1.0 / 3.0  # the plan in at most a third of its duration
 WALL_LINE = re.compile(r'^([\d.]+) s of rig time in ([\d.]+) s of wall time', re.MULTILINE)
 PLAN_LINE = re.compile(r'of the ([\d.]+) s plan recorded', re.MULTILINE)
-
-
-def python_loop_ns(iterations: int = 2_000_000) -> float:
-    """A plain Python loop `x += i * 0.5`: ns per iteration, best of three."""
-    best = math.inf
-    for _ in range(3):
-        x = 0.0
-        start = time.perf_counter_ns()
-        for i in range(iterations):
-            x += i * 0.5
-        best = min(best, (time.perf_counter_ns() - start) / iterations)
-    return best
 
 
 def one_run(directory: Path) -> tuple[float, float, float, float, int]:

@@ -25,7 +25,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from bench_rig_node import Process, node_command
+from _support import Process, node_command
 from ros_support import acquire_domain
 
 from hoist_rig_sim import topics

@@ -28,7 +28,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_compare import loop_ns
+from _support import python_loop_ns
 
 SIMULATED_S = 60.0
 NUMBA_FLOOR = """
@@ -126,7 +126,7 @@ def main() -> int:
             ),
             key=sum,
         )  # fmt: skip
-    loop = loop_ns()
+    loop = python_loop_ns()
     rows = [
         ('whole process, constant 2 m, forced', whole, SIMULATED_S / whole),
         ('whole process, down run + rest, free', whole_down, SIMULATED_S / whole_down),

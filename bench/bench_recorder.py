@@ -24,20 +24,17 @@ locked like the test suite's, so the bench never shares a domain with a test.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
 import json
 import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from ros_support import acquire_domain, installed_executable
+from _support import Process, node_command, python_loop_ns
+from ros_support import acquire_domain
 
-CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 TOPIC = '/hoist/sensor/imu'  # the recorder checks this topic's stamp spacing
 START_NS = 1_700_000_000_000_000_000
 # The flood's writer sends from Fast DDS's own thread: a synchronous publish from Python costs
@@ -56,63 +53,6 @@ RIG_TOPICS = [
     '/hoist/drive/joint_states',
     '/hoist/rope/state',
 ]
-
-
-class Process:
-    """A child in its own session, ended by its pid (SIGINT, then SIGKILL)."""
-
-    def __init__(
-        self, command: Sequence[str], *, capture: bool = False, env: dict[str, str] | None = None
-    ) -> None:
-        self.popen = subprocess.Popen(
-            list(command),
-            env={**os.environ, **(env or {})},
-            stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-        )
-
-    def cpu_seconds(self) -> float:
-        """User + system CPU time of the process so far (s), all threads."""
-        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-
-    def thread_cpu_seconds(self) -> dict[str, float]:
-        """User + system CPU time so far (s) per thread name (threads of one name summed)."""
-        found: dict[str, float] = {}
-        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
-            try:
-                name = (task / 'comm').read_text().strip()
-                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:  # the thread ended
-                continue
-            found[name] = found.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-        return found
-
-    def stop(self, timeout_s: float = 30.0) -> tuple[int, str, str]:
-        """SIGINT (then SIGKILL); returns the exit code and the output."""
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGINT)
-        try:
-            out, err = self.popen.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.popen.pid, signal.SIGKILL)
-            out, err = self.popen.communicate(timeout=5.0)
-        return self.popen.returncode, out or '', err or ''
-
-
-def node_command(name: str, parameters: dict[str, object]) -> list[str]:
-    command = [str(installed_executable(name)), '--ros-args']
-    for key, value in parameters.items():
-        if isinstance(value, bool):
-            text = str(value).lower()
-        elif isinstance(value, list):
-            text = '[' + ','.join(str(v) for v in value) + ']'
-        else:
-            text = str(value)
-        command += ['-p', f'{key}:={text}']
-    return command
 
 
 # -- the roles run in their own processes ----------------------------------------------------
@@ -210,19 +150,10 @@ def role_subscriber(topics: list[str], callbacks: bool) -> None:
     import importlib
 
     import rclpy
-    from rclpy.callback_groups import CallbackGroup
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    class Polled(CallbackGroup):
-        def can_execute(self, entity: object) -> bool:
-            return False
-
-        def beginning_execution(self, entity: object) -> bool:
-            return False
-
-        def ending_execution(self, entity: object) -> None:
-            return None
+    from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 
     rclpy.init()
     node = rclpy.create_node('bench_subscriber')
@@ -250,7 +181,7 @@ def role_subscriber(topics: list[str], callbacks: bool) -> None:
             node.create_subscription(cls, topic, counted, qos, raw=True)
         else:
             subscription = node.create_subscription(
-                cls, topic, counted, qos, callback_group=Polled()
+                cls, topic, counted, qos, callback_group=PolledCallbackGroup()
             )
             subscriptions.append((topic, cls, subscription.handle))
     try:
@@ -276,18 +207,6 @@ def role_subscriber(topics: list[str], callbacks: bool) -> None:
 
 
 # -- the measurements ----------------------------------------------------------------------
-
-
-def python_loop_ns(iterations: int = 5_000_000) -> float:
-    """Cost of one iteration of `x += i * 0.5` (ns, best of 3)."""
-    best = float('inf')
-    for _ in range(3):
-        x = 0.0
-        start = time.perf_counter_ns()
-        for i in range(iterations):
-            x += i * 0.5
-        best = min(best, (time.perf_counter_ns() - start) / iterations)
-    return best
 
 
 def bag_figures(bag: Path, topic: str) -> dict[str, object]:

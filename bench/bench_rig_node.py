@@ -35,90 +35,22 @@ import math
 import os
 from pathlib import Path
 import shutil
-import signal
 import struct
-import subprocess
 import sys
 import time
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from ros_support import acquire_domain, installed_executable
+from _support import Process, node_command, python_loop_ns
+from ros_support import acquire_domain
 
-CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+from hoist_rig_sim.nodes._polled import PolledCallbackGroup
+
 _STAMP = struct.Struct('<iI')
 
 
-# -- processes and domains -----------------------------------------------------------------
-
-
-class Process:
-    """A child in its own session, ended by its pid (SIGINT, then SIGKILL)."""
-
-    def __init__(self, command: list[str]) -> None:
-        self.popen = subprocess.Popen(
-            command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
-        )
-
-    def cpu_seconds(self) -> float:
-        """User + system CPU time of the process so far (s), all threads."""
-        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-
-    def thread_cpu_seconds(self) -> dict[str, float]:
-        """CPU time so far (s) by thread name (/proc/<pid>/task/*/comm), summed per name."""
-        times: dict[str, float] = {}
-        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
-            try:
-                name = (task / 'comm').read_text().strip()
-                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue  # the thread ended meanwhile
-            seconds = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-            times[name] = times.get(name, 0.0) + seconds
-        return times
-
-    def stop(self) -> None:
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGINT)
-            try:
-                self.popen.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait(timeout=5.0)
-        if self.popen.stderr is not None:
-            self.popen.stderr.close()
-
-
-def node_command(name: str, parameters: dict[str, object]) -> list[str]:
-    command = [str(installed_executable(name)), '--ros-args']
-    for key, value in parameters.items():
-        text = str(value).lower() if isinstance(value, bool) else repr(value)
-        command += ['-p', f'{key}:={text}']
-    return command
-
-
 # -- the measuring participant -------------------------------------------------------------
-
-
-class _Polled:
-    """A callback group no executor runs: the listener takes the IMU messages itself."""
-
-    def __new__(cls) -> object:
-        from rclpy.callback_groups import CallbackGroup
-
-        class Polled(CallbackGroup):
-            def can_execute(self, entity: object) -> bool:
-                return False
-
-            def beginning_execution(self, entity: object) -> bool:
-                return False
-
-            def ending_execution(self, entity: object) -> None:
-                return None
-
-        return Polled()
 
 
 class Listener:
@@ -159,7 +91,7 @@ class Listener:
         if imu:
             from sensor_msgs.msg import Imu
 
-            group = _Polled() if raw else None
+            group = PolledCallbackGroup() if raw else None
             subscription = self.node.create_subscription(
                 Imu, imu_topic, self._on_imu, 1000 if raw else 100, callback_group=group
             )
@@ -271,18 +203,6 @@ def as_fast_as_possible(
         node.stop()
     factor = float(np.mean(factors))
     return factor, 1e3 / factor, received  # 1 ms of simulated time per sample at 1 kHz
-
-
-def python_loop_ns(iterations: int = 2_000_000) -> float:
-    """A plain Python loop `x += i * 0.5`: ns per iteration, best of three."""
-    best = math.inf
-    for _ in range(3):
-        x = 0.0
-        start = time.perf_counter_ns()
-        for i in range(iterations):
-            x += i * 0.5
-        best = min(best, (time.perf_counter_ns() - start) / iterations)
-    return best
 
 
 BARE_AFAP_PUBLISHER = """
