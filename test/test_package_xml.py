@@ -18,6 +18,7 @@ ROSDEP_KEYS = {
     'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib',
     'numba': 'python3-numba',
+    'llvmlite': 'python3-numba',  # numba's compiler, installed with it (model/_aot_build.py)
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-pip',
     'rosbags': 'python3-rosbags-pip',
@@ -77,7 +78,7 @@ def test_every_imported_third_party_module_is_an_exec_depend() -> None:
 
 def test_setup_py_installs_the_contract_executables_and_our_extras() -> None:
     text = (REPO / 'setup.py').read_text()
-    names = set(re.findall(r"^\s+'(\w+)': 'hoist_rig_sim\.[\w.]+:main',$", text, re.MULTILINE))
+    names = set(re.findall(r"^\s+'(\w+)': 'hoist_rig_sim\.[\w.]+:\w+',$", text, re.MULTILINE))
     assert names == set(EXECUTABLES) | set(EXTRA_EXECUTABLES)
 
 
