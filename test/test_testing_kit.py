@@ -137,7 +137,11 @@ def test_signal_generator_drives_the_exciter_at_its_frequency_and_amplitude(rig:
     running = np.flatnonzero(command != 0.0)
     command, t = command[running[0] : running[-1]], t[running[0] : running[-1]]
     rising = np.flatnonzero((command[:-1] < 0.0) & (command[1:] >= 0.0))
-    measured_hz = (len(rising) - 1) / (t[rising[-1]] - t[rising[0]])
+    # The median period over windows of 5 cycles: the generator runs on wall time beside a busy
+    # core, and a stalled output moves a crossing, which spoils only the two windows it ends.
+    span = 5
+    assert len(rising) > 2 * span, rising
+    measured_hz = span / np.median(t[rising[span:]] - t[rising[:-span]])
     assert measured_hz == pytest.approx(frequency_hz, rel=0.01)
     assert np.abs(command).max() == pytest.approx(amplitude_m, rel=0.02)
     assert np.abs(data.rope['e']).max() > 0.5 * amplitude_m, 'the exciter follows its command'
