@@ -8,28 +8,12 @@ ROS_DOMAIN_ID of its own, held by a lock file so concurrent test runs never shar
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
-import fcntl
 import os
 
 import pytest
-from ros_support import acquire_domain
+from ros_support import acquire_domain_env
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-
-@contextmanager
-def acquire_domain_env() -> Iterator[dict[str, str]]:
-    """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends."""
-    domain_id, fd = acquire_domain()
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    try:
-        yield env
-    finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
 
 
 @pytest.fixture

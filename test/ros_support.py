@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+import fcntl
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import time
@@ -35,6 +40,77 @@ def run_installed(
         env=env,
         check=False,
     )
+
+
+@contextmanager
+def acquire_domain_env() -> Iterator[dict[str, str]]:
+    """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends."""
+    domain_id, fd = acquire_domain()
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        yield env
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+@dataclass(frozen=True)
+class Command:
+    """An installed executable with its arguments; `ros`: on a ROS_DOMAIN_ID of its own."""
+
+    name: str
+    args: tuple[str, ...]
+    ros: bool = False
+    timeout: float = 60.0
+
+    def run(self) -> subprocess.CompletedProcess[str]:
+        """Run it to its end (see `run_installed`)."""
+        if not self.ros:
+            return run_installed(self.name, *self.args, timeout=self.timeout)
+        with acquire_domain_env() as env:
+            env['PYTHONUNBUFFERED'] = '1'  # as the `ros_env` fixture has it
+            return run_installed(self.name, *self.args, env=env, timeout=self.timeout)
+
+
+def run_in_parallel(
+    commands: Iterable[Command],
+) -> dict[Command, subprocess.CompletedProcess[str]]:
+    """Run independent commands, as many at once as this process may use cores; by command.
+
+    For tests whose subject is a process's start-up (a refusal, a usage error): each one is a
+    process of its own as before, only not one after the other.
+    """
+    unique = list(dict.fromkeys(commands))
+    workers = max(1, len(os.sched_getaffinity(0)))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return dict(zip(unique, pool.map(Command.run, unique), strict=True))
+
+
+class Runs:
+    """Processes of a module's tests, run up front with `run`; each case has a folder of its own.
+
+    A test takes its results by command: `runs[command]`.
+    """
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.results: dict[Command, subprocess.CompletedProcess[str]] = {}
+
+    def folder(self, *case: object) -> Path:
+        """The folder of one test case, named after it (made on first use)."""
+        name = re.sub(r'[^A-Za-z0-9.=+-]+', '_', '-'.join(str(part) for part in case))
+        path = self.root / name
+        path.mkdir(exist_ok=True)
+        return path
+
+    def run(self, commands: Iterable[Command]) -> None:
+        """Run `commands` in parallel (`run_in_parallel`), keeping their results."""
+        self.results.update(run_in_parallel(commands))
+
+    def __getitem__(self, command: Command) -> subprocess.CompletedProcess[str]:
+        return self.results[command]
 
 
 def output_lines(result: subprocess.CompletedProcess[str]) -> list[str]:

@@ -6,6 +6,10 @@ Reproductions of issue 10 through the installed executables: `--ros-args --param
 write failed after the CSV was written; `frame_id:=""` was accepted; about 5 of 12 SIGINT stops
 printed "publishing ... failed ... context is invalid" and "Failed to publish log message to
 rosout".
+
+The one-shot processes (refusals and usage errors) are started by the module's `runs` fixture,
+all before the first test and several at once (each node on a domain of its own): they are
+independent, and each test asserts on its own processes' output.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import signal
 import time
 
 import pytest
-from ros_support import GraphProbe, NodeProcess, output_lines, run_installed
+from ros_support import Command, GraphProbe, NodeProcess, Runs, output_lines
 
 NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
 # each tool with its required arguments, so that the unknown option is the one error
@@ -34,29 +38,95 @@ def unwritable_folder(tmp_path: Path) -> Path:
     if os.geteuid() == 0:
         return Path('/proc')
     folder = tmp_path / 'read_only'
-    folder.mkdir()
+    folder.mkdir(exist_ok=True)
     folder.chmod(0o555)
     return folder
 
 
-@pytest.fixture
-def bad_yaml(tmp_path: Path) -> Path:
-    path = tmp_path / 'broken.yaml'
-    path.write_text('rig_simulator:\n  ros__parameters:\n    gravity: [9.81\n')
-    return path
+BAD_YAML = 'rig_simulator:\n  ros__parameters:\n    gravity: [9.81\n'
+EMPTY_NAMES = ['frame_id', 'joint_name']
+MALFORMED_CASES = ['missing params file', 'YAML syntax error', 'bad remap']
+UNKNOWN_ARGUMENTS = [
+    (['--ros-args', '--no-such-flag'], '--no-such-flag'),
+    (['--bogus'], '--bogus'),
+]
+
+
+def malformed_ros_args(runs: Runs, case: str) -> list[str]:
+    return {
+        'missing params file': ['--params-file', '/nope.yaml'],
+        'YAML syntax error': ['--params-file', str(runs.root / 'broken.yaml')],
+        'bad remap': ['-r', 'badremap'],
+    }[case]
+
+
+def malformed_command(runs: Runs, name: str, case: str) -> Command:
+    return Command(name, ('--ros-args', *malformed_ros_args(runs, case)), ros=True)
+
+
+def params_file_commands(runs: Runs) -> tuple[Command, Command]:
+    folder = runs.folder('params_file')
+    params = folder / 'rig.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    gravity: 1000.0\n')
+    offline = (
+        '--params-file', str(params), '--profile', 'constant', '--csv', str(folder / 'r.csv'),
+    )  # fmt: skip
+    return (
+        Command('rig_simulator', ('--ros-args', '--params-file', str(params)), ros=True),
+        Command('offline', offline),
+    )
+
+
+def yaml_error_command(runs: Runs) -> Command:
+    csv = runs.folder('yaml_error') / 'r.csv'
+    args = ('--params-file', str(runs.root / 'broken.yaml'), '--profile', 'constant')
+    return Command('offline', (*args, '--csv', str(csv)))
+
+
+def plot_command(runs: Runs) -> tuple[Command, Path, Path]:
+    csv = runs.folder('plot') / 'run.csv'
+    plot = unwritable_folder(runs.folder('plot')) / 'run.png'
+    args = ('--profile', 'constant', '--duration', '0.1', '--csv', str(csv), '--plot', str(plot))
+    return Command('offline', args), csv, plot
+
+
+def folder_csv_command(runs: Runs) -> tuple[Command, Path]:
+    folder = runs.folder('folder_csv')
+    return Command('offline', ('--profile', 'constant', '--csv', str(folder))), folder
+
+
+def empty_name_command(name: str) -> Command:
+    return Command('rig_simulator', ('--ros-args', '-p', f'{name}:=""'), ros=True)
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """Every one-shot process of this module's tests, run in parallel before the first test."""
+    runs = Runs(tmp_path_factory.mktemp('cli'))
+    (runs.root / 'broken.yaml').write_text(BAD_YAML)
+    commands = [
+        malformed_command(runs, name, case)
+        for name in (*NODES, 'demo')
+        for case in MALFORMED_CASES
+    ]
+    commands += [
+        Command(name, tuple(args), ros=True) for name in NODES for args, _ in UNKNOWN_ARGUMENTS
+    ]
+    commands += [Command(name, (*TOOLS[name], '--no-such-option'), ros=True) for name in TOOLS]
+    commands += [*params_file_commands(runs), yaml_error_command(runs)]
+    commands += [plot_command(runs)[0], folder_csv_command(runs)[0]]
+    commands += [empty_name_command(name) for name in EMPTY_NAMES]
+    runs.run(commands)
+    return runs
 
 
 @pytest.mark.parametrize('name', (*NODES, 'demo'))
-@pytest.mark.parametrize('case', ['missing params file', 'YAML syntax error', 'bad remap'])
+@pytest.mark.parametrize('case', MALFORMED_CASES)
 def test_malformed_ros_arguments_give_one_line_and_exit_2(
-    name: str, case: str, bad_yaml: Path, ros_env: dict[str, str]
+    name: str, case: str, runs: Runs
 ) -> None:
-    ros_args = {
-        'missing params file': ['--params-file', '/nope.yaml'],
-        'YAML syntax error': ['--params-file', str(bad_yaml)],
-        'bad remap': ['-r', 'badremap'],
-    }[case]
-    result = run_installed(name, '--ros-args', *ros_args, env=ros_env)
+    ros_args = malformed_ros_args(runs, case)
+    result = runs[malformed_command(runs, name, case)]
     assert result.returncode == 2, result.stderr
     assert 'Traceback' not in result.stderr
     (line,) = output_lines(result)
@@ -67,38 +137,25 @@ def test_malformed_ros_arguments_give_one_line_and_exit_2(
 
 @pytest.mark.parametrize('name', NODES)
 def test_an_unknown_ros_flag_and_an_unknown_option_give_one_line_and_exit_2(
-    name: str, ros_env: dict[str, str]
+    name: str, runs: Runs
 ) -> None:
-    for args, named in (
-        (['--ros-args', '--no-such-flag'], '--no-such-flag'),
-        (['--bogus'], '--bogus'),
-    ):
-        result = run_installed(name, *args, env=ros_env)
+    for args, named in UNKNOWN_ARGUMENTS:
+        result = runs[Command(name, tuple(args), ros=True)]
         assert result.returncode == 2
         (line,) = output_lines(result)
         assert line.startswith('ERROR: ') and named in line
 
 
 @pytest.mark.parametrize('name', TOOLS)
-def test_every_tool_reports_a_bad_option_in_one_line_with_exit_2(
-    name: str, ros_env: dict[str, str]
-) -> None:
-    result = run_installed(name, *TOOLS[name], '--no-such-option', env=ros_env)
+def test_every_tool_reports_a_bad_option_in_one_line_with_exit_2(name: str, runs: Runs) -> None:
+    result = runs[Command(name, (*TOOLS[name], '--no-such-option'), ros=True)]
     assert result.returncode == 2
     (line,) = output_lines(result)
     assert line.startswith('ERROR: ') and '--no-such-option' in line and '--help' in line
 
 
-def test_a_bad_value_in_a_params_file_is_refused_in_one_line(
-    tmp_path: Path, ros_env: dict[str, str]
-) -> None:
-    params = tmp_path / 'rig.yaml'
-    params.write_text('/**:\n  ros__parameters:\n    gravity: 1000.0\n')
-    node = run_installed('rig_simulator', '--ros-args', '--params-file', str(params), env=ros_env)
-    offline = run_installed(
-        'offline', '--params-file', str(params), '--profile', 'constant', '--csv',
-        str(tmp_path / 'r.csv'),
-    )  # fmt: skip
+def test_a_bad_value_in_a_params_file_is_refused_in_one_line(runs: Runs) -> None:
+    node, offline = (runs[command] for command in params_file_commands(runs))
     assert node.returncode == offline.returncode == 1
     assert (
         output_lines(node)
@@ -107,36 +164,32 @@ def test_a_bad_value_in_a_params_file_is_refused_in_one_line(
     )
 
 
-def test_a_params_file_with_a_yaml_error_is_named_by_offline_in_one_line(
-    tmp_path: Path, bad_yaml: Path
-) -> None:
-    result = run_installed('offline', '--params-file', str(bad_yaml), '--profile', 'constant',
-                           '--csv', str(tmp_path / 'r.csv'))  # fmt: skip
+def test_a_params_file_with_a_yaml_error_is_named_by_offline_in_one_line(runs: Runs) -> None:
+    result = runs[yaml_error_command(runs)]
     assert result.returncode == 1
     (line,) = output_lines(result)
-    assert line.startswith(f'ERROR: {bad_yaml}: invalid YAML at line ')
+    assert line.startswith(f'ERROR: {runs.root / "broken.yaml"}: invalid YAML at line ')
 
 
-def test_offline_checks_the_plot_is_writable_before_it_writes_the_csv(tmp_path: Path) -> None:
-    csv = tmp_path / 'run.csv'
-    plot = unwritable_folder(tmp_path) / 'run.png'
-    result = run_installed('offline', '--profile', 'constant', '--duration', '0.1',
-                           '--csv', str(csv), '--plot', str(plot))  # fmt: skip
+def test_offline_checks_the_plot_is_writable_before_it_writes_the_csv(runs: Runs) -> None:
+    command, csv, plot = plot_command(runs)
+    result = runs[command]
     assert result.returncode == 1
     (line,) = output_lines(result)
     assert line.startswith(f'ERROR: --plot {plot}: cannot write in ')
     assert not csv.exists()
 
 
-def test_offline_refuses_a_folder_as_its_csv(tmp_path: Path) -> None:
-    result = run_installed('offline', '--profile', 'constant', '--csv', str(tmp_path))
+def test_offline_refuses_a_folder_as_its_csv(runs: Runs) -> None:
+    command, folder = folder_csv_command(runs)
+    result = runs[command]
     assert result.returncode == 1
-    assert output_lines(result) == [f'ERROR: --csv {tmp_path}: is a folder, expected a file']
+    assert output_lines(result) == [f'ERROR: --csv {folder}: is a folder, expected a file']
 
 
-@pytest.mark.parametrize('name', ['frame_id', 'joint_name'])
-def test_an_empty_frame_or_joint_name_is_refused(name: str, ros_env: dict[str, str]) -> None:
-    result = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:=""', env=ros_env)
+@pytest.mark.parametrize('name', EMPTY_NAMES)
+def test_an_empty_frame_or_joint_name_is_refused(name: str, runs: Runs) -> None:
+    result = runs[empty_name_command(name)]
     assert result.returncode == 1
     assert output_lines(result) == [f'ERROR: {name} must not be empty']
 

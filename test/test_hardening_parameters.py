@@ -3,6 +3,10 @@
 Reproductions of issue 10 through the installed executables: `offline -p gravity:=1000` ran
 although the nodes refuse it; `--rate 1e9` filled the disk and memory; `--duration 1e9` ended in
 a numpy traceback; a refusal printed `np.float64(0.8)`.
+
+Each test's processes (the installed executables, each node on a domain of its own) are started
+by the module's `runs` fixture, all of them before the first test and several at once: they are
+independent, and each test asserts on its own processes' output.
 """
 
 from __future__ import annotations
@@ -10,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from ros_support import output_lines, run_installed
+from ros_support import Command, Runs, output_lines
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.control import (
@@ -64,36 +68,98 @@ def offline_args(tmp_path: Path, *extra: str) -> list[str]:
     ]
 
 
+def offline(folder: Path, *extra: str) -> Command:
+    """`offline` writing its CSV into `folder`, with `extra` arguments."""
+    return Command('offline', tuple(offline_args(folder, *extra)))
+
+
+def node(name: str, *parameters: str) -> Command:
+    """The node `name` with `-p` parameters, on a domain of its own."""
+    args = ['--ros-args'] + [arg for parameter in parameters for arg in ('-p', parameter)]
+    return Command(name, tuple(args), ros=True)
+
+
+def out_of_range_commands(runs: Runs, name: str, value: str) -> tuple[Command, Command]:
+    folder = runs.folder('out_of_range', name, value)
+    return offline(folder, '-p', f'{name}:={value}'), node('rig_simulator', f'{name}:={value}')
+
+
+def travel_commands(runs: Runs) -> tuple[Command, Command]:
+    folder = runs.folder('travel')
+    parameter = 'travel.max_speed:=100'
+    return offline(folder, '-p', parameter), node('vfd_controller', parameter)
+
+
+def integer_command(runs: Runs) -> Command:
+    return offline(runs.folder('integer'), '-p', 'gravity:=10')
+
+
+def too_large_command(runs: Runs, args: list[str]) -> tuple[Command, Path]:
+    out = runs.folder('too_large', *args) / 'big.csv'
+    args = ['--profile', 'constant', *args, '--csv', str(out)]
+    return Command('offline', tuple(args), timeout=30.0), out
+
+
+def plain_numbers_command(runs: Runs) -> Command:
+    return offline(
+        runs.folder('plain_numbers'), '-p', 'travel.min_length:=0.1',
+        '-p', 'sensor.distance_above_car:=0.05', '--initial-amplitude', '0.1',
+    )  # fmt: skip
+
+
+def generator_commands(runs: Runs, option: str, name: str, value: str) -> tuple[Command, Command]:
+    folder = runs.folder('generator', option, value)
+    return offline(folder, f'{option}={value}'), node('signal_generator', f'{name}:={value}')
+
+
+def schema_line_commands(runs: Runs) -> tuple[Command, Command, Command]:
+    folder = runs.folder('schema_line')
+    return (
+        offline(folder, '--excitation-frequency', '6000'),
+        offline(folder, '--initial-amplitude', '1'),
+        offline(folder, '--rate', '0'),
+    )
+
+
+def nyquist_commands(runs: Runs) -> tuple[Command, Command, Command]:
+    folder = runs.folder('nyquist')
+    return (
+        offline(folder, '--excitation-amplitude', '1e-4', '--excitation-frequency', '600'),
+        node('signal_generator', 'frequency:=600.0', 'publish_rate:=1000.0'),
+        offline(runs.folder('nyquist_quiet'), '--excitation-frequency', '600'),
+    )
+
+
+def demo_amplitude_commands(runs: Runs, amplitude: str) -> tuple[Command, Command, Path]:
+    bag = runs.folder('demo_amplitude', amplitude) / 'bag'
+    demo = Command('demo', ('--bag', str(bag), '--excitation-amplitude', amplitude), ros=True)
+    return node('signal_generator', f'amplitude:={amplitude}'), demo, bag
+
+
 @pytest.mark.parametrize(('name', 'value'), OUT_OF_RANGE)
 def test_offline_and_the_simulator_refuse_an_out_of_range_value_with_the_same_line(
-    name: str, value: str, tmp_path: Path, ros_env: dict[str, str]
+    name: str, value: str, runs: Runs
 ) -> None:
     expected = f'ERROR: {PARAMETER_SCHEMAS[name].name} must be within'
-    offline = run_installed('offline', *offline_args(tmp_path, '-p', f'{name}:={value}'))
-    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
-    assert offline.returncode == 1 and node.returncode == 1
-    assert output_lines(offline) == output_lines(node)
-    assert len(output_lines(node)) == 1 and output_lines(node)[0].startswith(expected)
-    assert 'Traceback' not in node.stderr
-    assert not (tmp_path / 'r.csv').exists()
+    offline_run, node_run = (runs[c] for c in out_of_range_commands(runs, name, value))
+    assert offline_run.returncode == 1 and node_run.returncode == 1
+    assert output_lines(offline_run) == output_lines(node_run)
+    assert len(output_lines(node_run)) == 1 and output_lines(node_run)[0].startswith(expected)
+    assert 'Traceback' not in node_run.stderr
+    assert not (runs.folder('out_of_range', name, value) / 'r.csv').exists()
 
 
-def test_the_controller_refuses_travel_limits_like_offline(
-    tmp_path: Path, ros_env: dict[str, str]
-) -> None:
-    offline = run_installed('offline', *offline_args(tmp_path, '-p', 'travel.max_speed:=100'))
-    node = run_installed(
-        'vfd_controller', '--ros-args', '-p', 'travel.max_speed:=100', env=ros_env
-    )
-    assert node.returncode == offline.returncode == 1
-    assert output_lines(node) == output_lines(offline)
-    assert output_lines(node) == [
+def test_the_controller_refuses_travel_limits_like_offline(runs: Runs) -> None:
+    offline_run, node_run = (runs[c] for c in travel_commands(runs))
+    assert node_run.returncode == offline_run.returncode == 1
+    assert output_lines(node_run) == output_lines(offline_run)
+    assert output_lines(node_run) == [
         'ERROR: travel.max_speed must be within [0.001, 20] m/s, got 100'
     ]
 
 
-def test_an_integer_for_a_double_is_accepted_by_offline_as_by_the_schema(tmp_path: Path) -> None:
-    result = run_installed('offline', *offline_args(tmp_path, '-p', 'gravity:=10'))
+def test_an_integer_for_a_double_is_accepted_by_offline_as_by_the_schema(runs: Runs) -> None:
+    result = runs[integer_command(runs)]
     assert result.returncode == 0, result.stderr
     assert RigParameters.from_flat({'gravity': 10}).gravity == 10.0
 
@@ -112,21 +178,19 @@ def test_the_nodes_declare_the_core_schemas_ranges_on_their_descriptors() -> Non
     assert [spec.name for spec in rig_parameter_specs()] == [s.name for s in RIG_SCHEMAS]
 
 
-@pytest.mark.parametrize(
-    ('args', 'name'),
-    [
-        (['--duration', '0.2', '--rate', '1e9'], 'rate'),
-        (['--duration', '1e9'], 'duration'),
-        (['--duration', '1', '--rate', '1e300'], 'rate'),
-    ],
-)
+TOO_LARGE = [
+    (['--duration', '0.2', '--rate', '1e9'], 'rate'),
+    (['--duration', '1e9'], 'duration'),
+    (['--duration', '1', '--rate', '1e300'], 'rate'),
+]
+
+
+@pytest.mark.parametrize(('args', 'name'), TOO_LARGE)
 def test_offline_refuses_a_run_too_large_for_the_machine_before_it_starts(
-    args: list[str], name: str, tmp_path: Path
+    args: list[str], name: str, runs: Runs
 ) -> None:
-    out = tmp_path / 'big.csv'
-    result = run_installed(
-        'offline', '--profile', 'constant', *args, '--csv', str(out), timeout=30.0
-    )
+    command, out = too_large_command(runs, args)
+    result = runs[command]
     assert result.returncode == 1
     (line,) = output_lines(result)
     assert line.startswith('ERROR: duration ') and 'samples fit' in line, line
@@ -145,12 +209,8 @@ def test_a_run_that_fits_is_counted_exactly() -> None:
         check_run_size(duration=10.0, rate=1000.0, modes=4, memory=round(memory))
 
 
-def test_a_refusal_prints_plain_numbers(tmp_path: Path) -> None:
-    args = offline_args(
-        tmp_path, '-p', 'travel.min_length:=0.1', '-p', 'sensor.distance_above_car:=0.05',
-        '--initial-amplitude', '0.1',
-    )  # fmt: skip
-    result = run_installed('offline', *args)
+def test_a_refusal_prints_plain_numbers(runs: Runs) -> None:
+    result = runs[plain_numbers_command(runs)]
     assert result.returncode == 1
     assert 'np.float64' not in result.stderr
     assert 'at 0.1 m' in result.stderr  # too steep for the small-slope model at that length
@@ -167,48 +227,37 @@ GENERATOR_REFUSALS = [
 
 @pytest.mark.parametrize(('option', 'name', 'value'), GENERATOR_REFUSALS)
 def test_offline_and_the_signal_generator_refuse_an_excitation_with_the_same_line(
-    option: str, name: str, value: str, tmp_path: Path, ros_env: dict[str, str]
+    option: str, name: str, value: str, runs: Runs
 ) -> None:
-    offline = run_installed('offline', *offline_args(tmp_path, f'{option}={value}'))
-    node = run_installed('signal_generator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
-    assert offline.returncode == node.returncode == 1
-    (line,) = output_lines(node)
-    assert output_lines(offline) == [line]
+    offline_run, node_run = (runs[c] for c in generator_commands(runs, option, name, value))
+    assert offline_run.returncode == node_run.returncode == 1
+    (line,) = output_lines(node_run)
+    assert output_lines(offline_run) == [line]
     assert line.startswith(f'ERROR: {name} must be '), line
-    assert not (tmp_path / 'r.csv').exists()
+    assert not (runs.folder('generator', option, value) / 'r.csv').exists()
 
 
-def test_the_out_of_range_line_is_the_schemas(tmp_path: Path) -> None:
-    result = run_installed('offline', *offline_args(tmp_path, '--excitation-frequency', '6000'))
-    assert output_lines(result) == [
+def test_the_out_of_range_line_is_the_schemas(runs: Runs) -> None:
+    frequency, amplitude, rate = (runs[c] for c in schema_line_commands(runs))
+    assert output_lines(frequency) == [
         'ERROR: frequency must be within [0, 5000] Hz, got 6000 '
         '(half the highest publish_rate, 10000 Hz)'
     ]
-    result = run_installed('offline', *offline_args(tmp_path, '--initial-amplitude', '1'))
-    (line,) = output_lines(result)  # the bound is the slope's at l(0): model.limits
+    (line,) = output_lines(amplitude)  # the bound is the slope's at l(0): model.limits
     assert line.startswith('ERROR: initial_amplitude 1 m gives the initial shape a largest slope')
     assert line.endswith('at 0.8 m |initial_amplitude| <= 0.02546 m')
-    result = run_installed('offline', *offline_args(tmp_path, '--rate', '0'))
-    assert output_lines(result) == ['ERROR: rate must be > 0 Hz, got 0']
+    assert output_lines(rate) == ['ERROR: rate must be > 0 Hz, got 0']
 
 
 def test_offline_refuses_an_excitation_above_half_its_rate_as_the_generator_does(
-    tmp_path: Path, ros_env: dict[str, str]
+    runs: Runs,
 ) -> None:
     expected = ['ERROR: sine reaches 600 Hz, above half the output rate (1000 Hz / 2 = 500 Hz)']
-    offline = run_installed(
-        'offline',
-        *offline_args(tmp_path, '--excitation-amplitude', '1e-4', '--excitation-frequency', '600'),
-    )
-    node = run_installed(
-        'signal_generator', '--ros-args', '-p', 'frequency:=600.0', '-p', 'publish_rate:=1000.0',
-        env=ros_env,
-    )  # fmt: skip
-    assert offline.returncode == node.returncode == 1
-    assert output_lines(offline) == output_lines(node) == expected
-    assert not (tmp_path / 'r.csv').exists()
+    offline_run, node_run, quiet = (runs[c] for c in nyquist_commands(runs))
+    assert offline_run.returncode == node_run.returncode == 1
+    assert output_lines(offline_run) == output_lines(node_run) == expected
+    assert not (runs.folder('nyquist') / 'r.csv').exists()
     # Without an excitation the frequency samples nothing: only its schema applies.
-    quiet = run_installed('offline', *offline_args(tmp_path, '--excitation-frequency', '600'))
     assert quiet.returncode == 0, quiet.stderr
 
 
@@ -222,18 +271,19 @@ def test_the_nyquist_refusal_is_one_core_function() -> None:
         check_below_nyquist('chirp.end_frequency', 'chirp_log', 30.0, 50.0)
 
 
-@pytest.mark.parametrize('amplitude', ['-0.001', '0.01'])
+DEMO_AMPLITUDES = ['-0.001', '0.01']
+
+
+@pytest.mark.parametrize('amplitude', DEMO_AMPLITUDES)
 def test_the_demo_refuses_an_excitation_amplitude_with_the_generators_line(
-    amplitude: str, tmp_path: Path, ros_env: dict[str, str]
+    amplitude: str, runs: Runs
 ) -> None:
-    node = run_installed('signal_generator', '--ros-args', '-p', f'amplitude:={amplitude}',
-                         env=ros_env)  # fmt: skip
-    demo = run_installed('demo', '--bag', str(tmp_path / 'bag'),
-                         '--excitation-amplitude', amplitude, env=ros_env)  # fmt: skip
-    assert node.returncode == 1 and demo.returncode == 2  # 2: the demo's usage error
-    (line,) = output_lines(node)
+    node_command, demo_command, bag = demo_amplitude_commands(runs, amplitude)
+    node_run, demo = runs[node_command], runs[demo_command]
+    assert node_run.returncode == 1 and demo.returncode == 2  # 2: the demo's usage error
+    (line,) = output_lines(node_run)
     assert output_lines(demo) == [f'{line} (see demo --help)']
-    assert not (tmp_path / 'bag').exists() and not (tmp_path / 'bag_logs').exists()
+    assert not bag.exists() and not bag.with_name('bag_logs').exists()
 
 
 def _core_refusal(name: str, value: object) -> str:
@@ -265,11 +315,11 @@ CONTROLLER_REFUSALS = [
 
 @pytest.mark.parametrize(('name', 'text', 'value', 'line'), CONTROLLER_REFUSALS)
 def test_the_controller_and_its_core_refuse_a_plan_value_with_the_schemas_line(
-    name: str, text: str, value: object, line: str, ros_env: dict[str, str]
+    name: str, text: str, value: object, line: str, runs: Runs
 ) -> None:
-    node = run_installed('vfd_controller', '--ros-args', '-p', f'{name}:={text}', env=ros_env)
-    assert node.returncode == 1
-    assert output_lines(node) == [f'ERROR: {line}']
+    node_run = runs[node('vfd_controller', f'{name}:={text}')]
+    assert node_run.returncode == 1
+    assert output_lines(node_run) == [f'ERROR: {line}']
     assert _core_refusal(name, value) == line
 
 
@@ -297,11 +347,11 @@ RIG_OPTION_REFUSALS = [
 
 @pytest.mark.parametrize(('name', 'value', 'start'), RIG_OPTION_REFUSALS)
 def test_the_simulator_and_rig_config_refuse_a_start_option_with_the_same_line(
-    name: str, value: str, start: str, ros_env: dict[str, str]
+    name: str, value: str, start: str, runs: Runs
 ) -> None:
-    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
-    assert node.returncode == 1
-    (line,) = output_lines(node)
+    node_run = runs[node('rig_simulator', f'{name}:={value}')]
+    assert node_run.returncode == 1
+    (line,) = output_lines(node_run)
     with pytest.raises(ParameterError) as caught:
         RigConfig.from_flat({name: float(value) if '.' in value else int(value)})
     assert caught.value.name == name
@@ -334,14 +384,39 @@ ENGINE_REFUSALS = [
 
 @pytest.mark.parametrize(('name', 'value', 'start'), ENGINE_REFUSALS)
 def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
-    name: str, value: str, start: str, ros_env: dict[str, str]
+    name: str, value: str, start: str, runs: Runs
 ) -> None:
-    node = run_installed('rig_simulator', '--ros-args', '-p', f'{name}:={value}', env=ros_env)
-    assert node.returncode == 1
-    (line,) = output_lines(node)
+    node_run = runs[node('rig_simulator', f'{name}:={value}')]
+    assert node_run.returncode == 1
+    (line,) = output_lines(node_run)
     values = {spec.name: spec.default for spec in SIMULATOR_PARAMETERS}
     values |= {'lockstep': True, name: value if name == 'lockstep.on_timeout' else float(value)}
     with pytest.raises(ParameterError) as caught:
         EngineSettings.from_values(values, 1000.0, known_topics=[topics.SPEED_COMMAND])
     assert caught.value.name == name
     assert line == f'ERROR: {caught.value}' and line.startswith(f'ERROR: {start}'), line
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """Every process of this module's tests, run in parallel before the first test reads one."""
+    runs = Runs(tmp_path_factory.mktemp('refusals'))
+    commands: list[Command] = []
+    for name, value in OUT_OF_RANGE:
+        commands += out_of_range_commands(runs, name, value)
+    commands += [*travel_commands(runs), integer_command(runs), plain_numbers_command(runs)]
+    commands += [too_large_command(runs, args)[0] for args, _ in TOO_LARGE]
+    for option, name, value in GENERATOR_REFUSALS:
+        commands += generator_commands(runs, option, name, value)
+    commands += [*schema_line_commands(runs), *nyquist_commands(runs)]
+    for amplitude in DEMO_AMPLITUDES:
+        commands += demo_amplitude_commands(runs, amplitude)[:2]
+    commands += [
+        node('vfd_controller', f'{name}:={text}') for name, text, *_ in CONTROLLER_REFUSALS
+    ]
+    commands += [
+        node('rig_simulator', f'{name}:={value}')
+        for name, value, _ in RIG_OPTION_REFUSALS + ENGINE_REFUSALS
+    ]
+    runs.run(commands)
+    return runs
