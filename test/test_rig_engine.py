@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Mapping
 import math
+import sys
 import threading
 from typing import Any
 
@@ -16,6 +17,7 @@ import pytest
 
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.plant import DriveState
+from hoist_rig_sim.realtime import REAL_TIME_SWITCH_INTERVAL_S
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.engine import (
     AFAP_BLOCK,
@@ -220,6 +222,21 @@ def test_simulated_time_with_a_factor_paces_wall_time_and_publishes_clock_first(
     kinds = [kind for kind, _, _ in bench.outputs.events]
     assert kinds[:3] == ['clock', 'imu', 'applied']
     assert [s for s, _ in bench.outputs.of('clock')] == bench.imu_stamps()
+
+
+@pytest.mark.parametrize('real_time_factor', [1.0, 0.0])
+def test_a_paced_engine_lets_its_thread_have_the_gil_within_half_a_sample(
+    real_time_factor: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sys, 'getswitchinterval', lambda: 0.005)  # CPython's default
+    chosen: list[float] = []
+    monkeypatch.setattr(sys, 'setswitchinterval', chosen.append)
+    bench = Bench(settings(real_time_factor))
+    bench.engine.apply_scheduling()
+    # paced: 0.5 ms, not the 5 ms an executor thread could keep it waiting; AFAP: left alone
+    assert chosen == ([REAL_TIME_SWITCH_INTERVAL_S] if real_time_factor else [])
+    assert REAL_TIME_SWITCH_INTERVAL_S <= 0.5 * PERIOD_NS / 1e9
+    assert bench.engine.scheduling == 'normal'
 
 
 def test_as_fast_as_possible_advances_blocks_between_command_polls() -> None:

@@ -35,6 +35,7 @@ from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
+from hoist_rig_sim.realtime import share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import SequenceGaps, StampGaps, cdr_header_stamp_ns
 
@@ -321,7 +322,12 @@ class McapRecorder(Node):
     # -- the take loop (its own thread) ---------------------------------------------------
 
     def _set_scheduling(self) -> None:
-        """SCHED_FIFO for this (the take) thread when thread_priority asks for it."""
+        """SCHED_FIFO for this (the take) thread when thread_priority asks for it.
+
+        The GIL's switch interval is shortened in any case (hoist_rig_sim.realtime): the take
+        loop must not wait 5 ms for the executor thread.
+        """
+        share_gil_promptly()
         if self._thread_priority <= 0:
             return
         try:

@@ -46,6 +46,7 @@ from hoist_rig_sim import topics as rig_topics
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
 from hoist_rig_sim.plant import AccelerometerParameters, DriveState
+from hoist_rig_sim.realtime import share_gil_promptly
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
 from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation, RopeSnapshot
 
@@ -646,10 +647,13 @@ class RigEngine:
         """Stepping thread: SCHED_FIFO while paced if thread_priority asks for it, else normal.
 
         Never as fast as possible or in lockstep: a real-time thread that never sleeps would
-        starve its core.
+        starve its core. While paced, the GIL's switch interval is shortened too (see
+        hoist_rig_sim.realtime), with or without SCHED_FIFO.
         """
         priority = self._thread_priority
         wanted = priority if priority > 0 and self._pacer.paced else 0
+        if self._pacer.paced:
+            share_gil_promptly()
         policy = os.SCHED_FIFO if wanted else os.SCHED_OTHER
         try:
             os.sched_setscheduler(0, policy, os.sched_param(wanted))  # 0: the calling thread
