@@ -13,8 +13,10 @@ Run from a sourced checkout (the installed executables are used, as `ros2 run` f
    process (p50, p99, max), the drift of the stamps against the wall clock, the node's CPU use
    (/proc/<pid>/stat), its late (caught-up) samples; and, for reference, the same lag for a
    bare rclpy publisher on a 1 ms timer that stamps with now() (--reference-duration s), and
-   its CPU. With --recorder, mcap_recorder records every rig topic in its own process beside the
-   rig: the lag from each IMU stamp to its receive time in the recorder's bag, the samples kept.
+   its CPU; and how far the system clock was stepped meanwhile (NTP or a VM's host sync: every
+   lag above is measured against it, stamps follow the monotonic clock). With --recorder,
+   mcap_recorder records every rig topic in its own process beside the rig: the lag from each
+   IMU stamp to its receive time in the recorder's bag, the samples kept.
 
 4. Floods (--parts flood): the same real-time rig while another process floods the speed command
    topic at --flood-rate msg/s (default 20 000): IMU lag p99, samples lost, node CPU, and the
@@ -325,6 +327,11 @@ def recorder_lags(bag: Path) -> dict[str, float]:
     }
 
 
+def system_minus_monotonic_ns() -> int:
+    """CLOCK_REALTIME - CLOCK_MONOTONIC (ns): it changes only when the system clock is stepped."""
+    return time.time_ns() - time.monotonic_ns()
+
+
 def _stamp_ns(data: bytes) -> int:
     sec, nanosec = _STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nanosec
@@ -361,9 +368,11 @@ def real_time(
         listener.spin(2.0)  # the controller starts, discovery settles
         cpu_start, wall_start = node.cpu_seconds(), time.monotonic()
         threads_start = node.thread_cpu_seconds()
+        clock_offset_ns = system_minus_monotonic_ns()
         listener.recording = True
         listener.spin(seconds)
         listener.recording = False
+        clock_step_ns = system_minus_monotonic_ns() - clock_offset_ns
         wall = time.monotonic() - wall_start
         cpu = (node.cpu_seconds() - cpu_start) / wall
         threads = {
@@ -382,6 +391,7 @@ def real_time(
         figures |= {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
         shutil.rmtree(bag, ignore_errors=True)
     figures['cpu_percent'] = 100.0 * cpu
+    figures['clock_step_ms'] = clock_step_ns / 1e6
     figures['late_samples'] = float(last['late_samples_total'])
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
     figures['drive_moving'] = float(last['drive_state'] == 'running')
@@ -543,6 +553,11 @@ def real_time_figures(
             'drift of stamps vs wall clock (fit of lag over the run)',
             f'{figures["drift_ppm"]:+.2f} ppm; median lag first / last tenth '
             f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
+        ),
+        (
+            'system clock stepped during the run (realtime - monotonic)',
+            f'{figures["clock_step_ms"]:+.1f} ms'
+            + (' (lags above are off by up to that)' if abs(figures['clock_step_ms']) > 1 else ''),
         ),
         ('node CPU at real time (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
         *recorder_rows(figures),
