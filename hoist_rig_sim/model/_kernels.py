@@ -16,6 +16,7 @@ Inputs of a step are rows [l, v, a, e, e', e''] (m, m/s, m/s^2, m, m/s, m/s^2).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from numba import njit
 import numpy as np
@@ -35,8 +36,15 @@ _SQRT2 = math.sqrt(2.0)
 # branch: a zero length gives inf, which the divergence check catches).
 _FAST = {'reassoc', 'contract'}
 
+# No reference counting (numba's NRT) in kernels that allocate nothing: they only borrow their
+# arguments and make views of them, and with NRT every view and every array argument costs an
+# atomic increment and decrement (a call each), some 60-80 ns per `rhs` call against 40 ns of
+# arithmetic at n = 4. Such a kernel must never return an array to a caller with NRT (it would
+# be released early); `run`, which allocates its work space, keeps NRT.
+_BORROWING: dict[str, Any] = {'_nrt': False}
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy')
+
+@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
 def rhs(
     q: Array,
     qd: Array,
@@ -100,7 +108,7 @@ def rhs(
             out[j] -= coef * ipi[j] * ipi[j] * q[j]
 
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy')
+@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
 def _add_local_cubic(
     q: Array, e: float, coef: float, ipi: Array, phi: Array, dphi: Array, grid: Array, out: Array
 ) -> None:
@@ -162,7 +170,7 @@ def _eval5(
     return value, slope / dt, curve / (dt * dt)
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def substeps(
     q: Array,
     qd: Array,
@@ -254,7 +262,7 @@ def reached_slope(slope_sq: float, rate_sq: float, linear: float, cubic: float) 
     return 2.0 * energy / (linear + math.sqrt(linear * linear + 2.0 * cubic * energy))
 
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy')
+@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
 def advance(
     q: Array,
     qd: Array,
@@ -335,7 +343,7 @@ def advance(
                     qd[m] += weight * stage_a[i, m]
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def material_acceleration(q: Array, qd: Array, qdd: Array, row: Array, zeta: float) -> float:
     """D^2 y (m/s^2) at one z from q, q', q'' and the inputs row (see galerkin for the formula)."""
     length, speed, accel, e, e_dot, e_ddot = row[0], row[1], row[2], row[3], row[4], row[5]
@@ -363,7 +371,7 @@ def material_acceleration(q: Array, qd: Array, qdd: Array, row: Array, zeta: flo
     return y_tt + 2.0 * beta * y_zt + beta * beta * y_zz + gamma * y_z
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def diverged(q: Array, qd: Array, length: float, e: float, vecs: Array) -> bool:
     """True if the state is not finite or its mean-square slope exceeds 1 (runaway energy).
 

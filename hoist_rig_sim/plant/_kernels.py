@@ -14,12 +14,18 @@ so results are the same floats.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+
+# No reference counting (numba's NRT): these kernels allocate nothing and return no array, they
+# only borrow their arguments and make views of them; with NRT each view and array argument
+# costs an atomic increment and decrement (see `hoist_rig_sim.model._kernels`).
+_BORROWING: dict[str, Any] = {'_nrt': False}
 
 # -- drive -------------------------------------------------------------------------------------
 # DriveState codes (the order of hoist_rig_sim.plant.DriveState).
@@ -73,13 +79,13 @@ DRIVE_STATE = 24
 DRIVE_OUTPUTS = slice(DS_LENGTH, DS_PLAN)
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _python_max(a: float, b: float) -> float:
     """max(a, b) as Python's builtin chooses (the first unless the second is greater)."""
     return b if b > a else a
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _drive_plan(p: Array, s: Array, target: float, plan: Array) -> int:
     """Time-optimal ramp from the current reference to target, into plan rows.
 
@@ -123,7 +129,7 @@ def _drive_plan(p: Array, s: Array, target: float, plan: Array) -> int:
     return 3
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _drive_lag_segment(p: Array, s: Array, acceleration: float, jerk: float, h: float) -> float:
     """Advance reference and motor over h with reference r0 + a t + j t^2 / 2, exactly.
 
@@ -151,7 +157,7 @@ def _drive_lag_segment(p: Array, s: Array, acceleration: float, jerk: float, h: 
     return particular_integral - offset * tau * math.expm1(-h / tau)
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _drive_motor_acceleration(p: Array, s: Array) -> float:
     tau = p[DP_TAU]
     if tau == 0.0:
@@ -159,7 +165,7 @@ def _drive_motor_acceleration(p: Array, s: Array) -> float:
     return (s[DS_REFERENCE] - s[DS_MOTOR_SPEED]) / tau
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _drive_advance(p: Array, s: Array, target: float, dt: float) -> tuple[float, float]:
     """Run ramp generator and motor over dt; return (motor angle travelled, motor jerk)."""
     plan = s[DS_PLAN : DS_PLAN + 9].reshape((3, 3))
@@ -197,7 +203,7 @@ def _drive_advance(p: Array, s: Array, target: float, dt: float) -> tuple[float,
     return angle, (s[DS_REFERENCE_ACCELERATION] - _drive_motor_acceleration(p, s)) / tau
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _drive_outputs(
     p: Array, s: Array, motor_acceleration: float, motor_jerk: float, state: int, refused: bool
 ) -> None:
@@ -217,7 +223,7 @@ def _drive_outputs(
     s[DS_STEPS] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def drive_reset(p: Array, s: Array, length: float) -> None:
     """At rest at length (m), which becomes the sheave angle's zero; faults cleared."""
     s[DS_INITIAL_LENGTH] = length
@@ -229,7 +235,7 @@ def drive_reset(p: Array, s: Array, length: float) -> None:
     _drive_outputs(p, s, 0.0, 0.0, READY, False)
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def drive_step(p: Array, s: Array, dt: float, setpoint: float, command_age: float) -> None:
     """Advance the drive by dt (s) with the setpoint (rad/s) held; the inputs are valid."""
     fault = int(s[DS_FAULT])
@@ -291,7 +297,7 @@ ES_STEPS = 6  # steps and resets so far
 EXCITER_STATE = 7
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def exciter_reset(s: Array, displacement: float) -> None:
     """At rest at displacement (m), with the previous command equal to it."""
     s[ES_POSITION] = displacement
@@ -303,7 +309,7 @@ def exciter_reset(s: Array, displacement: float) -> None:
     s[ES_STEPS] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _exciter_finish(p: Array, s: Array, x: float, v: float, acceleration: float) -> None:
     """Apply the hard stop and store the state."""
     stroke = p[EP_STROKE]
@@ -323,7 +329,7 @@ def _exciter_finish(p: Array, s: Array, x: float, v: float, acceleration: float)
     s[ES_STEPS] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def exciter_step(
     p: Array,
     c: Array,
@@ -394,7 +400,7 @@ OK = 0
 NEED_NORMALS = 1
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _digitise(p: Array, value: float) -> float:
     """Saturate at the range, then round to the precision (halves away from zero)."""
     limit = p[AP_RANGE]
@@ -408,7 +414,7 @@ def _digitise(p: Array, value: float) -> float:
     return value
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _biquad_start(p: Array, s: Array, axis: int, x: float) -> None:
     """DF2T state of the biquad of one axis after an input held at x forever (output x)."""
     second = (p[AP_B2] - p[AP_A2]) * x
@@ -416,7 +422,7 @@ def _biquad_start(p: Array, s: Array, axis: int, x: float) -> None:
     s[AS_FILTER + 2 * axis + 1] = second
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _biquad(p: Array, s: Array, axis: int, x: float) -> float:
     """One sample of the anti-alias biquad of one axis (transposed direct form II)."""
     z = AS_FILTER + 2 * axis
@@ -426,7 +432,7 @@ def _biquad(p: Array, s: Array, axis: int, x: float) -> float:
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def accelerometer_measure(
     p: Array, s: Array, normals: Array, t: float, f_x: float, f_y: float, f_z: float, out: Array
 ) -> int:
@@ -478,7 +484,7 @@ def accelerometer_measure(
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def accelerometer_block(
     p: Array, s: Array, normals: Array, times: Array, forces: Array, out: Array, start: int
 ) -> int:

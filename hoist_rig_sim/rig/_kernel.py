@@ -19,7 +19,7 @@ The models are the plant kernels (`hoist_rig_sim.plant._kernels`) and the rope k
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from numba import njit
 import numpy as np
@@ -32,6 +32,14 @@ if TYPE_CHECKING:
     from hoist_rig_sim.model.galerkin import RopeModel
 
 Array = NDArray[np.float64]
+
+# No reference counting (numba's NRT) anywhere in the sample: nothing in it allocates, every
+# array is a view of the three the caller passes. With NRT each view and array argument costs
+# an atomic increment and decrement (a call each): the compiled sample took 3.6 us at n = 4 and
+# 7.5 us at n = 16 with it, 1.7 and 6.5 us without (this machine). `_views` returns views: only
+# borrowing callers may call it (an NRT caller would release them; from Python it would return
+# the whole buffer).
+_BORROWING: dict[str, Any] = {'_nrt': False}
 
 # Status of a call.
 OK = 0
@@ -137,12 +145,12 @@ def rope_views(state: Array, modes: int) -> tuple[Array, Array, Array, Array]:
     return rope[:n], rope[n : 2 * n], rope[5 * n : 5 * n + 6], rope[5 * n + 6 : 5 * n + 12]
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _views(params: Array, state: Array) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
     """The rope model's matrices and the stepper's work space as N-d views (one reshape each).
 
     Returns (mats, vecs, phi, dphi, consts, tableau, work), made once per call of step or
-    step_block (a reshape costs some 40 ns).
+    step_block (a reshape costs some 40 ns). For the borrowing kernels here only (no NRT).
     """
     model = params[PARAMS:]
     n = int(model[_M_MODES])
@@ -165,7 +173,7 @@ def _views(params: Array, state: Array) -> tuple[Array, Array, Array, Array, Arr
     return mats, vecs, phi, dphi, consts, tableau, work
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def _sample(
     setpoint: float,
     command: float,
@@ -315,7 +323,7 @@ def _sample(
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def step(
     setpoint: float,
     command: float,
@@ -332,7 +340,7 @@ def step(
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, **_BORROWING)
 def step_block(
     count: int,
     setpoint: float,
