@@ -85,12 +85,15 @@ def rhs(
     ipi = vecs[0]
     b_vec = vecs[1]
     c_vec = vecs[2]
+    gyro_acc = grid[:n]  # c_gyro q' + c_acc q, once per call, not once per row
+    for i in range(n):
+        gyro_acc[i] = c_gyro * qd[i] + c_acc * q[i]
     for j in range(n):
         s_a = 0.0
         s_b = 0.0
         s_k = 0.0
         for i in range(n):
-            s_a += a_mat[j, i] * (c_gyro * qd[i] + c_acc * q[i])
+            s_a += a_mat[j, i] * gyro_acc[i]
             s_b += b_mat[j, i] * q[i]
             s_k += k_mat[j, i] * q[i]
         stiffness = s_a + c_conv * s_b + c_grav * s_k + c_car * ipi[j] * ipi[j] * q[j]
@@ -128,9 +131,7 @@ def _add_local_cubic(
         for i in range(n):
             y_z += dphi[m, i] * q[i]
             w_zz += phi[m, i] * curvature[i]
-        grid[m] = coef * y_z * y_z * w_zz
-    for m in range(nq):
-        f = grid[m]
+        f = coef * y_z * y_z * w_zz
         for j in range(n):
             out[j] += f * phi[m, j]
 
@@ -205,16 +206,7 @@ def substeps(
     tension = (consts[1] + rho * max(start[0], end[0])) * consts[2]
     wavenumber = math.pi / length
     if code == _PAPER:
-        largest = 0.0
-        largest_rate = 0.0
-        for m in range(dphi.shape[0]):
-            y_z = 0.0
-            y_zt = 0.0
-            for i in range(n):
-                y_z += dphi[m, i] * q[i]
-                y_zt += dphi[m, i] * qd[i]
-            largest = max(largest, abs(y_z) + e_abs)
-            largest_rate = max(largest_rate, abs(y_zt) + e_dot_abs)
+        largest, largest_rate = _largest_slopes(q, qd, dphi, e_abs, e_dot_abs)
         squared = reached_slope(
             (largest / length) ** 2,
             (largest_rate / length) ** 2,
@@ -240,6 +232,29 @@ def substeps(
     h = min(min(stability, accuracy_high) / (n * omega_1), accuracy / omega_1)
     count: int = math.ceil(dt / h - 1e-9)
     return max(count, 1)
+
+
+@njit(cache=True, fastmath=_FAST, **_BORROWING)
+def _largest_slopes(
+    q: Array, qd: Array, dphi: Array, e_abs: float, e_dot_abs: float
+) -> tuple[float, float]:
+    """The largest |W_z| + |e| and |W_zt| + |e'| on the quadrature grid (m, m/s).
+
+    The sums are reassociated (SIMD): they differ from sequential ones in the last bits, far
+    below what could move the sub-step count.
+    """
+    n = q.shape[0]
+    largest = 0.0
+    largest_rate = 0.0
+    for m in range(dphi.shape[0]):
+        y_z = 0.0
+        y_zt = 0.0
+        for i in range(n):
+            y_z += dphi[m, i] * q[i]
+            y_zt += dphi[m, i] * qd[i]
+        largest = max(largest, abs(y_z) + e_abs)
+        largest_rate = max(largest_rate, abs(y_zt) + e_dot_abs)
+    return largest, largest_rate
 
 
 @njit(cache=True)
