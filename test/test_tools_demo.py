@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_support import installed_executable
+from ros_support import Command, Runs, installed_executable, run_in_parallel
 
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
@@ -122,17 +122,20 @@ def test_forced_cycle_amplitude_grows_fastest_near_the_resonance_crossing(
 
 @pytest.fixture(scope='module')
 def lockstep_runs(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[str, Path]]:
-    """Two lockstep demos, one after the other: their stdout and bags."""
-    from conftest import acquire_domain_env
+    """Two lockstep demos at once, each on a domain of its own: their stdout and bags.
 
+    Lockstep makes each run's data independent of its timing, so the two need not wait for
+    each other (each is mostly one core's chain of handshakes).
+    """
+    bags = [tmp_path_factory.mktemp(f'lockstep{k}') / 'bag' for k in range(2)]
+    commands = [
+        Command('demo', ('--lockstep', '--bag', str(bag)), ros=True, timeout=DEMO_TIMEOUT_S)
+        for bag in bags
+    ]
+    results = run_in_parallel(commands)
     runs = []
-    for k in range(2):
-        bag = tmp_path_factory.mktemp(f'lockstep{k}') / 'bag'
-        with acquire_domain_env() as env:
-            result = subprocess.run(
-                [str(installed_executable('demo')), '--lockstep', '--bag', str(bag)],
-                env=env, capture_output=True, text=True, timeout=DEMO_TIMEOUT_S, check=False,
-            )  # fmt: skip
+    for command, bag in zip(commands, bags, strict=True):
+        result = results[command]
         assert result.returncode == 0, result.stdout + result.stderr
         runs.append((result.stdout, bag))
     return runs
@@ -228,60 +231,76 @@ def test_a_node_that_dies_stops_the_demo_which_exits_1_naming_it(
     assert set(codes) == set(NODES), 'every other node was stopped, and its exit code reported'
 
 
+USAGE_ERRORS = [
+    # --excitation-amplitude is the generator's amplitude, refused in the generator's words
+    (['--excitation-amplitude', '-1'], 'ERROR: amplitude must be >= 0 m, got -1'),
+    (['--excitation-amplitude', 'x'], "ERROR: amplitude must be a number, got 'x'"),
+    (
+        ['--excitation-amplitude', '0.01'],
+        'ERROR: amplitude + |offset| = 0.01 m is beyond the exciter stroke '
+        'exciter.stroke_limit = 0.005 m',
+    ),
+    (  # the generator's own parameters of the user's ROS arguments count
+        ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'offset:=0.002'],
+        'ERROR: amplitude + |offset| = 0.006 m is beyond the exciter stroke',
+    ),
+    (
+        ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'exciter.stroke_limit:=0.003'],
+        'exciter.stroke_limit = 0.003 m',
+    ),
+    (['--ros-args', '-p', 'model.modes:=0'], 'model.modes'),
+    (['--no-such-option'], 'unrecognized arguments: --no-such-option'),
+]
+
+
+def usage_error_command(runs: Runs, arguments: list[str]) -> tuple[Command, Path]:
+    folder = runs.folder('usage', *arguments)
+    return Command('demo', ('--bag', str(folder / 'bag'), *arguments), ros=True), folder
+
+
+def refused_parameters_command(runs: Runs) -> Command:
+    bag = runs.folder('refused_parameters') / 'bag'
+    arguments = ('--bag', str(bag), '--ros-args', '-p', 'exciter.damping_ratio:=-1.0')
+    return Command('demo', arguments, ros=True, timeout=DEMO_TIMEOUT_S)
+
+
+def existing_bag_command(runs: Runs) -> Command:
+    bag = runs.folder('existing_bag') / 'bag'
+    bag.mkdir(exist_ok=True)
+    return Command('demo', ('--bag', str(bag)), ros=True)
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """The demos that end at their start (usage errors, a refusing node), run at once up front."""
+    runs = Runs(tmp_path_factory.mktemp('demo_errors'))
+    commands = [usage_error_command(runs, arguments)[0] for arguments, _ in USAGE_ERRORS]
+    runs.run([*commands, refused_parameters_command(runs), existing_bag_command(runs)])
+    return runs
+
+
 def test_a_node_that_refuses_its_parameters_fails_the_demo_with_exit_1_naming_it(
-    ros_env: dict[str, str], tmp_path: Path
+    runs: Runs,
 ) -> None:
-    result = subprocess.run(
-        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag'),
-         '--ros-args', '-p', 'exciter.damping_ratio:=-1.0'],
-        env=ros_env, capture_output=True, text=True, timeout=DEMO_TIMEOUT_S, check=False,
-    )  # fmt: skip
+    result = runs[refused_parameters_command(runs)]
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'FAILED: rig_simulator exited with code 1 before the plan ended' in result.stderr
     assert 'exciter.damping_ratio' in result.stderr
 
 
-@pytest.mark.parametrize(
-    ('arguments', 'reason'),
-    [
-        # --excitation-amplitude is the generator's amplitude, refused in the generator's words
-        (['--excitation-amplitude', '-1'], 'ERROR: amplitude must be >= 0 m, got -1'),
-        (['--excitation-amplitude', 'x'], "ERROR: amplitude must be a number, got 'x'"),
-        (
-            ['--excitation-amplitude', '0.01'],
-            'ERROR: amplitude + |offset| = 0.01 m is beyond the exciter stroke '
-            'exciter.stroke_limit = 0.005 m',
-        ),
-        (  # the generator's own parameters of the user's ROS arguments count
-            ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'offset:=0.002'],
-            'ERROR: amplitude + |offset| = 0.006 m is beyond the exciter stroke',
-        ),
-        (
-            ['--excitation-amplitude', '0.004', '--ros-args', '-p', 'exciter.stroke_limit:=0.003'],
-            'exciter.stroke_limit = 0.003 m',
-        ),
-        (['--ros-args', '-p', 'model.modes:=0'], 'model.modes'),
-        (['--no-such-option'], 'unrecognized arguments: --no-such-option'),
-    ],
-)
+@pytest.mark.parametrize(('arguments', 'reason'), USAGE_ERRORS)
 def test_usage_errors_exit_2_with_the_reason_and_start_nothing(
-    ros_env: dict[str, str], tmp_path: Path, arguments: list[str], reason: str
+    runs: Runs, arguments: list[str], reason: str
 ) -> None:
-    result = subprocess.run(
-        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag'), *arguments],
-        env=ros_env, capture_output=True, text=True, timeout=60, check=False,
-    )  # fmt: skip
+    command, folder = usage_error_command(runs, arguments)
+    result = runs[command]
     assert result.returncode == 2, result.stdout + result.stderr
     assert reason in result.stderr
-    assert not (tmp_path / 'bag_logs').exists()
+    assert not (folder / 'bag_logs').exists()
 
 
-def test_an_existing_bag_is_a_usage_error(ros_env: dict[str, str], tmp_path: Path) -> None:
-    (tmp_path / 'bag').mkdir()
-    result = subprocess.run(
-        [str(installed_executable('demo')), '--bag', str(tmp_path / 'bag')],
-        env=ros_env, capture_output=True, text=True, timeout=60, check=False,
-    )  # fmt: skip
+def test_an_existing_bag_is_a_usage_error(runs: Runs) -> None:
+    result = runs[existing_bag_command(runs)]
     assert result.returncode == 2
     assert 'exists already' in result.stderr
 
