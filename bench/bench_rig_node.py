@@ -344,10 +344,12 @@ def real_time(
     flood_rate: float = 0.0,
     samples_per_wakeup: int = 1,
     recorder: bool = False,
+    subscriber: bool = True,
 ) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller (or a flood).
 
-    With `recorder`, mcap_recorder records every rig topic in its own process beside it.
+    With `recorder`, mcap_recorder records every rig topic in its own process beside it; without
+    `subscriber`, this process takes no IMU messages (the recorder is the rig's only reader).
     """
     parameters = {'thread_priority': thread_priority, 'samples_per_wakeup': samples_per_wakeup}
     node = Process(node_command('rig_simulator', parameters))
@@ -361,9 +363,10 @@ def real_time(
         controller = Process([sys.executable, '-c', FLOODER, str(flood_rate), str(flood_out)])
     else:
         controller = Process(node_command('vfd_controller', {'cycles': 100000}))
-    listener = Listener(imu=True)
+    listener = Listener(imu=subscriber)
     try:
-        if not listener.wait_for(lambda: listener.count > 1000, 60.0):
+        started = (lambda: listener.count > 1000) if subscriber else (lambda: listener.diagnostics)
+        if not listener.wait_for(started, 60.0):
             raise RuntimeError('no IMU samples from rig_simulator')
         listener.spin(2.0)  # the controller starts, discovery settles
         cpu_start, wall_start = node.cpu_seconds(), time.monotonic()
@@ -386,7 +389,7 @@ def real_time(
             process.stop()
         if recording is not None:
             recording.stop()
-    figures = lag_figures(listener.stamps, listener.arrivals)
+    figures = lag_figures(listener.stamps, listener.arrivals) if subscriber else {'span_s': wall}
     if recording is not None:
         figures |= {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
         shutil.rmtree(bag, ignore_errors=True)
@@ -473,6 +476,11 @@ def main() -> None:
         action='store_true',
         help='real time: mcap_recorder records every rig topic in its own process beside it',
     )
+    parser.add_argument(
+        '--recorder-only',
+        action='store_true',
+        help='real time with the recorder as the only IMU reader (implies --recorder)',
+    )
     parser.add_argument('--flood-rate', type=float, default=20_000.0, help='commands/s')
     parser.add_argument(
         '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
@@ -527,7 +535,8 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
             options.duration,
             options.thread_priority,
             samples_per_wakeup=batch,
-            recorder=options.recorder,
+            recorder=options.recorder or options.recorder_only,
+            subscriber=not options.recorder_only,
         )
         rows += [(f'-- real time, samples_per_wakeup {batch}', '')]
         rows += real_time_figures(figures, reference)
@@ -538,39 +547,59 @@ def real_time_figures(
     figures: dict[str, float], reference: dict[str, float]
 ) -> list[tuple[str, str]]:
     span = f'{figures["span_s"]:.0f} s'
-    return [
-        (
-            f'real time n = 4 ({figures["scheduling"]}), lag stamp -> subscriber, '
-            f'p50 / p99 / max ({span})',
-            f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
-        ),
+    subscribed = 'p50' in figures  # else the recorder was the only reader (--recorder-only)
+    reader = 'subscriber' if subscribed else 'mcap_recorder only'
+    rows = (
+        [
+            (
+                f'real time n = 4 ({figures["scheduling"]}), lag stamp -> subscriber, '
+                f'p50 / p99 / max ({span})',
+                f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
+            )
+        ]
+        if subscribed
+        else []
+    )
+    rows.append(
         (
             f'bare rclpy 1 ms publisher, same lag ({reference["span_s"]:.0f} s)',
             f'{reference["p50"]:.2f} / {reference["p99"]:.2f} / {reference["max"]:.1f} ms; '
             f'its CPU {reference["cpu_percent"]:.1f} % of one core',
-        ),
-        (
-            'drift of stamps vs wall clock (fit of lag over the run)',
-            f'{figures["drift_ppm"]:+.2f} ppm; median lag first / last tenth '
-            f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
-        ),
+        )
+    )
+    if subscribed:
+        rows.append(
+            (
+                'drift of stamps vs wall clock (fit of lag over the run)',
+                f'{figures["drift_ppm"]:+.2f} ppm; median lag first / last tenth '
+                f'{figures["median_first_tenth"]:.2f} / {figures["median_last_tenth"]:.2f} ms',
+            )
+        )
+    rows += [
         (
             'system clock stepped during the run (realtime - monotonic)',
             f'{figures["clock_step_ms"]:+.1f} ms'
             + (' (lags above are off by up to that)' if abs(figures['clock_step_ms']) > 1 else ''),
         ),
-        ('node CPU at real time (all threads)', f'{figures["cpu_percent"]:.1f} % of one core'),
+        (
+            f'node CPU at real time (all threads; IMU read by {reader}, {span})',
+            f'{figures["cpu_percent"]:.1f} % of one core',
+        ),
         *recorder_rows(figures),
         ('node CPU by thread name (busiest)', str(figures['threads'])),
         (
             'late samples caught up (node) / its max lateness',
             f'{figures["late_samples"]:.0f} / {figures["node_lag_max_ms"]:.1f} ms',
         ),
-        (
-            'IMU samples received / stamped in the window',
-            f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
-        ),
     ]
+    if subscribed:
+        rows.append(
+            (
+                'IMU samples received / stamped in the window',
+                f'{figures["received"]:.0f} / {figures["expected"]:.0f}',
+            )
+        )
+    return rows
 
 
 def recorder_rows(figures: dict[str, float]) -> list[tuple[str, str]]:
