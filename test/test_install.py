@@ -8,7 +8,7 @@ from pathlib import Path
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from contract import EXECUTABLES, EXTRA_EXECUTABLES
 import pytest
-from ros_support import PACKAGE, installed_executable, run_installed
+from ros_support import PACKAGE, Command, Runs, installed_executable
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -25,9 +25,17 @@ def test_every_contract_executable_is_installed_in_lib_package(name: str) -> Non
     assert os.access(path, os.X_OK), f'{path} is not executable'
 
 
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """Every executable's --help, run in parallel up front (each on a domain of its own)."""
+    runs = Runs(tmp_path_factory.mktemp('help'))
+    runs.run(Command(name, ('--help',), ros=True) for name in EXECUTABLES + EXTRA_EXECUTABLES)
+    return runs
+
+
 @pytest.mark.parametrize('name', EXECUTABLES + EXTRA_EXECUTABLES)
-def test_every_executable_answers_help(name: str, ros_env: dict[str, str]) -> None:
-    result = run_installed(name, '--help', env=ros_env)
+def test_every_executable_answers_help(name: str, runs: Runs) -> None:
+    result = runs[Command(name, ('--help',), ros=True)]
     assert result.returncode == 0, result.stderr
     assert 'usage:' in result.stdout
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import threading
+import time
 from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -31,6 +32,9 @@ from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 FEEDBACK_TOPIC = topics.JOINT_STATES
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 (msg_docs/rig_simulator.md, QoS in lockstep)
 _WAIT_TIMEOUT_NS = 100_000_000  # look at the context (shutdown) at least this often
+# The first answer waits this long at most for the output publisher to match a reader.
+MATCH_WAIT_S = 10.0
+_MATCH_POLL_S = 0.001
 
 
 def _never_called(*_args: object) -> None:
@@ -101,8 +105,29 @@ class LockstepAnswerer:
                 self.repeated += 1  # a republished joint state after a timeout
                 continue
             self.last_stamp_ns = stamp
-            self.publisher.publish(Float64(data=self._answer(message, stamp)))
+            value = self._answer(message, stamp)
+            self._wait_for_reader()
+            self.publisher.publish(Float64(data=value))
             self.answered += 1
+
+    def _wait_for_reader(self) -> None:
+        """Before the first answer: until the output publisher has matched a reader.
+
+        The simulator publishes the t = 0 joint state once its reader has matched this
+        publisher, but DDS matches the two ends one at a time. An answer published before this
+        end has matched is lost (volatile), and the simulator's republication of the same stamp
+        after its timeout is not answered again (a repeat): both would wait for ever. Seen under
+        load: a lockstep demo whose generator had answered t = 0 once and ignored 110 repeats.
+        """
+        if self.answered:
+            return
+        deadline = time.monotonic() + MATCH_WAIT_S
+        while (
+            self.publisher.get_subscription_count() == 0
+            and time.monotonic() < deadline
+            and not self._stop.is_set()
+        ):
+            time.sleep(_MATCH_POLL_S)
 
     def stop(self) -> None:
         """End the thread (before the node is destroyed); idempotent."""
