@@ -3,8 +3,9 @@
 Private: `galerkin.RopeModel` validates its arguments and calls these. Every array is float64
 and C-contiguous; the model's constants travel in a few packed arrays:
 
-- ``mats`` (3, n, n): A[j, i] = int (1-z) phi_i' phi_j, Bq[j, i] = int (1-z)^2 phi_i' phi_j',
-  Kp[j, i] = int (1-z) phi_i' phi_j' over z in [0, 1];
+- ``mats`` (3, n, n): the transposes of A[j, i] = int (1-z) phi_i' phi_j,
+  Bq[j, i] = int (1-z)^2 phi_i' phi_j' and Kp[j, i] = int (1-z) phi_i' phi_j' over z in [0, 1]
+  (row i of each is column i: `rhs` adds q_i times it to the whole vector, no dot products);
 - ``vecs`` (2, n): i pi, b_j = int (1-z) phi_j; c_j = int phi_j is ``vecs[2]`` (3, n);
 - ``phi``, ``dphi`` (Nq, n): phi_i and phi_i' on the midpoint grid z_m = (m + 1/2) / Nq,
   Nq = 2n + 1; ``grid`` is work space of Nq + n entries;
@@ -79,25 +80,21 @@ def rhs(
     c_grav = g * inv_l  # rho (g/l) Kp
     c_car = mass * g * inv_l * inv_l / rho  # (m g / l^2) diag (i pi)^2
     bracket = e_ddot - c_gyro * e_dot - c_acc * e - 2.0 * c_conv * e  # D^2 h / (1 - z)
-    a_mat = mats[0]
-    b_mat = mats[1]
-    k_mat = mats[2]
+    a_t = mats[0]
+    b_t = mats[1]
+    k_t = mats[2]
     ipi = vecs[0]
     b_vec = vecs[1]
     c_vec = vecs[2]
-    gyro_acc = grid[:n]  # c_gyro q' + c_acc q, once per call, not once per row
-    for i in range(n):
-        gyro_acc[i] = c_gyro * qd[i] + c_acc * q[i]
     for j in range(n):
-        s_a = 0.0
-        s_b = 0.0
-        s_k = 0.0
-        for i in range(n):
-            s_a += a_mat[j, i] * gyro_acc[i]
-            s_b += b_mat[j, i] * q[i]
-            s_k += k_mat[j, i] * q[i]
-        stiffness = s_a + c_conv * s_b + c_grav * s_k + c_car * ipi[j] * ipi[j] * q[j]
-        out[j] = -bracket * b_vec[j] + c_grav * e * c_vec[j] - stiffness
+        out[j] = -bracket * b_vec[j] + c_grav * e * c_vec[j] - c_car * ipi[j] * ipi[j] * q[j]
+    # minus the stiffness column by column: A (c_gyro q' + c_acc q) + c_conv Bq q + c_grav Kp q
+    for i in range(n):
+        gyro_acc = c_gyro * qd[i] + c_acc * q[i]
+        conv = c_conv * q[i]
+        grav = c_grav * q[i]
+        for j in range(n):
+            out[j] -= a_t[i, j] * gyro_acc + b_t[i, j] * conv + k_t[i, j] * grav
     if code == _PAPER:
         coef = 1.5 * ea * inv_l**4 / (rho * phi.shape[0])
         _add_local_cubic(q, e, coef, ipi, phi, dphi, grid, out)

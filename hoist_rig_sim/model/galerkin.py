@@ -309,8 +309,9 @@ class RopeModel:
         integrals = modal_integrals(n)
         self._integrals = integrals
         self._ipi = np.pi * np.arange(1, n + 1, dtype=float)
+        # transposed: the kernels add them column by column (see _kernels)
         self._mats = np.ascontiguousarray(
-            np.stack([integrals['A'], integrals['Bq'], integrals['Kp']])
+            np.stack([integrals['A'].T, integrals['Bq'].T, integrals['Kp'].T])
         )
         self._vecs = np.ascontiguousarray(np.stack([self._ipi, integrals['b'], integrals['c']]))
         # midpoint rule: exact for cos(k pi z), 0 < k < 2 Nq; cubic and quartic terms have k <= 4n

@@ -107,7 +107,10 @@ _M_HEADER = 7
 
 def pack_constants(params: Array, model: RopeModel, dt: float) -> Array:
     """The rig's params (PARAMS,) followed by the rope model's constants for steps of dt (s)."""
-    # The model's private arrays are exactly what its own compiled kernels take.
+    # The model's private arrays are exactly what its own compiled kernels take (mats: the
+    # transposes of A, Bq, Kp). numba's disk cache of this module's kernels, which contain the
+    # rope and plant kernels compiled in, is keyed to this file alone: a change of those kernels
+    # or of their arrays' layout must also change this file, or a stale cache runs old code.
     tableau = model._tableau
     stability, accuracy, accuracy_high = model._factors
     header = [
