@@ -555,8 +555,13 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
             Participant(stall_s) as participant,
         ):
             assert participant.spin_until(lambda: participant.answers, 30.0), node.output()
+            # an ERROR in diagnostics ('wait'), or the exit ('stop' ends before reporting one)
             participant.spin_until(
-                lambda: any(level == 2 for level, _, _ in participant.diagnostics), 20.0
+                lambda: (
+                    any(level == 2 for level, _, _ in participant.diagnostics)
+                    or node.process.poll() is not None
+                ),
+                20.0,
             )
             if on_timeout == 'wait':
                 _, message, values = next(d for d in participant.diagnostics if d[0] == 2)
