@@ -10,6 +10,11 @@ Run from a sourced checkout (the installed executables are used, as `ros2 run` f
    signal_generator as lockstep participants, each its own process, for --duration wall
    seconds: simulated seconds per wall second, periods per second, and each process's CPU use.
    The same with vfd_controller only (lockstep.topics = the speed command).
+3. Real time: signal_generator alone at publish_rate 1000 Hz (wall clock) for --duration s, idle
+   and beside one busy core (`python3 -c 'while True: pass'`): its CPU use (/proc utime + stime)
+   and the intervals between its outputs, from each message's source timestamp (the publisher's
+   time of publishing, so this process's own delays do not count): mean, standard deviation,
+   99th percentile, longest, and the number over 2 periods.
 
 Every process started here runs in its own session and is ended by its pid. The ROS domain is
 locked like the test suite's (test/conftest.py).
@@ -25,7 +30,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from _support import Process, node_command
+from _support import Process, node_command, python_loop_ns
 from ros_support import acquire_domain
 
 from hoist_rig_sim import topics
@@ -140,15 +145,102 @@ def lockstep_run(duration: float, *, generator: bool) -> list[tuple[str, str]]:
     ]
 
 
+class SourceStampListener:
+    """Source timestamps (ns) of every exciter command, by raw takes polled every 5 ms."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.qos import QoSProfile
+        from std_msgs.msg import Float64
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from hoist_rig_sim.nodes._polled import PolledCallbackGroup
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_devices_listener', context=self.context)
+        self._type = Float64
+        self.subscription = self.node.create_subscription(
+            Float64,
+            topics.EXCITER_COMMAND,
+            lambda _m: None,
+            QoSProfile(depth=1000),
+            callback_group=PolledCallbackGroup(),
+        )
+        self.stamps_ns: list[int] = []
+
+    def poll(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        handle = self.subscription.handle
+        while time.monotonic() < end:
+            with handle:
+                while (taken := handle.take_message(self._type, True)) is not None:
+                    self.stamps_ns.append(int(taken[1]['source_timestamp']))
+            time.sleep(0.005)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def realtime_run(duration: float, *, busy: bool) -> list[tuple[str, str]]:
+    import numpy as np
+
+    rate = 1000.0
+    load = Process([sys.executable, '-c', 'while True: pass']) if busy else None
+    generator = Process(node_command('signal_generator', {'publish_rate': rate}))
+    listener = SourceStampListener()
+    who = 'beside one busy core' if busy else 'idle machine'
+    try:
+        started = time.monotonic()
+        while not listener.stamps_ns and time.monotonic() - started < 30.0:
+            listener.poll(0.1)  # start-up and discovery
+        if not listener.stamps_ns:
+            return [(f'real time 1 kHz, {who}', 'no output within 30 s')]
+        listener.poll(1.0)
+        listener.stamps_ns.clear()
+        cpu0, wall0 = generator.cpu_seconds(), time.monotonic()
+        listener.poll(duration)
+        cpu = (generator.cpu_seconds() - cpu0) / (time.monotonic() - wall0)
+    finally:
+        code, _, err = generator.stop()
+        listener.close()
+        if load is not None:
+            load.stop()
+    intervals = np.diff(np.array(listener.stamps_ns, dtype=np.int64)) / 1e6  # ms
+    if intervals.size < 2:
+        return [(f'real time 1 kHz, {who}', 'fewer than 3 outputs received')]
+    period_ms = 1e3 / rate
+    errors = [line for line in err.splitlines() if 'ERROR' in line or 'Traceback' in line]
+    return [
+        (
+            f'real time 1 kHz, {who}',
+            f'CPU signal_generator {100 * cpu:.0f} %; {intervals.size + 1} outputs in '
+            f'{duration:g} s; interval mean {intervals.mean():.3f} ms, sd '
+            f'{intervals.std():.3f} ms, p99 {np.percentile(intervals, 99):.3f} ms, max '
+            f'{intervals.max():.2f} ms, {int((intervals > 2 * period_ms).sum())} over 2 periods;'
+            f' exit {code}{", errors: " + errors[0] if errors else ""}',
+        )
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=20.0, help='each lockstep run (s)')
+    parser.add_argument('--duration', type=float, default=20.0, help='each run (s)')
+    parser.add_argument(
+        '--only-realtime', action='store_true', help='only part 3 (the real-time generator)'
+    )
     options = parser.parse_args()
     os.environ['ROS_DOMAIN_ID'] = str(acquire_domain()[0])  # held until the bench exits
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    rows = core_costs()
-    rows += lockstep_run(options.duration, generator=False)
-    rows += lockstep_run(options.duration, generator=True)
+    rows = [('Python loop x += i * 0.5', f'{python_loop_ns():.0f} ns per iteration')]
+    if not options.only_realtime:
+        rows += core_costs()
+        rows += lockstep_run(options.duration, generator=False)
+        rows += lockstep_run(options.duration, generator=True)
+    rows += realtime_run(options.duration, busy=False)
+    rows += realtime_run(options.duration, busy=True)
     width = max(len(name) for name, _ in rows)
     for name, figure in rows:
         print(f'{name:<{width}}  {figure}')

@@ -192,3 +192,43 @@ def test_a_starved_generator_reports_the_gap_in_its_output_in_diagnostics(
         assert reported['level'] == DiagnosticStatus.WARN
         assert reported['message'].startswith('output late: ')
         assert int(reported['output_gaps']) >= 1
+
+
+def test_in_real_time_the_output_thread_gates_on_the_joint_states_it_takes(
+    ros_env: dict[str, str],
+) -> None:
+    from sensor_msgs.msg import JointState
+
+    amplitude = 1e-3
+    args = [
+        '--ros-args',
+        '-p', 'gate.mode:=moving',
+        '-p', 'gate.fade_time:=0.0',
+        '-p', 'waveform:=square',
+        '-p', f'amplitude:={amplitude}',
+        '-p', 'frequency:=7.0',
+    ]  # fmt: skip
+    with NodeProcess('signal_generator', args, ros_env), GraphProbe() as probe:
+        values: list[float] = []
+        probe.node.create_subscription(
+            Float64, COMMAND_TOPIC, lambda m: values.append(m.data), 1000
+        )
+        joints = probe.node.create_publisher(JointState, '/hoist/drive/joint_states', 10)
+        velocity = [0.0]
+
+        def publish_joint_state() -> None:
+            joints.publish(JointState(name=['sheave'], position=[0.0], velocity=velocity))
+
+        probe.node.create_timer(0.02, publish_joint_state)
+        assert probe.spin_until(lambda: len(values) >= 200, 20.0), 'no output'
+        assert set(values) == {0.0}, 'closed before a joint state and at rest'
+        velocity[0] = 0.3 / DRIVE.sheave_radius  # 0.3 m/s, above gate.speed_threshold
+        probe.spin_until(lambda: False, 0.3)
+        values.clear()
+        assert probe.spin_until(lambda: len(values) >= 300, 10.0)
+        assert set(np.round(np.array(values) / amplitude, 9)) == {-1.0, 1.0}, 'open: the square'
+        velocity[0] = 0.0
+        probe.spin_until(lambda: False, 0.3)
+        values.clear()
+        assert probe.spin_until(lambda: len(values) >= 200, 10.0)
+        assert set(values) == {0.0}, 'at rest again: closed'

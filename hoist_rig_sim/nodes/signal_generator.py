@@ -3,10 +3,12 @@
 Publishes the commanded exciter displacement (m) on /hoist/exciter/command: sine, square,
 triangle, linear or logarithmic chirp, burst or band-limited white noise
 (`hoist_rig_sim.control.waveforms`), gated on, off or only while the rope moves, with raised
-cosine fades (`hoist_rig_sim.control.GeneratorCore`). Its time is the node clock on a timer at
-`publish_rate` (sim time with use_sim_time), or, with `lockstep:=true`, the stamp of each
-/hoist/drive/joint_states message, answered with exactly one command. Swap it for your own node
-publishing std_msgs/Float64 on the same topic.
+cosine fades (`hoist_rig_sim.control.GeneratorCore`). Its time is, in real time, the system
+time of absolute deadlines every 1 / `publish_rate`, kept by an output thread of its own that
+also takes the joint states (`_paced_output.PacedOutput`: no executor callback per output);
+with use_sim_time the node clock (sim time) on an executor timer at `publish_rate`; with
+`lockstep:=true` the stamp of each /hoist/drive/joint_states message, answered with exactly one
+command. Swap it for your own node publishing std_msgs/Float64 on the same topic.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import threading
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -33,6 +36,7 @@ from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
+from hoist_rig_sim.nodes._paced_output import PacedOutput
 from hoist_rig_sim.nodes._params import (
     ParameterSpec,
     SchemaCheckedNode,
@@ -70,7 +74,8 @@ DESCRIPTION = (
     'Function generator of the hoisting rig: publishes the exciter command [m] on\n'
     f'{COMMAND_TOPIC} (std_msgs/Float64): sine, square, triangle, linear or log chirp,\n'
     'burst, band-limited noise; gated on, off or while the rope moves, with raised-cosine\n'
-    'fades. Real time: on a timer at publish_rate (node clock); lockstep: one command per\n'
+    'fades. Real time: every 1/publish_rate from an output thread (system time); sim time\n'
+    '(use_sim_time): on a timer at publish_rate; lockstep: one command per\n'
     f'{FEEDBACK_TOPIC} message at its stamp. See msg_docs/signal_generator.md.'
 )
 
@@ -124,7 +129,7 @@ class OutputTiming:
         self.longest_gap_ns = 0
 
     def tick(self, now_ns: int) -> None:
-        """One output at `now_ns` (ns on the node's clock)."""
+        """One output at `now_ns` (ns: the node's clock on a timer, monotonic in real time)."""
         interval = now_ns - self._last_ns
         if self._last_ns and interval > self._late_ns:
             self.gaps += 1
@@ -140,6 +145,8 @@ class OutputTiming:
 class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
     """Feeds a `GeneratorCore` with time and rope speed and publishes its output."""
 
+    _paced: PacedOutput | None = None  # real time: the output thread
+
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
@@ -152,14 +159,27 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         self._stamp_period: float | None = None
         self._published = 0
         self._output_timing = OutputTiming(round(NS_PER_S / self._rate))
-        if not self.get_parameter('lockstep').value:
+        lockstep = bool(self.get_parameter('lockstep').value)
+        if not lockstep and self.get_parameter('use_sim_time').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
             self.create_timer(1.0 / self._rate, self._on_tick)
+        elif not lockstep:
+            self._paced = PacedOutput(
+                self,
+                rate=self._rate,
+                output_topic=COMMAND_TOPIC,
+                feedback_topic=FEEDBACK_TOPIC,
+                qos=QoSProfile(depth=10),
+                value_at=self._value_at,
+                on_output=self._output_timing.tick,
+            )
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        if self.get_parameter('lockstep').value:  # last: its thread answers at once
+        if self._paced is not None:  # last: its thread publishes at once
+            self._paced.start()
+        if lockstep:  # last: its thread answers at once
             self.start_lockstep(COMMAND_TOPIC, self._answer)
 
     def _values(self) -> dict[str, object]:
@@ -186,7 +206,16 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         with self._lock:
             self._rope_speed_of(message)
 
+    def _value_at(self, stamp_ns: int, joint_velocity: float | None) -> float:
+        """Real time (output thread): the command at stamp_ns, after the latest joint state."""
+        with self._lock:
+            if joint_velocity is not None:
+                self._rope_speed = joint_velocity * self._sheave_radius
+            self._published += 1
+            return self._core.output(stamp_ns * 1e-9, self._rope_speed)
+
     def _on_tick(self) -> None:
+        """Sim time (executor timer): the command at the node clock's now."""
         now_ns = self.get_clock().now().nanoseconds
         if now_ns == 0:  # sim time before the first /clock message
             return
@@ -205,6 +234,12 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
             self._rope_speed_of(message)
             self._published += 1
             return self._core.output(stamp_ns * 1e-9, self._rope_speed)
+
+    def stop(self) -> None:
+        """End the output thread and the lockstep thread, if any (the `_cli.spin_node` hook)."""
+        if self._paced is not None:
+            self._paced.stop()
+        super().stop()
 
     def _check_lockstep_rate(self, period: float) -> None:
         """The lockstep output rate is the simulator's: an error if the waveform exceeds it."""
@@ -242,6 +277,10 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
                 f'command meanwhile (is this process short of CPU?)'
             )
             self.get_logger().warning(state)
+        if self._paced is not None:
+            values['outputs_skipped'] = self._paced.skipped
+            if self._paced.error:
+                level, state = diag.ERROR, self._paced.error
         if self._lockstep is not None:
             values['lockstep_repeated_stamps'] = self._lockstep.repeated
             if self._lockstep.error:
