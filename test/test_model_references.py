@@ -382,27 +382,31 @@ def test_chebyshev_solver_keeps_the_top_at_the_excitation(forced_down: MovingStr
     assert np.max(np.abs(forced_down.y_top - imposed)) < 1e-6 * EXCITATION_AMPLITUDE
 
 
-def test_chebyshev_solver_is_converged_in_its_nodes() -> None:
-    """24 against 32 nodes on the first 2 s of the free down run (a jump of a(t) included)."""
+def test_chebyshev_solver_is_converged_in_its_nodes(free_down: MovingStringResult) -> None:
+    """24 against 32 nodes on the first 2 s of the free down run (a jump of a(t) included).
+
+    The 24 nodes' run is the cached free down reference's first 2 s (the same solution; its
+    last piece of integration ends at the next kink instead of at 2 s).
+    """
     profile = paper_down(PAPER)
     times = np.arange(round(2.0 * RATE) + 1) / RATE
-    runs = [
-        solve_moving_string(
-            linear_density=RHO,
-            car_mass=MASS,
-            gravity=G,
-            motion=motion_function(profile),
-            excitation=no_excitation,
-            output_times=times,
-            initial_amplitude=A0,
-            sensor_distance=SENSOR,
-            breakpoints=trapezoid_kinks(profile),
-            points=points,
-        )
-        for points in (POINTS, 32)
-    ]
-    assert relative_error(runs[0].y_sensor, runs[1].y_sensor) < 1e-5
-    assert relative_error(runs[0].accel_sensor, runs[1].accel_sensor) < 5e-4
+    fine = solve_moving_string(
+        linear_density=RHO,
+        car_mass=MASS,
+        gravity=G,
+        motion=motion_function(profile),
+        excitation=no_excitation,
+        output_times=times,
+        initial_amplitude=A0,
+        sensor_distance=SENSOR,
+        breakpoints=trapezoid_kinks(profile),
+        points=32,
+    )
+    assert POINTS < 32 and np.array_equal(free_down.t[: times.size], times)
+    coarse_y = free_down.y_sensor[: times.size]
+    coarse_accel = free_down.accel_sensor[: times.size]
+    assert relative_error(coarse_y, fine.y_sensor) < 1e-5
+    assert relative_error(coarse_accel, fine.accel_sensor) < 5e-4
 
 
 # -------------------------------------------------- the projection, nonlinear terms included

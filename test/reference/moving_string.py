@@ -52,6 +52,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import itertools
+import math
 
 import numpy as np
 from numpy.polynomial import chebyshev, polynomial
@@ -152,6 +153,7 @@ class _Operator:
     constant: np.ndarray  # G (1/s)
     per_length: np.ndarray  # B (m/s)
     per_speed_over_length: np.ndarray  # C (1)
+    stacked: np.ndarray  # G, B, C one above the other: one product gives G y, B y and C y
 
     @classmethod
     def make(cls, grid: _Grid, *, linear_density: float, car_mass: float, gravity: float):
@@ -160,13 +162,17 @@ class _Operator:
         zero = np.zeros((points, points))
         convection = (grid.xi - 1.0)[:, None] * d
         static_length = car_mass / linear_density
+        constant = np.block([[zero, gravity * d * (1.0 - grid.xi)], [zero, zero]])
+        per_length = np.block([[zero, gravity * static_length * d], [d, zero]])
+        per_speed_over_length = np.block([[convection, zero], [zero, convection]])
         return cls(
             grid=grid,
             static_length=static_length,
             gravity=gravity,
-            constant=np.block([[zero, gravity * d * (1.0 - grid.xi)], [zero, zero]]),
-            per_length=np.block([[zero, gravity * static_length * d], [d, zero]]),
-            per_speed_over_length=np.block([[convection, zero], [zero, convection]]),
+            constant=constant,
+            per_length=per_length,
+            per_speed_over_length=per_speed_over_length,
+            stacked=np.vstack([constant, per_length, per_speed_over_length]),
         )
 
     def rates(
@@ -177,24 +183,25 @@ class _Operator:
         acceleration: float,
         excitation_acceleration: float,
     ) -> np.ndarray:
-        """Time derivative at fixed xi of the nodal values (V, S)."""
-        operator = (
-            self.constant
-            + self.per_length / length
-            + self.per_speed_over_length * (speed / length)
-        )
-        rates = operator @ state
+        """Time derivative at fixed xi of the nodal values (V, S).
+
+        (G + B / l + C v / l) y is formed as G y + (B y) / l + (C y) (v / l): one product with
+        the stacked matrices instead of a new matrix per call (the same sum, rounded in
+        another order).
+        """
+        constant, per_length, per_speed = (self.stacked @ state).reshape(3, -1)
+        rates = constant + per_length / length + per_speed * (speed / length)
         points = self.grid.xi.size
         top_slope_index, car_slope_index = points, 2 * points - 1
         # Top (xi = 0): keep the outgoing V + c S, impose d/dt (V - v S) = e''.
-        c_top = np.sqrt(self.gravity * (self.static_length + length))
+        c_top = math.sqrt(self.gravity * (self.static_length + length))
         outgoing = rates[0] + c_top * rates[top_slope_index]
         forcing = excitation_acceleration + acceleration * state[top_slope_index]
         slope_rate = (outgoing - forcing) / (c_top + speed)
         rates[top_slope_index] = slope_rate
         rates[0] = forcing + speed * slope_rate
         # Car (xi = 1): keep the outgoing V - c S, impose dV/dt = 0.
-        c_car = np.sqrt(self.gravity * self.static_length)
+        c_car = math.sqrt(self.gravity * self.static_length)
         rates[car_slope_index] -= rates[points - 1] / c_car
         rates[points - 1] = 0.0
         return rates
