@@ -345,13 +345,18 @@ def real_time(
     samples_per_wakeup: int = 1,
     recorder: bool = False,
     subscriber: bool = True,
+    other_threads_priority: int = 1,
 ) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller (or a flood).
 
     With `recorder`, mcap_recorder records every rig topic in its own process beside it; without
     `subscriber`, this process takes no IMU messages (the recorder is the rig's only reader).
     """
-    parameters = {'thread_priority': thread_priority, 'samples_per_wakeup': samples_per_wakeup}
+    parameters = {
+        'thread_priority': thread_priority,
+        'samples_per_wakeup': samples_per_wakeup,
+        'other_threads_priority': other_threads_priority,
+    }
     node = Process(node_command('rig_simulator', parameters))
     bag = Path(f'/tmp/bench_rig_node_{os.getpid()}_bag')
     recording = (
@@ -485,6 +490,12 @@ def main() -> None:
     parser.add_argument(
         '--thread-priority', type=int, default=50, help='rig_simulator thread_priority (real time)'
     )
+    parser.add_argument(
+        '--other-threads-priority',
+        type=int,
+        default=1,
+        help='rig_simulator other_threads_priority (real time; 0 = its other threads normal)',
+    )
     options = parser.parse_args()
     os.environ['ROS_DOMAIN_ID'] = str(acquire_domain()[0])  # held until the bench exits
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -537,6 +548,7 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
             samples_per_wakeup=batch,
             recorder=options.recorder or options.recorder_only,
             subscriber=not options.recorder_only,
+            other_threads_priority=options.other_threads_priority,
         )
         rows += [(f'-- real time, samples_per_wakeup {batch}', '')]
         rows += real_time_figures(figures, reference)
@@ -622,13 +634,17 @@ def recorder_rows(figures: dict[str, float]) -> list[tuple[str, str]]:
 
 def flood_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
     figures = real_time(
-        options.flood_duration, options.thread_priority, flood_rate=options.flood_rate
+        options.flood_duration,
+        options.thread_priority,
+        flood_rate=options.flood_rate,
+        other_threads_priority=options.other_threads_priority,
     )
     span = f'{figures["span_s"]:.0f} s'
     sent = figures.get('flood_sent_rate', 0.0)
     return [
         (
-            f'real time n = 4 under a {sent:.0f} msg/s speed-command flood, lag p50 / p99 / max '
+            f'real time n = 4 ({figures["scheduling"]}) under a {sent:.0f} msg/s speed-command '
+            'flood, lag p50 / p99 / max '
             f'({span})',
             f'{figures["p50"]:.2f} / {figures["p99"]:.2f} / {figures["max"]:.1f} ms',
         ),

@@ -62,6 +62,7 @@ from hoist_rig_sim.rig.engine import (
     EngineSettings,
     RigEngine,
     SystemClock,
+    thread_priorities,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
 from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
@@ -113,7 +114,14 @@ RIG_OPTION_PARAMETERS = tuple(ParameterSpec.from_schema(schema) for schema in RI
 # which EngineSettings and LockstepSettings check with; frame_id and joint_name are the names in
 # its messages (topics.py), record.bag_path the bag sink's (rig.bag_sink).
 READ_ONLY = frozenset(
-    {'start_paused', 'thread_priority', 'lockstep', 'lockstep.period', 'lockstep.topics'}
+    {
+        'start_paused',
+        'thread_priority',
+        'other_threads_priority',
+        'lockstep',
+        'lockstep.period',
+        'lockstep.topics',
+    }
 )
 OUTPUT_PARAMETERS = (
     *(
@@ -416,6 +424,7 @@ class RigSimulator(SchemaCheckedNode):
             self._graph.refuse_rivals()  # discovery ran during the warm-up
             self._graph.watch_start()
         settings = engine_settings(values, rig.config.accelerometer.rate)
+        thread_priorities(values['thread_priority'], values['other_threads_priority'])
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
         self._bag = self._open_bag(str(values['record.bag_path']), settings)
@@ -441,6 +450,7 @@ class RigSimulator(SchemaCheckedNode):
             logger=self.get_logger(),
             paused=bool(values['start_paused']),
             thread_priority=int(values['thread_priority']),
+            other_threads_priority=int(values['other_threads_priority']),
             lockstep_ready=self._lockstep_matched,
             wait_for_answers=self._wait_set_for(settings),
             on_stop=self._stop_node,

@@ -63,6 +63,8 @@ __all__ = [
     'RigEngine',
     'SystemClock',
     'Take',
+    'other_threads_scheduled',
+    'thread_priorities',
 ]
 
 REQUEST_TIMEOUT_S = 5.0
@@ -117,6 +119,18 @@ ENGINE_SCHEMAS: tuple[ParameterSchema, ...] = (
         0,
         99,
         limit_note='the highest SCHED_FIFO priority',
+    ),
+    ParameterSchema(
+        'other_threads_priority',
+        1,
+        "SCHED_FIFO priority of the process's other threads (the executor, the middleware's "
+        'receive and event threads) while the stepping thread runs SCHED_FIFO: a thread that '
+        'holds the GIL or a middleware lock the stepping thread waits for is then never '
+        "preempted by other processes' normal threads; below thread_priority; 0 = leave them "
+        'normal',
+        0,
+        98,
+        limit_note='below the highest thread_priority',
     ),
     ParameterSchema(
         'samples_per_wakeup',
@@ -182,6 +196,22 @@ _SCHEMAS = {schema.name: schema for schema in ENGINE_SCHEMAS + LOCKSTEP_SCHEMAS}
 
 def _checked(name: str, value: object) -> Any:
     return _SCHEMAS[name].check(value)
+
+
+def thread_priorities(thread_priority: object, other_threads_priority: object) -> tuple[int, int]:
+    """thread_priority and other_threads_priority, checked (ParameterError, one line).
+
+    The others must stay below the stepping thread, which has to preempt them.
+    """
+    stepping = _checked('thread_priority', thread_priority)
+    others = _checked('other_threads_priority', other_threads_priority)
+    if stepping and others >= stepping:
+        raise ParameterError(
+            'other_threads_priority',
+            f'other_threads_priority ({others}) must be below thread_priority ({stepping}): '
+            'the stepping thread has to preempt the other threads',
+        )
+    return stepping, others
 
 
 # Falling behind real time: the last sample left this long after its deadline, and later than at
@@ -475,6 +505,7 @@ class RigEngine:
         logger: Logger,
         paused: bool = False,
         thread_priority: int = 0,
+        other_threads_priority: int = 0,
         lockstep_ready: Callable[[], bool] = lambda: True,
         wait_for_answers: Callable[[int], None] | None = None,
         on_stop: Callable[[], None] = lambda: None,
@@ -491,6 +522,8 @@ class RigEngine:
             logger: warnings and errors.
             paused: start paused.
             thread_priority: SCHED_FIFO priority of the stepping thread while paced, 0 = normal.
+            other_threads_priority: SCHED_FIFO priority of every other thread of the process
+                while the stepping thread runs SCHED_FIFO (below thread_priority), 0 = untouched.
             lockstep_ready: lockstep: True once every participant is matched (start handshake).
             wait_for_answers: lockstep: block until a message is queued on a lockstep topic or
                 the timeout (ns) passes (a middleware wait set); None: poll with short sleeps.
@@ -504,7 +537,10 @@ class RigEngine:
         self.exciter = exciter
         self._logger = logger
         self._paused = paused
-        self._thread_priority = _checked('thread_priority', thread_priority)
+        self._thread_priority, self._other_priority = thread_priorities(
+            thread_priority, other_threads_priority
+        )
+        self._others_raised = False
         self._lockstep_ready = lockstep_ready
         self._wait_for_answers_hook = wait_for_answers
         self._on_stop = on_stop
@@ -648,7 +684,8 @@ class RigEngine:
 
         Never as fast as possible or in lockstep: a real-time thread that never sleeps would
         starve its core. While paced, the GIL's switch interval is shortened too (see
-        hoist_rig_sim.realtime), with or without SCHED_FIFO.
+        hoist_rig_sim.realtime), with or without SCHED_FIFO. While it runs SCHED_FIFO, the
+        process's other threads run SCHED_FIFO other_threads_priority (`_schedule_other_threads`).
         """
         priority = self._thread_priority
         wanted = priority if priority > 0 and self._pacer.paced else 0
@@ -660,10 +697,35 @@ class RigEngine:
         except OSError as error:
             self.scheduling = f'normal (SCHED_FIFO {wanted} refused: {error.strerror})'
             self._logger.warning(f'thread_priority {wanted}: {error.strerror}; running normal')
+            self._schedule_other_threads(False)
             return
         self.scheduling = f'SCHED_FIFO {wanted}' if wanted else 'normal'
         if priority and not wanted:
             self.scheduling += ' (thread_priority applies only while paced)'
+        others = self._schedule_other_threads(bool(wanted))
+        if others:
+            self.scheduling += f'; {others}'
+
+    def _schedule_other_threads(self, raise_them: bool) -> str:
+        """The process's other threads at SCHED_FIFO other_threads_priority, or back to normal.
+
+        Why: the stepping thread waits for locks that normal threads hold, the GIL (the
+        executor's thread) and the middleware's reader and writer mutexes (its receive
+        threads, which handle every message of a command flood). A normal holder is preempted
+        by other processes' threads and the real-time thread waited for it (5-20 ms, measured
+        with perf sched under a 20 kHz flood). Only threads raised here are put back.
+        Returns what was done, for the diagnostics ('' when nothing).
+        """
+        priority = self._other_priority
+        if not priority or raise_them == self._others_raised:
+            return f'other threads SCHED_FIFO {priority}' if self._others_raised else ''
+        policy = os.SCHED_FIFO if raise_them else os.SCHED_OTHER
+        failed = other_threads_scheduled(policy, priority if raise_them else 0)
+        if failed:
+            self._logger.warning(f'other_threads_priority {priority}: {failed}; left normal')
+            return f'other threads normal ({failed})'
+        self._others_raised = raise_them
+        return f'other threads SCHED_FIFO {priority}' if raise_them else ''
 
     def _anchor(self) -> None:
         """Sample `stamp_index` is now: the next ones follow from here (start, resume, reset)."""
@@ -1122,6 +1184,29 @@ class _Block:
             else:
                 self._joints = [], [], []
         return self._joints
+
+
+def other_threads_scheduled(policy: int, priority: int) -> str:
+    """Set every thread of this process but the calling one to `policy` at `priority` (Linux).
+
+    Returns '' on success, else why not (the first refusal). Threads created later inherit
+    their creator's scheduling (pthread's default), so the middleware's later threads follow.
+    """
+    own = threading.get_native_id()
+    try:
+        threads = [int(name) for name in os.listdir('/proc/self/task')]
+    except OSError as error:
+        return f'threads not listed: {error.strerror}'
+    for thread in threads:
+        if thread == own:
+            continue
+        try:
+            os.sched_setscheduler(thread, policy, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # the thread ended meanwhile
+        except OSError as error:
+            return f'refused: {error.strerror}'
+    return ''
 
 
 def _name_os_thread(name: str) -> None:

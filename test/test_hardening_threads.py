@@ -1,0 +1,116 @@
+"""The simulator's threads under a flood: its other threads run SCHED_FIFO below the stepping one.
+
+Issue 10: under a 20 000 msg/s command flood the SCHED_FIFO stepping thread waited 5-20 ms for
+locks held by the process's normal threads (perf sched: the GIL, handed over by the executor's
+thread, and the middleware's mutexes, held by the receive thread that takes every flood
+message), which other processes' threads had preempted. With `other_threads_priority` (default
+1) every other thread of the process runs SCHED_FIFO 1 while the stepping thread runs
+SCHED_FIFO: no normal thread can preempt a holder (bench/README.md, the flood's figures).
+Read through the installed executable, from /proc and sched_getscheduler.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import time
+
+import pytest
+from ros_support import NodeProcess, output_lines, ros_args, run_installed
+
+from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.rig.engine import thread_priorities
+
+
+def thread_scheduling(pid: int) -> dict[int, tuple[str, int, int]]:
+    """Every thread of `pid`: (name, policy, SCHED_FIFO priority)."""
+    found = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        tid = int(task.name)
+        try:
+            name = (task / 'comm').read_text().strip()
+            found[tid] = (name, os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+        except (OSError, ProcessLookupError):
+            continue  # the thread ended
+    return found
+
+
+def scheduling_once_stepping(node: NodeProcess) -> dict[int, tuple[str, int, int]]:
+    """The threads once the stepping thread has set its scheduling (it names itself first)."""
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end:
+        assert node.process.poll() is None, node.output()
+        threads = thread_scheduling(node.process.pid)
+        stepping = [entry for entry in threads.values() if entry[0] == 'rig_stepping']
+        if stepping and (stepping[0][1] == os.SCHED_FIFO or time.monotonic() > end - 50.0):
+            time.sleep(0.5)  # apply_scheduling runs right after the name: let it finish
+            return thread_scheduling(node.process.pid)
+        time.sleep(0.1)
+    raise AssertionError(f'no rig_stepping thread: {node.output()}')
+
+
+def split(threads: dict[int, tuple[str, int, int]]) -> tuple[tuple[int, int], set]:
+    stepping = [(policy, priority) for name, policy, priority in threads.values()
+                if name == 'rig_stepping']  # fmt: skip
+    others = {(policy, priority) for name, policy, priority in threads.values()
+              if name != 'rig_stepping'}  # fmt: skip
+    assert len(stepping) == 1, threads
+    return stepping[0], others
+
+
+def running(parameters: dict[str, object], env: dict[str, str]) -> dict:
+    with NodeProcess('rig_simulator', ros_args(**parameters), env) as node:
+        threads = scheduling_once_stepping(node)
+        code, _ = node.interrupt(timeout_s=20.0)
+        output = node.output()
+    assert code == 0, output
+    stepping, _ = split(threads)
+    if stepping[0] != os.SCHED_FIFO:
+        pytest.skip(f'no right to SCHED_FIFO here: {output}')
+    return threads
+
+
+def test_every_other_thread_runs_fifo_1_below_the_stepping_thread(
+    ros_env: dict[str, str],
+) -> None:
+    threads = running({}, ros_env)
+    stepping, others = split(threads)
+    assert stepping == (os.SCHED_FIFO, 50)
+    assert others == {(os.SCHED_FIFO, 1)}, threads
+    names = {name for name, _, _ in threads.values()}
+    assert any(name.startswith('dds.') for name in names), names  # the middleware's included
+    assert len(threads) > 5, threads
+
+
+def test_other_threads_priority_sets_their_priority_and_0_leaves_them_normal(
+    ros_env: dict[str, str],
+) -> None:
+    stepping, others = split(
+        running({'thread_priority': 30, 'other_threads_priority': 29}, ros_env)
+    )
+    assert (stepping, others) == ((os.SCHED_FIFO, 30), {(os.SCHED_FIFO, 29)})
+    stepping, others = split(running({'other_threads_priority': 0}, ros_env))
+    assert (stepping, others) == ((os.SCHED_FIFO, 50), {(os.SCHED_OTHER, 0)})
+
+
+def test_as_fast_as_possible_no_thread_is_real_time(ros_env: dict[str, str]) -> None:
+    with NodeProcess('rig_simulator', ros_args(real_time_factor=0.0), ros_env) as node:
+        threads = scheduling_once_stepping(node)
+        code, _ = node.interrupt(timeout_s=20.0)
+    assert code == 0, node.output()
+    assert {policy for _, policy, _ in threads.values()} == {os.SCHED_OTHER}, threads
+
+
+def test_other_threads_at_or_above_the_stepping_thread_are_refused_in_one_line(
+    ros_env: dict[str, str],
+) -> None:
+    args = ros_args(thread_priority=20, other_threads_priority=20)
+    node = run_installed('rig_simulator', *args, env=ros_env)
+    assert node.returncode == 1
+    (line,) = output_lines(node)
+    with pytest.raises(ParameterError) as caught:
+        thread_priorities(20, 20)
+    assert caught.value.name == 'other_threads_priority'
+    assert line == f'ERROR: {caught.value}', line
+    assert line.startswith('ERROR: other_threads_priority (20) must be below thread_priority (20)')
+    assert thread_priorities(0, 20) == (0, 20)  # no real-time stepping thread: nothing to order
