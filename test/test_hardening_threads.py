@@ -36,17 +36,15 @@ def thread_scheduling(pid: int) -> dict[int, tuple[str, int, int]]:
 
 
 def scheduling_once_stepping(node: NodeProcess) -> dict[int, tuple[str, int, int]]:
-    """The threads once the stepping thread has set its scheduling (it names itself first)."""
+    """The threads once the stepping thread has set its scheduling (right after its name)."""
     end = time.monotonic() + 60.0
-    while time.monotonic() < end:
-        assert node.process.poll() is None, node.output()
-        threads = thread_scheduling(node.process.pid)
-        stepping = [entry for entry in threads.values() if entry[0] == 'rig_stepping']
-        if stepping and (stepping[0][1] == os.SCHED_FIFO or time.monotonic() > end - 50.0):
-            time.sleep(0.5)  # apply_scheduling runs right after the name: let it finish
-            return thread_scheduling(node.process.pid)
-        time.sleep(0.1)
-    raise AssertionError(f'no rig_stepping thread: {node.output()}')
+    while not any(
+        entry[0] == 'rig_stepping' for entry in thread_scheduling(node.process.pid).values()
+    ):
+        assert node.process.poll() is None and time.monotonic() < end, node.output()
+        time.sleep(0.05)
+    time.sleep(1.0)  # apply_scheduling follows the naming at once; a second is plenty
+    return thread_scheduling(node.process.pid)
 
 
 def split(threads: dict[int, tuple[str, int, int]]) -> tuple[tuple[int, int], set]:
