@@ -3,18 +3,20 @@
 Seeded and bounded. `offline` runs in this process (its `main`, as the installed script calls
 it) for many cases and as the installed executable for a few; the nodes start from their
 installed executables with random `-p` values (start-up only: they either refuse in one line and
-exit 1, or start and stop cleanly on SIGINT).
+exit 1, or start and stop cleanly on SIGINT), several at once, each on a domain of its own.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+import os
 from pathlib import Path
 import random
 import signal
 import subprocess
 
 import pytest
-from ros_support import installed_executable
+from ros_support import Command, acquire_domain_env, installed_executable, run_in_parallel
 
 from hoist_rig_sim.model.parameters import RIG_SCHEMAS
 from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
@@ -101,11 +103,39 @@ def test_offline_never_gives_a_traceback_for_random_arguments(
 
 def test_the_installed_offline_never_gives_a_traceback(tmp_path: Path) -> None:
     rng = random.Random(SEED + 1)
-    for case in range(OFFLINE_EXECUTABLE_CASES):
-        args = random_offline_arguments(rng, tmp_path / f'run_{case}.csv')
-        command = [str(installed_executable('offline')), *args]
-        result = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
+    cases = [
+        random_offline_arguments(rng, tmp_path / f'run_{case}.csv')
+        for case in range(OFFLINE_EXECUTABLE_CASES)
+    ]
+    commands = [Command('offline', tuple(args)) for args in cases]
+    results = run_in_parallel(commands)  # independent: several at once
+    for args, command in zip(cases, commands, strict=True):
+        result = results[command]
         check_one_line_or_success(result.returncode, result.stdout + result.stderr, command=args)
+
+
+def start_up(command: list[str]) -> tuple[int, str, bool]:
+    """Run a node until it refuses or has started (then SIGINT); exit code, output, started.
+
+    On a ROS_DOMAIN_ID of its own, so that several start at once without meeting.
+    """
+    with acquire_domain_env() as env:
+        env['PYTHONUNBUFFERED'] = '1'
+        process = subprocess.Popen(
+            command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        started = False
+        try:
+            out, err = process.communicate(timeout=START_TIMEOUT_S)
+        except subprocess.TimeoutExpired:  # it started: a clean stop is required
+            started = True
+            process.send_signal(signal.SIGINT)
+            out, err = process.communicate(timeout=15.0)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+    return process.returncode, out + err, started
 
 
 @pytest.mark.parametrize(
@@ -113,22 +143,20 @@ def test_the_installed_offline_never_gives_a_traceback(tmp_path: Path) -> None:
     [('rig_simulator', SIMULATOR_PARAMETERS), ('vfd_controller', CONTROLLER_PARAMETERS)],
 )
 def test_nodes_refuse_random_parameters_in_one_line_or_start_and_stop_cleanly(
-    name: str, specs: tuple, ros_env: dict[str, str]
+    name: str, specs: tuple
 ) -> None:
     rng = random.Random(f'{SEED}-{name}')
     tunable = [spec for spec in specs if spec.kind in (int, float, str, bool)]
+    cases = []
     for _ in range(NODE_CASES):
         args = ['--ros-args']
         for spec in rng.sample(tunable, rng.randint(1, 3)):
             args += ['-p', f'{spec.name}:={random_value(rng, spec)}']
-        command = [str(installed_executable(name)), *args]
-        process = subprocess.Popen(
-            command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
-        try:
-            out, err = process.communicate(timeout=START_TIMEOUT_S)
-        except subprocess.TimeoutExpired:  # it started: a clean stop is required
-            process.send_signal(signal.SIGINT)
-            out, err = process.communicate(timeout=15.0)
-            assert process.returncode == 0, (args, out + err)
-        check_one_line_or_success(process.returncode, out + err, command=args)
+        cases.append(args)
+    commands = [[str(installed_executable(name)), *args] for args in cases]
+    with ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0))) as pool:
+        outcomes = list(pool.map(start_up, commands))  # independent: several at once
+    for args, (code, output, started) in zip(cases, outcomes, strict=True):
+        if started:
+            assert code == 0, (args, output)
+        check_one_line_or_success(code, output, command=args)
