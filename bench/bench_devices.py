@@ -201,8 +201,12 @@ def realtime_run(duration: float, *, busy: bool) -> list[tuple[str, str]]:
         listener.poll(1.0)
         listener.stamps_ns.clear()
         cpu0, wall0 = generator.cpu_seconds(), time.monotonic()
+        threads0 = generator.thread_cpu_seconds().get('output_thread', 0.0)
         listener.poll(duration)
-        cpu = (generator.cpu_seconds() - cpu0) / (time.monotonic() - wall0)
+        wall = time.monotonic() - wall0
+        cpu = (generator.cpu_seconds() - cpu0) / wall
+        output_thread = generator.thread_cpu_seconds().get('output_thread', 0.0)
+        output_thread = (output_thread - threads0) / wall
     finally:
         code, _, err = generator.stop()
         listener.close()
@@ -216,7 +220,8 @@ def realtime_run(duration: float, *, busy: bool) -> list[tuple[str, str]]:
     return [
         (
             f'real time 1 kHz, {who}',
-            f'CPU signal_generator {100 * cpu:.0f} %; {intervals.size + 1} outputs in '
+            f'CPU signal_generator {100 * cpu:.0f} % (output thread '
+            f'{100 * output_thread:.0f} %); {intervals.size + 1} outputs in '
             f'{duration:g} s; interval mean {intervals.mean():.3f} ms, sd '
             f'{intervals.std():.3f} ms, p99 {np.percentile(intervals, 99):.3f} ms, max '
             f'{intervals.max():.2f} ms, {int((intervals > 2 * period_ms).sum())} over 2 periods;'

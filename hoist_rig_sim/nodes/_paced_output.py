@@ -31,11 +31,13 @@ from std_msgs.msg import Float64
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.realtime import share_gil_promptly
+from hoist_rig_sim.rig.engine import _name_os_thread
 from hoist_rig_sim.rig.pacing import SampleClock
 
 __all__ = ['PacedOutput', 'joint_velocity', 'latest_due']
 
 NS_PER_S = 1_000_000_000
+OS_THREAD_NAME = 'output_thread'  # top -H, /proc/<pid>/task/*/comm
 SHORT_SLEEP_NS = 2_000_000  # below this a wait sleeps through (precise); above, stop wakes it
 _CDR_LE = b'\x00\x01'
 _U32 = struct.Struct('<I')
@@ -144,6 +146,7 @@ class PacedOutput:
         self._thread.start()
 
     def _run(self) -> None:
+        _name_os_thread(OS_THREAD_NAME)
         share_gil_promptly()
         subscription, publisher = self._subscription.handle, self.publisher.handle
         clock = self._clock
