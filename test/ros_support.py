@@ -175,13 +175,14 @@ class NodeProcess:
 class GraphProbe:
     """A second process's view of the graph: its own rclpy context, node and executor."""
 
-    def __init__(self, node_name: str = 'graph_probe') -> None:
+    def __init__(self, node_name: str = 'graph_probe', domain_id: int | None = None) -> None:
+        """A probe on `domain_id`, by default this process's ROS_DOMAIN_ID."""
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(node_name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

@@ -14,13 +14,15 @@ independent, and each test asserts on its own processes' output.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 import os
 from pathlib import Path
 import signal
+import subprocess
 import time
 
 import pytest
-from ros_support import Command, GraphProbe, NodeProcess, Runs, output_lines
+from ros_support import Command, GraphProbe, NodeProcess, Runs, acquire_domain_env, output_lines
 
 NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
 # each tool with its required arguments, so that the unknown option is the one error
@@ -194,11 +196,6 @@ def test_an_empty_frame_or_joint_name_is_refused(name: str, runs: Runs) -> None:
     assert output_lines(result) == [f'ERROR: {name} must not be empty']
 
 
-def wait_until_joined(name: str, timeout_s: float = 20.0) -> bool:
-    with GraphProbe() as probe:
-        return bool(probe.spin_until(lambda: name in probe.node_names(), timeout_s))
-
-
 # What a node logs while it runs short of CPU (the suite runs beside a busy core): reported, as it
 # must be, and not an error of the stop.
 LOAD_WARNINGS = ('output late: ',)  # signal_generator, msg_docs/signal_generator.md
@@ -206,17 +203,55 @@ STOPS = [(name, sig) for name in NODES for sig in (signal.SIGINT, signal.SIGTERM
 STOPS += [('rig_simulator', signal.SIGINT)] * 4 + [('rig_simulator', signal.SIGTERM)] * 2
 
 
-@pytest.mark.parametrize(('name', 'sig'), STOPS)
+def stop_once(name: str, sig: signal.Signals, folder: Path) -> tuple[bool, int | None, str]:
+    """Start `name` on a domain of its own; once it is in the graph and publishing, send `sig`.
+
+    Returns whether it joined the graph, its exit code (None: it did not end within 10 s of the
+    signal and was killed) and its output.
+    """
+    args = ['--ros-args', '-p', f'bag_path:={folder / "bag"}'] if name == 'mcap_recorder' else []
+    with acquire_domain_env() as env:
+        env['PYTHONUNBUFFERED'] = '1'
+        with NodeProcess(name, args, env) as node:
+            with GraphProbe(domain_id=int(env['ROS_DOMAIN_ID'])) as probe:
+                joined = bool(probe.spin_until(lambda: name in probe.node_names(), 20.0))
+            code: int | None = None
+            if joined:
+                time.sleep(0.5)  # publishing, its threads running
+                node.process.send_signal(sig)
+                try:
+                    code = node.process.wait(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    code = None
+            if code is None:
+                node.process.kill()
+                node.process.wait()
+            return joined, code, node.output()
+
+
+@pytest.fixture(scope='module')
+def stops(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[bool, int | None, str]]:
+    """Every case of STOPS, as many at once as this process may use cores (independent nodes)."""
+    folder = tmp_path_factory.mktemp('stops')
+    with ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0))) as pool:
+        return list(
+            pool.map(
+                lambda k: stop_once(*STOPS[k], folder / str(k)),
+                range(len(STOPS)),
+            )
+        )
+
+
+@pytest.mark.parametrize(
+    ('case', 'name', 'sig'),
+    [(k, name, sig) for k, (name, sig) in enumerate(STOPS)],
+    ids=[f'{name}-{sig.name}-{k}' for k, (name, sig) in enumerate(STOPS)],
+)
 def test_sigint_and_sigterm_stop_every_node_with_exit_0_and_no_error_line(
-    name: str, sig: signal.Signals, tmp_path: Path, ros_env: dict[str, str]
+    case: int, name: str, sig: signal.Signals, stops: list[tuple[bool, int | None, str]]
 ) -> None:
-    args = ['--ros-args', '-p', f'bag_path:={tmp_path / "bag"}'] if name == 'mcap_recorder' else []
-    with NodeProcess(name, args, ros_env) as node:
-        assert wait_until_joined(name), node.output()
-        time.sleep(0.5)  # publishing, its threads running
-        node.process.send_signal(sig)
-        code = node.process.wait(timeout=10.0)
-        output = node.output()
+    joined, code, output = stops[case]
+    assert joined, output
     assert code == 0, output
     noisy = [
         line
