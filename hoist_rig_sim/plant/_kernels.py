@@ -20,6 +20,8 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
+from hoist_rig_sim import _kernel_cache  # noqa: F401 (before the decorators: keys the cache)
+
 Array = NDArray[np.float64]
 
 # No reference counting (numba's NRT): these kernels allocate nothing and return no array, they

@@ -25,6 +25,7 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
+from hoist_rig_sim import _kernel_cache  # noqa: F401 (before the decorators: keys the cache)
 from hoist_rig_sim.model import _kernels as rope_kernels
 from hoist_rig_sim.plant import _kernels as plant
 
