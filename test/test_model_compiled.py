@@ -111,8 +111,10 @@ print(aot)
 
 def test_a_stamp_of_another_source_or_cpu_is_not_used(tmp_path, monkeypatch):
     monkeypatch.setattr(_compiled, '_HERE', tmp_path)
-    (tmp_path / '_kernels.py').write_text('# a source\n')
-    (tmp_path / '_aot_build.py').write_text('# its export\n')
+    # the kernels, the loader whose constants they bake in, and their export
+    sources = ('_kernels.py', '_compiled.py', '_aot_build.py')
+    for name in sources:
+        (tmp_path / name).write_text(f'# {name}\n')
     _compiled.prebuilt.cache_clear()
     try:
         assert _compiled.prebuilt() is None  # no stamp
@@ -122,9 +124,14 @@ def test_a_stamp_of_another_source_or_cpu_is_not_used(tmp_path, monkeypatch):
         _compiled.prebuilt.cache_clear()
         assert _compiled.prebuilt() is None
         (tmp_path / _compiled.AOT_STAMP).write_text(json.dumps(stamp))
-        (tmp_path / '_kernels.py').write_text('# the source, edited since\n')
+        for name in sources:
+            (tmp_path / name).write_text(f'# {name}, edited since\n')
+            _compiled.prebuilt.cache_clear()
+            assert _compiled.build_stamp() != stamp, name
+            assert _compiled.prebuilt() is None
+            (tmp_path / name).write_text(f'# {name}\n')
         _compiled.prebuilt.cache_clear()
-        assert _compiled.prebuilt() is None
+        assert _compiled.build_stamp() == stamp  # the stamp is of the sources' bytes alone
     finally:
         _compiled.prebuilt.cache_clear()
 

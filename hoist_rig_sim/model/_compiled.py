@@ -68,7 +68,8 @@ def build_stamp() -> dict[str, str] | None:
     if cpu is None:
         return None
     sources = hashlib.sha256()
-    for name in ('_kernels.py', '_aot_build.py'):  # the kernels, and how they were exported
+    # the kernels, the constants baked into them (NONLINEARITY_CODES here), how they were exported
+    for name in ('_kernels.py', '_compiled.py', '_aot_build.py'):
         sources.update((_HERE / name).read_bytes())
     return {'sources_sha256': sources.hexdigest(), 'numpy': np.__version__, 'cpu': cpu}
 
