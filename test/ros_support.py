@@ -109,8 +109,32 @@ class Runs:
         """Run `commands` in parallel (`run_in_parallel`), keeping their results."""
         self.results.update(run_in_parallel(commands))
 
+    def run_selected(self, request: Any, commands: dict[str, list[Command]]) -> None:
+        """Run the commands of the module's test functions (by name) that this session runs."""
+        unknown = set(commands) - {
+            name for name in dir(request.module) if name.startswith('test_')
+        }
+        assert not unknown, f'no such test in {request.module.__name__}: {sorted(unknown)}'
+        wanted = selected_tests(request)
+        self.run(command for name in wanted & set(commands) for command in commands[name])
+
     def __getitem__(self, command: Command) -> subprocess.CompletedProcess[str]:
+        """The result of `command`, run now if it was not run up front."""
+        if command not in self.results:
+            self.results[command] = command.run()
         return self.results[command]
+
+
+def selected_tests(request: Any) -> set[str]:
+    """Names of the test functions of the requesting module that this session runs.
+
+    (`-k` or `file::test` select fewer: a module fixture then starts only their processes.)
+    """
+    return {
+        getattr(item, 'originalname', item.name)
+        for item in request.session.items
+        if getattr(item, 'module', None) is request.module
+    }
 
 
 def output_lines(result: subprocess.CompletedProcess[str]) -> list[str]:

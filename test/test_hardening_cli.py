@@ -102,23 +102,35 @@ def empty_name_command(name: str) -> Command:
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
-    """Every one-shot process of this module's tests, run in parallel before the first test."""
+def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """The one-shot processes of this module's selected tests, run in parallel up front."""
     runs = Runs(tmp_path_factory.mktemp('cli'))
     (runs.root / 'broken.yaml').write_text(BAD_YAML)
-    commands = [
-        malformed_command(runs, name, case)
-        for name in (*NODES, 'demo')
-        for case in MALFORMED_CASES
-    ]
-    commands += [
-        Command(name, tuple(args), ros=True) for name in NODES for args, _ in UNKNOWN_ARGUMENTS
-    ]
-    commands += [Command(name, (*TOOLS[name], '--no-such-option'), ros=True) for name in TOOLS]
-    commands += [*params_file_commands(runs), yaml_error_command(runs)]
-    commands += [plot_command(runs)[0], folder_csv_command(runs)[0]]
-    commands += [empty_name_command(name) for name in EMPTY_NAMES]
-    runs.run(commands)
+    by_test = {
+        'test_malformed_ros_arguments_give_one_line_and_exit_2': [
+            malformed_command(runs, name, case)
+            for name in (*NODES, 'demo')
+            for case in MALFORMED_CASES
+        ],
+        'test_an_unknown_ros_flag_and_an_unknown_option_give_one_line_and_exit_2': [
+            Command(name, tuple(args), ros=True) for name in NODES for args, _ in UNKNOWN_ARGUMENTS
+        ],
+        'test_every_tool_reports_a_bad_option_in_one_line_with_exit_2': [
+            Command(name, (*TOOLS[name], '--no-such-option'), ros=True) for name in TOOLS
+        ],
+        'test_a_bad_value_in_a_params_file_is_refused_in_one_line': [*params_file_commands(runs)],
+        'test_a_params_file_with_a_yaml_error_is_named_by_offline_in_one_line': [
+            yaml_error_command(runs)
+        ],
+        'test_offline_checks_the_plot_is_writable_before_it_writes_the_csv': [
+            plot_command(runs)[0]
+        ],
+        'test_offline_refuses_a_folder_as_its_csv': [folder_csv_command(runs)[0]],
+        'test_an_empty_frame_or_joint_name_is_refused': [
+            empty_name_command(name) for name in EMPTY_NAMES
+        ],
+    }
+    runs.run_selected(request, by_test)
     return runs
 
 
@@ -230,16 +242,23 @@ def stop_once(name: str, sig: signal.Signals, folder: Path) -> tuple[bool, int |
 
 
 @pytest.fixture(scope='module')
-def stops(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[bool, int | None, str]]:
-    """Every case of STOPS, as many at once as this process may use cores (independent nodes)."""
+def stops(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[int, tuple[bool, int | None, str]]:
+    """The selected cases of STOPS, as many at once as this process may use cores."""
     folder = tmp_path_factory.mktemp('stops')
+    cases = sorted(
+        item.callspec.params['case']
+        for item in request.session.items
+        if getattr(item, 'module', None) is request.module
+        and getattr(item, 'originalname', '') == STOP_TEST
+    )
     with ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0))) as pool:
-        return list(
-            pool.map(
-                lambda k: stop_once(*STOPS[k], folder / str(k)),
-                range(len(STOPS)),
-            )
-        )
+        results = pool.map(lambda k: stop_once(*STOPS[k], folder / str(k)), cases)
+        return dict(zip(cases, results, strict=True))
+
+
+STOP_TEST = 'test_sigint_and_sigterm_stop_every_node_with_exit_0_and_no_error_line'
 
 
 @pytest.mark.parametrize(
@@ -248,7 +267,7 @@ def stops(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[bool, int | No
     ids=[f'{name}-{sig.name}-{k}' for k, (name, sig) in enumerate(STOPS)],
 )
 def test_sigint_and_sigterm_stop_every_node_with_exit_0_and_no_error_line(
-    case: int, name: str, sig: signal.Signals, stops: list[tuple[bool, int | None, str]]
+    case: int, name: str, sig: signal.Signals, stops: dict[int, tuple[bool, int | None, str]]
 ) -> None:
     joined, code, output = stops[case]
     assert joined, output

@@ -398,25 +398,44 @@ def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
-    """Every process of this module's tests, run in parallel before the first test reads one."""
+def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    """The processes of this module's selected tests, run in parallel before the first test."""
     runs = Runs(tmp_path_factory.mktemp('refusals'))
-    commands: list[Command] = []
-    for name, value in OUT_OF_RANGE:
-        commands += out_of_range_commands(runs, name, value)
-    commands += [*travel_commands(runs), integer_command(runs), plain_numbers_command(runs)]
-    commands += [too_large_command(runs, args)[0] for args, _ in TOO_LARGE]
-    for option, name, value in GENERATOR_REFUSALS:
-        commands += generator_commands(runs, option, name, value)
-    commands += [*schema_line_commands(runs), *nyquist_commands(runs)]
-    for amplitude in DEMO_AMPLITUDES:
-        commands += demo_amplitude_commands(runs, amplitude)[:2]
-    commands += [
-        node('vfd_controller', f'{name}:={text}') for name, text, *_ in CONTROLLER_REFUSALS
-    ]
-    commands += [
-        node('rig_simulator', f'{name}:={value}')
-        for name, value, _ in RIG_OPTION_REFUSALS + ENGINE_REFUSALS
-    ]
-    runs.run(commands)
+    by_test = {
+        'test_offline_and_the_simulator_refuse_an_out_of_range_value_with_the_same_line': [
+            c for name, value in OUT_OF_RANGE for c in out_of_range_commands(runs, name, value)
+        ],
+        'test_the_controller_refuses_travel_limits_like_offline': [*travel_commands(runs)],
+        'test_an_integer_for_a_double_is_accepted_by_offline_as_by_the_schema': [
+            integer_command(runs)
+        ],
+        'test_offline_refuses_a_run_too_large_for_the_machine_before_it_starts': [
+            too_large_command(runs, args)[0] for args, _ in TOO_LARGE
+        ],
+        'test_a_refusal_prints_plain_numbers': [plain_numbers_command(runs)],
+        'test_offline_and_the_signal_generator_refuse_an_excitation_with_the_same_line': [
+            c
+            for option, name, value in GENERATOR_REFUSALS
+            for c in generator_commands(runs, option, name, value)
+        ],
+        'test_the_out_of_range_line_is_the_schemas': [*schema_line_commands(runs)],
+        'test_offline_refuses_an_excitation_above_half_its_rate_as_the_generator_does': [
+            *nyquist_commands(runs)
+        ],
+        'test_the_demo_refuses_an_excitation_amplitude_with_the_generators_line': [
+            c
+            for amplitude in DEMO_AMPLITUDES
+            for c in demo_amplitude_commands(runs, amplitude)[:2]
+        ],
+        'test_the_controller_and_its_core_refuse_a_plan_value_with_the_schemas_line': [
+            node('vfd_controller', f'{name}:={text}') for name, text, *_ in CONTROLLER_REFUSALS
+        ],
+        'test_the_simulator_and_rig_config_refuse_a_start_option_with_the_same_line': [
+            node('rig_simulator', f'{name}:={value}') for name, value, _ in RIG_OPTION_REFUSALS
+        ],
+        'test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line': [
+            node('rig_simulator', f'{name}:={value}') for name, value, _ in ENGINE_REFUSALS
+        ],
+    }
+    runs.run_selected(request, by_test)
     return runs

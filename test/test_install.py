@@ -26,10 +26,11 @@ def test_every_contract_executable_is_installed_in_lib_package(name: str) -> Non
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Runs:
     """Every executable's --help, run in parallel up front (each on a domain of its own)."""
     runs = Runs(tmp_path_factory.mktemp('help'))
-    runs.run(Command(name, ('--help',), ros=True) for name in EXECUTABLES + EXTRA_EXECUTABLES)
+    helps = [Command(name, ('--help',), ros=True) for name in EXECUTABLES + EXTRA_EXECUTABLES]
+    runs.run_selected(request, {'test_every_executable_answers_help': helps})
     return runs
 
 

@@ -271,11 +271,19 @@ def existing_bag_command(runs: Runs) -> Command:
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Runs:
     """The demos that end at their start (usage errors, a refusing node), run at once up front."""
     runs = Runs(tmp_path_factory.mktemp('demo_errors'))
-    commands = [usage_error_command(runs, arguments)[0] for arguments, _ in USAGE_ERRORS]
-    runs.run([*commands, refused_parameters_command(runs), existing_bag_command(runs)])
+    by_test = {
+        'test_usage_errors_exit_2_with_the_reason_and_start_nothing': [
+            usage_error_command(runs, arguments)[0] for arguments, _ in USAGE_ERRORS
+        ],
+        'test_a_node_that_refuses_its_parameters_fails_the_demo_with_exit_1_naming_it': [
+            refused_parameters_command(runs)
+        ],
+        'test_an_existing_bag_is_a_usage_error': [existing_bag_command(runs)],
+    }
+    runs.run_selected(request, by_test)
     return runs
 
 
