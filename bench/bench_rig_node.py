@@ -345,7 +345,7 @@ def real_time(
     samples_per_wakeup: int = 1,
     recorder: bool = False,
     subscriber: bool = True,
-    other_threads_priority: int = 1,
+    other_threads_priority: int = 0,
 ) -> dict[str, float]:
     """The rig in real time, driven by signal_generator and vfd_controller (or a flood).
 
@@ -493,7 +493,7 @@ def main() -> None:
     parser.add_argument(
         '--other-threads-priority',
         type=int,
-        default=1,
+        default=0,
         help='rig_simulator other_threads_priority (real time; 0 = its other threads normal)',
     )
     options = parser.parse_args()

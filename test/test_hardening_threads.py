@@ -1,11 +1,12 @@
-"""The simulator's threads under a flood: its other threads run SCHED_FIFO below the stepping one.
+"""The simulator's threads: with other_threads_priority the others run SCHED_FIFO below stepping.
 
 Issue 10: under a 20 000 msg/s command flood the SCHED_FIFO stepping thread waited 5-20 ms for
 locks held by the process's normal threads (perf sched: the GIL, handed over by the executor's
 thread, and the middleware's mutexes, held by the receive thread that takes every flood
-message), which other processes' threads had preempted. With `other_threads_priority` (default
-1) every other thread of the process runs SCHED_FIFO 1 while the stepping thread runs
-SCHED_FIFO: no normal thread can preempt a holder (bench/README.md, the flood's figures).
+message), which other processes' threads had preempted. With `other_threads_priority` N (0,
+off, by default: it costs about 5 % of a core at real time) every other thread of the process
+runs SCHED_FIFO N while the stepping thread runs SCHED_FIFO: no normal thread can preempt a
+holder (bench/README.md, the flood's figures).
 Read through the installed executable, from /proc and sched_getscheduler.
 """
 
@@ -68,10 +69,10 @@ def running(parameters: dict[str, object], env: dict[str, str]) -> dict:
     return threads
 
 
-def test_every_other_thread_runs_fifo_1_below_the_stepping_thread(
+def test_other_threads_priority_1_puts_every_other_thread_at_fifo_1(
     ros_env: dict[str, str],
 ) -> None:
-    threads = running({}, ros_env)
+    threads = running({'other_threads_priority': 1}, ros_env)
     stepping, others = split(threads)
     assert stepping == (os.SCHED_FIFO, 50)
     assert others == {(os.SCHED_FIFO, 1)}, threads
@@ -87,12 +88,13 @@ def test_other_threads_priority_sets_their_priority_and_0_leaves_them_normal(
         running({'thread_priority': 30, 'other_threads_priority': 29}, ros_env)
     )
     assert (stepping, others) == ((os.SCHED_FIFO, 30), {(os.SCHED_FIFO, 29)})
-    stepping, others = split(running({'other_threads_priority': 0}, ros_env))
+    stepping, others = split(running({}, ros_env))  # the default, 0
     assert (stepping, others) == ((os.SCHED_FIFO, 50), {(os.SCHED_OTHER, 0)})
 
 
 def test_as_fast_as_possible_no_thread_is_real_time(ros_env: dict[str, str]) -> None:
-    with NodeProcess('rig_simulator', ros_args(real_time_factor=0.0), ros_env) as node:
+    args = ros_args(real_time_factor=0.0, other_threads_priority=1)
+    with NodeProcess('rig_simulator', args, ros_env) as node:
         threads = scheduling_once_stepping(node)
         code, _ = node.interrupt(timeout_s=20.0)
     assert code == 0, node.output()

@@ -122,12 +122,13 @@ ENGINE_SCHEMAS: tuple[ParameterSchema, ...] = (
     ),
     ParameterSchema(
         'other_threads_priority',
-        1,
+        0,
         "SCHED_FIFO priority of the process's other threads (the executor, the middleware's "
         'receive and event threads) while the stepping thread runs SCHED_FIFO: a thread that '
         'holds the GIL or a middleware lock the stepping thread waits for is then never '
-        "preempted by other processes' normal threads; below thread_priority; 0 = leave them "
-        'normal',
+        "preempted by other processes' normal threads (a 20 kHz command flood: IMU lag p99 "
+        '2-3 ms instead of 3-6); costs about 5 % of a core more at real time; below '
+        'thread_priority; 0 = leave them normal',
         0,
         98,
         limit_note='below the highest thread_priority',
