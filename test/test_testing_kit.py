@@ -28,6 +28,7 @@ SPEED_PUBLISHER = textwrap.dedent(f"""
     # A user's minimal controller: a constant motor speed setpoint at 50 Hz.
     import sys
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import Float64
 
     rclpy.init()
@@ -36,7 +37,7 @@ SPEED_PUBLISHER = textwrap.dedent(f"""
     node.create_timer(0.02, lambda: publisher.publish(Float64(data=float(sys.argv[1]))))
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT in the wait: the latter
         pass
 """)
 
