@@ -10,9 +10,10 @@ default, 27-91 with 0.5 ms.
 
 from __future__ import annotations
 
+import ctypes
 import sys
 
-__all__ = ['REAL_TIME_SWITCH_INTERVAL_S', 'share_gil_promptly']
+__all__ = ['REAL_TIME_SWITCH_INTERVAL_S', 'name_os_thread', 'share_gil_promptly']
 
 REAL_TIME_SWITCH_INTERVAL_S = 0.0005  # s: half of the rig's 1 ms sample
 
@@ -25,3 +26,12 @@ def share_gil_promptly(interval_s: float = REAL_TIME_SWITCH_INTERVAL_S) -> float
     if sys.getswitchinterval() > interval_s:
         sys.setswitchinterval(interval_s)
     return sys.getswitchinterval()
+
+
+def name_os_thread(name: str) -> None:
+    """Name the calling thread for the OS (top -H, /proc/<pid>/task/*/comm); Linux only."""
+    try:
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass

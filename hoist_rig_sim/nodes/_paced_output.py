@@ -30,8 +30,7 @@ from std_msgs.msg import Float64
 
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
-from hoist_rig_sim.realtime import share_gil_promptly
-from hoist_rig_sim.rig.engine import _name_os_thread
+from hoist_rig_sim.realtime import name_os_thread, share_gil_promptly
 from hoist_rig_sim.rig.pacing import SampleClock
 
 __all__ = ['PacedOutput', 'joint_velocity', 'latest_due']
@@ -146,7 +145,7 @@ class PacedOutput:
         self._thread.start()
 
     def _run(self) -> None:
-        _name_os_thread(OS_THREAD_NAME)
+        name_os_thread(OS_THREAD_NAME)
         share_gil_promptly()
         subscription, publisher = self._subscription.handle, self.publisher.handle
         clock = self._clock

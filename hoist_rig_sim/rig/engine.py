@@ -34,7 +34,6 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
-import ctypes
 from dataclasses import dataclass
 import math
 import os
@@ -46,7 +45,7 @@ from hoist_rig_sim import topics as rig_topics
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
 from hoist_rig_sim.plant import AccelerometerParameters, DriveState
-from hoist_rig_sim.realtime import share_gil_promptly
+from hoist_rig_sim.realtime import name_os_thread, share_gil_promptly
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
 from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation, RopeSnapshot
 
@@ -610,7 +609,7 @@ class RigEngine:
     def run(self) -> None:
         """The stepping thread's body: until `stop`, or an error (re-raised after logging)."""
         self._running = True
-        _name_os_thread('rig_stepping')
+        name_os_thread('rig_stepping')
         try:
             self.apply_scheduling()
             self._anchor()
@@ -1208,15 +1207,6 @@ def other_threads_scheduled(policy: int, priority: int) -> str:
         except OSError as error:
             return f'refused: {error.strerror}'
     return ''
-
-
-def _name_os_thread(name: str) -> None:
-    """Name the calling thread for the OS (top -H, /proc/<pid>/task/*/comm); Linux only."""
-    try:
-        libc = ctypes.CDLL(None)
-        libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
-    except (OSError, AttributeError):
-        pass
 
 
 def _joint_at_rest(rig: RigSimulation) -> tuple[float, float, float]:
