@@ -31,13 +31,12 @@ from std_msgs.msg import Float64
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.realtime import name_os_thread, share_gil_promptly
+from hoist_rig_sim.rig.engine import SystemClock
 from hoist_rig_sim.rig.pacing import SampleClock
 
 __all__ = ['PacedOutput', 'joint_velocity', 'latest_due']
 
-NS_PER_S = 1_000_000_000
 OS_THREAD_NAME = 'output_thread'  # top -H, /proc/<pid>/task/*/comm
-SHORT_SLEEP_NS = 2_000_000  # below this a wait sleeps through (precise); above, stop wakes it
 _CDR_LE = b'\x00\x01'
 _U32 = struct.Struct('<I')
 _F64 = struct.Struct('<d')
@@ -148,7 +147,7 @@ class PacedOutput:
         name_os_thread(OS_THREAD_NAME)
         share_gil_promptly()
         subscription, publisher = self._subscription.handle, self.publisher.handle
-        clock = self._clock
+        clock, sleep = self._clock, SystemClock().sleep
         clock.anchor(index=0, monotonic_ns=time.monotonic_ns(), stamp_ns=time.time_ns())
         index = 0
         try:
@@ -156,7 +155,7 @@ class PacedOutput:
                 now_ns = time.monotonic_ns()
                 wait_ns = clock.deadline_ns(index) - now_ns
                 if wait_ns > 0:
-                    self._sleep(wait_ns)
+                    sleep(wait_ns, self._stop)  # the stepping engine's: stop cuts it short
                     continue
                 due = latest_due(clock, index, now_ns)
                 self.skipped += due - index
@@ -177,12 +176,6 @@ class PacedOutput:
             return
         with publisher:
             publisher.publish_raw(self._template.render((value,)))
-
-    def _sleep(self, duration_ns: int) -> None:
-        if duration_ns > SHORT_SLEEP_NS:
-            self._stop.wait((duration_ns - SHORT_SLEEP_NS // 2) / NS_PER_S)
-        else:
-            time.sleep(duration_ns / NS_PER_S)
 
     @staticmethod
     def _take_joint_states(subscription: Any) -> float | None:
