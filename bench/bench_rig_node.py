@@ -23,7 +23,9 @@ Run from a sourced checkout (the installed executables are used, as `ros2 run` f
    node's refusal counts (flood limit) and DDS losses.
 5. References measured in the same run: a plain Python loop's ns per iteration, and a bare
    rclpy publisher publishing serialized Imu as fast as it can to the same kind of subscriber
-   (messages per second received) beside the rig's IMU messages per second as fast as possible.
+   (messages per second received) beside the rig's IMU messages per second as fast as possible;
+   and, per real-time run, the floor of any Python rig: a bare paced thread that only takes the
+   rig's commands and publishes its messages (no model), with the recorder as its reader.
 
 Every process started here runs in its own session and is ended by its pid. The ROS domain is
 locked like the test suite's (test/conftest.py), so a bench never shares a domain with a test.
@@ -440,6 +442,92 @@ finally:
 """
 
 
+FLOOR_PUBLISHER = """
+import os, struct, sys, threading, time
+import rclpy
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray
+batch = int(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node('floor_publisher')
+imu = node.create_publisher(Imu, '/hoist/sensor/imu', QoSProfile(depth=5000)).handle
+joint = node.create_publisher(JointState, '/hoist/joint_states', QoSProfile(depth=500)).handle
+rope = node.create_publisher(Float64MultiArray, '/hoist/rope/state', QoSProfile(depth=500)).handle
+takes = [
+    node.create_subscription(Float64, topic, lambda message: None, QoSProfile(depth=10)).handle
+    for topic in ('/hoist/exciter/command', '/hoist/motor/speed_command')
+]
+imu_message = Imu()
+imu_message.header.frame_id = 'rope_sensor'
+imu_bytes = bytearray(serialize_message(imu_message))
+joint_bytes = serialize_message(
+    JointState(name=['sheave'], position=[0.0], velocity=[0.0], effort=[0.0])
+)
+rope_bytes = serialize_message(Float64MultiArray(data=[0.0] * 16))
+stamp = struct.Struct('<iI')
+def paced():
+    sys.setswitchinterval(0.0005)
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    start_ns, base_ns, index = time.monotonic_ns(), time.time_ns(), 0
+    while True:
+        wait_ns = start_ns + (index + batch) * 1_000_000 - time.monotonic_ns()
+        if wait_ns > 0:
+            time.sleep(wait_ns / 1e9)
+        for handle in takes:
+            while True:
+                with handle:
+                    if handle.take_message(Float64, True) is None:
+                        break
+        for _ in range(batch):
+            index += 1
+            stamp.pack_into(imu_bytes, 4, *divmod(base_ns + index * 1_000_000, 1_000_000_000))
+            with imu:
+                imu.publish_raw(bytes(imu_bytes))
+            if index % 10 == 0:
+                with joint:
+                    joint.publish_raw(joint_bytes)
+            if index % 20 == 0:
+                with rope:
+                    rope.publish_raw(rope_bytes)
+threading.Thread(target=paced, daemon=True).start()
+try:
+    while True:
+        time.sleep(1.0)
+except KeyboardInterrupt:
+    os._exit(0)
+"""
+
+
+def floor_publisher(seconds: float, samples_per_wakeup: int) -> dict[str, float]:
+    """The floor of a Python rig: a bare paced thread with the rig's inputs and outputs.
+
+    It does what rig_simulator's stepping thread must do and nothing else (no model): SCHED_FIFO
+    50, wakes every `samples_per_wakeup` ms, takes every command of signal_generator (1 kHz) and
+    vfd_controller raw, publishes the rig's messages as serialized bytes of their sizes (IMU
+    1 kHz, joint state 100 Hz, rope state 50 Hz), mcap_recorder the only reader. Its CPU.
+    """
+    bag = Path(f'/tmp/bench_floor_{os.getpid()}_bag')
+    recording = Process(node_command('mcap_recorder', {'bag_path': str(bag)}))
+    publisher = Process([sys.executable, '-c', FLOOR_PUBLISHER, str(samples_per_wakeup)])
+    drivers = [
+        Process(node_command('signal_generator', {})),
+        Process(node_command('vfd_controller', {'cycles': 100000})),
+    ]
+    try:
+        time.sleep(5.0)  # discovery settles, the recorder subscribes
+        cpu_start, wall_start = publisher.cpu_seconds(), time.monotonic()
+        time.sleep(seconds)
+        cpu = (publisher.cpu_seconds() - cpu_start) / (time.monotonic() - wall_start)
+    finally:
+        for process in (*drivers, publisher, recording):
+            process.stop()
+    figures = {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
+    shutil.rmtree(bag, ignore_errors=True)
+    return figures | {'cpu_percent': 100.0 * cpu}
+
+
 def bare_publisher(seconds: float) -> dict[str, float]:
     """The reference: a bare rclpy publisher on a 1 ms timer, stamped with now()."""
     publisher = Process([sys.executable, '-c', BARE_PUBLISHER])
@@ -550,8 +638,10 @@ def real_time_rows(options: argparse.Namespace) -> list[tuple[str, str]]:
             subscriber=not options.recorder_only,
             other_threads_priority=options.other_threads_priority,
         )
+        floor = floor_publisher(options.reference_duration, batch)
         rows += [(f'-- real time, samples_per_wakeup {batch}', '')]
         rows += real_time_figures(figures, reference)
+        rows += floor_rows(floor, batch, options.reference_duration)
     return rows
 
 
@@ -612,6 +702,17 @@ def real_time_figures(
             )
         )
     return rows
+
+
+def floor_rows(floor: dict[str, float], batch: int, seconds: float) -> list[tuple[str, str]]:
+    kept = floor.get('recorder_kept', 0.0)
+    return [
+        (
+            f'floor: bare paced Python thread, takes and messages as the rig, {batch} per wake-up',
+            f'its CPU {floor["cpu_percent"]:.1f} % of one core ({seconds:.0f} s); IMU in the '
+            f'bag of the recorder {kept:.0f} of {floor.get("recorder_expected", 0.0):.0f}',
+        )
+    ]
 
 
 def recorder_rows(figures: dict[str, float]) -> list[tuple[str, str]]:
