@@ -324,6 +324,7 @@ def recorder_lags(bag: Path) -> dict[str, float]:
         'p50': float(np.percentile(lag_ms, 50)),
         'p99': float(np.percentile(lag_ms, 99)),
         'max': float(lag_ms.max()),
+        'max_at_s': float((stamps[np.argmax(lag_ms)] - unique[0]) / 1e9),
         'kept': float(len(unique)),
         'expected': float((unique[-1] - unique[0]) // 1_000_000 + 1),
     }
@@ -722,7 +723,8 @@ def recorder_rows(figures: dict[str, float]) -> list[tuple[str, str]]:
         (
             'lag stamp -> mcap_recorder (its receive time in the bag), p50 / p99 / max',
             f'{figures["recorder_p50"]:.2f} / {figures["recorder_p99"]:.2f} / '
-            f'{figures["recorder_max"]:.1f} ms; IMU samples in the bag '
+            f'{figures["recorder_max"]:.1f} ms (max {figures["recorder_max_at_s"]:.1f} s after '
+            'the first sample); IMU samples in the bag '
             f'{figures["recorder_kept"]:.0f} of {figures["recorder_expected"]:.0f} stamped'
             + (
                 f' (first gap {figures["recorder_first_gap_s"]:.1f} s after the first sample)'
