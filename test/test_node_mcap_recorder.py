@@ -238,8 +238,11 @@ def test_what_arrives_while_the_recorder_is_stopped_waits_in_its_dds_queues(
     if profile == 'package':
         assert recorded == STALL_MESSAGES + AFTER_STALL, output
         assert custom['loss.total'] == '0'
-    else:  # the port queue (512) or the reader's cap (5000) kept the first ones, the rest lost
-        assert AFTER_STALL < recorded <= 5000 + AFTER_STALL, output
+    else:
+        # Usually the port queue (512) or the reader's cap (5000) kept the first ones and the
+        # rest were lost; once in the suite all 8010 got through (Fast DDS's defaults, not this
+        # package, decide). Either way every sample is recorded or counted as lost.
+        assert AFTER_STALL < recorded <= STALL_MESSAGES + AFTER_STALL, output
         lost = int(custom['loss.total'])
         assert lost == STALL_MESSAGES + AFTER_STALL - recorded, custom
         assert custom['loss.imu.samples_lost'] == str(lost)
