@@ -39,6 +39,11 @@ class Process:
         """User + system CPU time of the process so far (s), all threads."""
         return _cpu_seconds(Path(f'/proc/{self.popen.pid}/stat'))
 
+    def system_seconds(self) -> float:
+        """System (kernel) CPU time of the process so far (s), all threads."""
+        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return int(fields[12]) / CLOCK_TICKS
+
     def thread_cpu_seconds(self) -> dict[str, float]:
         """User + system CPU time so far (s) per thread name (threads of one name summed)."""
         found: dict[str, float] = {}

@@ -378,6 +378,7 @@ def real_time(
             raise RuntimeError('no IMU samples from rig_simulator')
         listener.spin(2.0)  # the controller starts, discovery settles
         cpu_start, wall_start = node.cpu_seconds(), time.monotonic()
+        system_start = node.system_seconds()
         threads_start = node.thread_cpu_seconds()
         clock_offset_ns = system_minus_monotonic_ns()
         listener.recording = True
@@ -386,6 +387,7 @@ def real_time(
         clock_step_ns = system_minus_monotonic_ns() - clock_offset_ns
         wall = time.monotonic() - wall_start
         cpu = (node.cpu_seconds() - cpu_start) / wall
+        system = (node.system_seconds() - system_start) / wall
         threads = {
             name: (seconds_now - threads_start.get(name, 0.0)) / wall
             for name, seconds_now in node.thread_cpu_seconds().items()
@@ -402,6 +404,7 @@ def real_time(
         figures |= {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
         shutil.rmtree(bag, ignore_errors=True)
     figures['cpu_percent'] = 100.0 * cpu
+    figures['system_percent'] = 100.0 * system
     figures['clock_step_ms'] = clock_step_ns / 1e6
     figures['late_samples'] = float(last['late_samples_total'])
     figures['node_lag_max_ms'] = float(last['lag_max_ms_total'])
@@ -519,14 +522,17 @@ def floor_publisher(seconds: float, samples_per_wakeup: int) -> dict[str, float]
     try:
         time.sleep(5.0)  # discovery settles, the recorder subscribes
         cpu_start, wall_start = publisher.cpu_seconds(), time.monotonic()
+        system_start = publisher.system_seconds()
         time.sleep(seconds)
-        cpu = (publisher.cpu_seconds() - cpu_start) / (time.monotonic() - wall_start)
+        wall = time.monotonic() - wall_start
+        cpu = (publisher.cpu_seconds() - cpu_start) / wall
+        system = (publisher.system_seconds() - system_start) / wall
     finally:
         for process in (*drivers, publisher, recording):
             process.stop()
     figures = {f'recorder_{key}': value for key, value in recorder_lags(bag).items()}
     shutil.rmtree(bag, ignore_errors=True)
-    return figures | {'cpu_percent': 100.0 * cpu}
+    return figures | {'cpu_percent': 100.0 * cpu, 'system_percent': 100.0 * system}
 
 
 def bare_publisher(seconds: float) -> dict[str, float]:
@@ -686,7 +692,8 @@ def real_time_figures(
         ),
         (
             f'node CPU at real time (all threads; IMU read by {reader}, {span})',
-            f'{figures["cpu_percent"]:.1f} % of one core',
+            f'{figures["cpu_percent"]:.1f} % of one core, of which system '
+            f'{figures["system_percent"]:.1f} %',
         ),
         *recorder_rows(figures),
         ('node CPU by thread name (busiest)', str(figures['threads'])),
@@ -710,7 +717,8 @@ def floor_rows(floor: dict[str, float], batch: int, seconds: float) -> list[tupl
     return [
         (
             f'floor: bare paced Python thread, takes and messages as the rig, {batch} per wake-up',
-            f'its CPU {floor["cpu_percent"]:.1f} % of one core ({seconds:.0f} s); IMU in the '
+            f'its CPU {floor["cpu_percent"]:.1f} % of one core, of which system '
+            f'{floor["system_percent"]:.1f} % ({seconds:.0f} s); IMU in the '
             f'bag of the recorder {kept:.0f} of {floor.get("recorder_expected", 0.0):.0f}',
         )
     ]
