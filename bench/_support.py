@@ -41,8 +41,7 @@ class Process:
 
     def system_seconds(self) -> float:
         """System (kernel) CPU time of the process so far (s), all threads."""
-        fields = Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
-        return int(fields[12]) / CLOCK_TICKS
+        return int(_stat_fields(Path(f'/proc/{self.popen.pid}/stat'))[12]) / CLOCK_TICKS
 
     def thread_cpu_seconds(self) -> dict[str, float]:
         """User + system CPU time so far (s) per thread name (threads of one name summed)."""
@@ -68,8 +67,13 @@ class Process:
         return self.popen.returncode, out or '', err or ''
 
 
+def _stat_fields(stat: Path) -> list[str]:
+    """The fields of a /proc stat file after the command name (utime is [11], stime [12])."""
+    return stat.read_text().rsplit(')', 1)[1].split()
+
+
 def _cpu_seconds(stat: Path) -> float:
-    fields = stat.read_text().rsplit(')', 1)[1].split()
+    fields = _stat_fields(stat)
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
