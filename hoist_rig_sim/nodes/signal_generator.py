@@ -200,7 +200,16 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
 
     def _rope_speed_of(self, message: JointState) -> None:
         if message.velocity:
-            self._rope_speed = message.velocity[0] * self._sheave_radius
+            self._follow_sheave(message.velocity[0])
+
+    def _follow_sheave(self, sheave_speed: float) -> None:
+        """The rope speed (m/s) from the sheave's angular velocity (rad/s); under the lock."""
+        self._rope_speed = sheave_speed * self._sheave_radius
+
+    def _output_at(self, stamp_ns: int) -> float:
+        """The command at stamp_ns (ns), counted as published; under the lock."""
+        self._published += 1
+        return self._core.output(stamp_ns * 1e-9, self._rope_speed)
 
     def _on_joint_states(self, message: JointState) -> None:
         with self._lock:
@@ -210,9 +219,8 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         """Real time (output thread): the command at stamp_ns, after the latest joint state."""
         with self._lock:
             if joint_velocity is not None:
-                self._rope_speed = joint_velocity * self._sheave_radius
-            self._published += 1
-            return self._core.output(stamp_ns * 1e-9, self._rope_speed)
+                self._follow_sheave(joint_velocity)
+            return self._output_at(stamp_ns)
 
     def _on_tick(self) -> None:
         """Sim time (executor timer): the command at the node clock's now."""
@@ -232,8 +240,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
                 self._check_lockstep_rate((stamp_ns - self._last_stamp_ns) * 1e-9)
             self._last_stamp_ns = stamp_ns
             self._rope_speed_of(message)
-            self._published += 1
-            return self._core.output(stamp_ns * 1e-9, self._rope_speed)
+            return self._output_at(stamp_ns)
 
     def stop(self) -> None:
         """End the output thread and the lockstep thread, if any (the `_cli.spin_node` hook)."""
