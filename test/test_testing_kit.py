@@ -25,20 +25,25 @@ GEAR_RATIO = 10.0  # drive.gear_ratio default
 TOP_M = 0.8  # travel.min_length default
 
 SPEED_PUBLISHER = textwrap.dedent(f"""
-    # A user's minimal controller: a constant motor speed setpoint at 50 Hz.
+    # A user's minimal controller: a constant motor speed setpoint at 50 Hz. SIGINT is left to
+    # Python (KeyboardInterrupt): with rclpy's own handler, Jazzy's spin may raise RCLError
+    # ("the given context is not valid") when the signal lands between two waits.
     import sys
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('constant_speed')
     publisher = node.create_publisher(Float64, {topics.SPEED_COMMAND!r}, 10)
     node.create_timer(0.02, lambda: publisher.publish(Float64(data=float(sys.argv[1]))))
     try:
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT in the wait: the latter
+    except KeyboardInterrupt:
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 """)
 
 
