@@ -25,25 +25,24 @@ GEAR_RATIO = 10.0  # drive.gear_ratio default
 TOP_M = 0.8  # travel.min_length default
 
 SPEED_PUBLISHER = textwrap.dedent(f"""
-    # A user's minimal controller: a constant motor speed setpoint at 50 Hz. SIGINT is left to
-    # Python (KeyboardInterrupt): with rclpy's own handler, Jazzy's spin may raise RCLError
-    # ("the given context is not valid") when the signal lands between two waits.
+    # A user's minimal controller: a constant motor speed setpoint at 50 Hz.
     import sys
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from std_msgs.msg import Float64
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init()
     node = rclpy.create_node('constant_speed')
     publisher = node.create_publisher(Float64, {topics.SPEED_COMMAND!r}, 10)
     node.create_timer(0.02, lambda: publisher.publish(Float64(data=float(sys.argv[1]))))
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT in the wait: the latter
         pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    except _rclpy.RCLError:  # Jazzy: SIGINT between two waits ("context is not valid")
+        if rclpy.ok():
+            raise
 """)
 
 
