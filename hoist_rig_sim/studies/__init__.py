@@ -1,0 +1,1 @@
+"""Studies of the offline model at any scale: parameter sweeps and fits on Dask (no ROS)."""
