@@ -5,6 +5,7 @@
 #   make demo                      set up, build, run the demonstration
 #   make test                      set up, build, run every test (ROS 2 Kilted)
 #   make test ROS_DISTRO=jazzy     the same on ROS 2 Jazzy
+#   make figures                   the paper's figures into docs/figures
 
 SHELL := /bin/bash
 ROS_DISTRO ?= kilted
@@ -60,6 +61,9 @@ test: build
 
 demo: build
 	$(ENV) ros2 run hoist_rig_sim demo
+
+figures: build
+	$(ENV) ros2 run hoist_rig_sim paper_figures --out-dir docs/figures
 
 bench: build
 	$(ENV) python bench/bench_model.py

@@ -57,6 +57,7 @@ setup(
         (f'share/{PACKAGE_NAME}/config/plans', glob('config/plans/*.yaml')),
         (f'share/{PACKAGE_NAME}/msg_docs', glob('msg_docs/*.md')),
     ],
+    package_data={PACKAGE_NAME: ['py.typed']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='hoist_rig_sim developers',
