@@ -1,4 +1,4 @@
-"""The code is ruff clean (ament style: 99 columns, single quotes) and the core passes mypy."""
+"""The code is ruff clean (ament style: 99 columns, single quotes) and passes mypy (mypy.ini)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 REPO = Path(__file__).resolve().parents[1]
-CORE = ['hoist_rig_sim/model', 'hoist_rig_sim/plant']
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -26,7 +25,7 @@ def test_ruff_format_leaves_every_file_unchanged() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_mypy_accepts_the_numerical_core() -> None:
-    core = [path for path in CORE if (REPO / path).is_dir()]
-    result = run('mypy', '--config-file', 'mypy.ini', *core)
+def test_mypy_accepts_the_whole_package() -> None:
+    # mypy.ini: the numerical core strictly, nodes and tools with mypy's defaults.
+    result = run('mypy', '--config-file', 'mypy.ini', 'hoist_rig_sim')
     assert result.returncode == 0, result.stdout + result.stderr
