@@ -138,10 +138,11 @@ def recorded_custom_data(bag: Path) -> dict[str, str]:
     return dict(custom)
 
 
-@pytest.mark.parametrize('gap', [False, True], ids=['gapless', 'ten_missing'])
-def test_imu_loss_is_counted_reported_and_written_into_the_bag(
+@pytest.mark.parametrize('gap', [False, True], ids=['gapless', 'ten_not_sent'])
+def test_stamps_that_skip_with_the_numbering_running_on_are_a_gap_not_a_loss(
     tmp_path: Path, ros_env: dict[str, str], gap: bool
 ) -> None:
+    """Ten IMU stamps the publisher never sent: its sequence numbers run on, nothing is lost."""
     indices = [k for k in range(3000) if not (gap and 1500 <= k < 1510)]
     bag = tmp_path / 'imu'
     arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{IMU_TOPIC}]']
@@ -153,23 +154,26 @@ def test_imu_loss_is_counted_reported_and_written_into_the_bag(
             lambda: values().get(f'messages {IMU_TOPIC}') == str(len(indices)), 30.0
         )
         assert arrived, f'the recorder did not report every message: {values()}'
-        if gap:
-            assert values()['imu samples lost'] == '10'
-            assert values()['message'].startswith('lost messages')
+        assert values()['imu samples lost'] == '0'
+        assert values()['message'] == 'recording'
         code, _ = recorder.interrupt(timeout_s=20.0)
         output = recorder.output()
-    assert code == (1 if gap else 0), output  # fail_on_loss:=true
+    assert code == 0, output  # fail_on_loss:=true, and nothing was lost
     custom = recorded_custom_data(bag)
     assert custom['recorded./hoist/sensor/imu'] == str(len(indices))
-    assert custom['loss.imu.samples_lost'] == ('10' if gap else '0')
-    assert custom['loss.total'] == ('10' if gap else '0')
-    assert custom['loss.topic./hoist/sensor/imu'] == custom['loss.total']
+    assert custom['loss.imu.samples_lost'] == '0'
+    assert custom['loss.total'] == '0'
+    assert custom['loss.topic./hoist/sensor/imu'] == '0'
+    assert custom['gaps./hoist/sensor/imu'] == ('{not sent: 1}' if gap else '{}')
+    assert custom['gaps.imu.samples_not_sent'] == ('10' if gap else '0')
+    assert custom['publishers./hoist/sensor/imu'] == f'{{/graph_probe: {len(indices)}}}'
     assert custom['recording.complete'] == 'true'
     assert custom['ros_distro'] == os.environ['ROS_DISTRO']
     if os.environ['ROS_DISTRO'] != 'jazzy':
         assert custom['loss.sequence_numbers'] == 'per publisher (publisher_gid)'
+    assert 'LOST' not in output
     if gap:
-        assert 'LOST /hoist/sensor/imu' in output and '10 samples missing' in output
+        assert 'gaps, not losses (not sent 1); 10 sample periods with nothing sent' in output
     with Reader(bag) as reader:
         log_times = [t for _, t, _ in reader.messages()]
     assert len(log_times) == len(indices)

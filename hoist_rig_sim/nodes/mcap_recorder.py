@@ -6,15 +6,18 @@ itself, serialised, in a loop on its own thread: no executor callback per messag
 is written with its receive time (the middleware's reception stamp, or the node clock with
 `use_sim_time`, as rosbag2) into a BagWriter, whose own thread compresses and writes.
 
-Loss is never silent: per topic, gaps in the publishers' sequence numbers and, for the IMU,
-gaps in the header stamps (exactly 1/rate apart) are counted, reported in /diagnostics, warned
-about while recording, written into the bag's custom_data and summarised at the exit.
+Loss is never silent and never false: it is what a publisher sent and the bag does not have,
+counted per publisher from the publication sequence numbers (recording.loss.TopicLedger). A gap
+in the IMU's header stamps (exactly 1/rate apart) whose numbers run on is a gap, counted with
+its cause (the rig reported itself paused, a restarted rig, another publisher). Both are
+reported in /diagnostics, warned about while recording, written into the bag's custom_data and
+summarised at the exit.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 import importlib
 import os
@@ -28,6 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
@@ -37,12 +41,17 @@ from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, param
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.realtime import share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
-from hoist_rig_sim.recording.loss import SequenceGaps, StampGaps, cdr_header_stamp_ns
+from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
 
 NODE_NAME = 'mcap_recorder'
 RIG_TOPICS = list(topics.RIG_TOPICS)
 IMU_TOPIC = topics.IMU
+DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS
+PAUSED_MESSAGE = 'paused'  # how rig_simulator's diagnostics status says it is paused
 DISCOVERY_PERIOD_S = 0.2
+GID_SIZE = 16  # bytes of a publisher GID that rmw_fastrtps fills (message info and graph alike)
+UNKNOWN_NAME = '_NODE_NAME_UNKNOWN_'  # rmw's name of a node not discovered yet
+PAUSE_REPORTS_KEPT = 1000  # per node: the last 1000 s of 1 Hz diagnostics
 # Keep-last depth of each reader: 1.5 s of a 20 kHz stream (30 s of the 1 kHz IMU) between two
 # takes. Fast DDS caps a reader's history at its resource limit max_samples (5000 by default,
 # 100000 in config/dds_local_only.xml, the profile env.sh selects).
@@ -154,22 +163,28 @@ def _ignored(message: object) -> None:
 
 @dataclass
 class RecordedTopic:
-    """One recorded topic: its subscription and what was received and lost."""
+    """One recorded topic: its subscription and its ledger of what was sent, received, lost."""
 
     name: str
     msgtype: str
     subscription: Subscription
     message_class: type
+    ledger: TopicLedger
     received: int = 0
-    sequences: SequenceGaps = field(default_factory=SequenceGaps)
-    stamps: StampGaps | None = None
     single_publisher: bool = False  # Jazzy: sequence numbers usable without publisher ids
+    forget_publishers: bool = False  # set by discovery, done by the take loop
     warned_lost: int = 0
+    warned_gaps: int = 0
 
     @property
     def lost(self) -> int:
-        """Messages lost by either witness (they see the same losses, so the larger)."""
-        return max(self.sequences.lost, self.stamps.lost if self.stamps else 0)
+        """Messages a publisher sent that the bag does not have."""
+        return self.ledger.lost
+
+    @property
+    def stamps(self) -> StampGaps | None:
+        """The stamp figures of a stamped topic (the IMU), else None."""
+        return self.ledger.stamp_figures() if self.ledger.stamped else None
 
 
 class ParameterCollector:
@@ -253,6 +268,11 @@ class McapRecorder(Node):
         self._sequence_kind = 'not yet known'
         self._failure: str | None = None
         self._stop = threading.Event()
+        self._publisher_names: dict[bytes, str] = {}  # GID -> node (full name)
+        self._single_names: dict[str, str] = {}  # topic -> the node of its single publisher
+        self._offers_checked: set[bytes] = set()
+        self._paused_reports: dict[str, list[int]] = {}  # status name -> receive times (ns)
+        self._diagnostic_array = message_class(topics.MESSAGE_TYPES[DIAGNOSTICS_TOPIC])
         self._collector = ParameterCollector(self, self._store_parameters)
         self._diagnostics = diag.create_diagnostics_publisher(self)
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
@@ -267,30 +287,92 @@ class McapRecorder(Node):
     # -- discovery (executor thread) ------------------------------------------------------
 
     def _discover(self) -> None:
-        """Subscribe to every wanted topic that has a publisher now; follow publisher counts.
+        """Subscribe to every wanted topic once it has a publisher; follow its publishers.
 
-        Every node publishing a recorded topic is asked for its parameters.
+        As rosbag2: a topic is subscribed when its first publisher appears, with the QoS its
+        publishers offer (a topic that only has subscribers yet waits). Every node publishing a
+        recorded topic is asked for its parameters.
         """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
-                self._subscribe(topic, types[0])
+                publishers = self.get_publishers_info_by_topic(topic)
+                if publishers:
+                    self._subscribe(topic, types[0], publishers)
         own = self.get_fully_qualified_name()
         for recorded in list(self._recorded.values()):
             publishers = self.get_publishers_info_by_topic(recorded.name)
-            single = len(publishers) == 1
-            if single != recorded.single_publisher:
-                recorded.single_publisher = single
-                recorded.sequences.forget()
+            self._learn_publishers(recorded.name, publishers)
+            if len(publishers) > 1 and recorded.single_publisher:
+                recorded.single_publisher = False
+                recorded.forget_publishers = True
+            elif len(publishers) == 1 and not recorded.single_publisher:
+                recorded.single_publisher = True
+                recorded.forget_publishers = True
+            self._warn_new_offers(recorded, publishers)
             for info in publishers:
-                name = info.node_namespace.rstrip('/') + '/' + info.node_name
+                name = _node_name(info)
                 if name != own and not info.node_name.startswith('_'):
                     self._collector.visit(name)
+
+    def _learn_publishers(self, topic: str, publishers: Sequence[Any]) -> None:
+        """Remember which node each publisher GID belongs to (the ledger names publishers)."""
+        named = [info for info in publishers if not info.node_name.startswith(UNKNOWN_NAME)]
+        for info in named:
+            self._publisher_names[bytes(info.endpoint_gid)[:GID_SIZE]] = _node_name(info)
+        if len(publishers) == 1 and named:
+            self._single_names[topic] = _node_name(named[0])
+
+    def _publisher_name(self, topic: str, key: bytes) -> str:
+        """The node of a publisher key (b'': the topic's single publisher); asks the graph once."""
+        if not key:
+            return self._single_names.get(topic, 'unknown')
+        if key[:GID_SIZE] not in self._publisher_names:
+            self._learn_publishers(topic, self.get_publishers_info_by_topic(topic))
+        return self._publisher_names.get(key[:GID_SIZE], 'unknown')
+
+    def _warn_new_offers(self, recorded: RecordedTopic, publishers: Sequence[Any]) -> None:
+        """A publisher whose offer the subscription does not match is said so, as rosbag2 does."""
+        requested = recorded.subscription.qos_profile
+        for info in publishers:
+            gid = bytes(info.endpoint_gid)
+            if gid in self._offers_checked:
+                continue
+            self._offers_checked.add(gid)
+            offered = info.qos_profile
+            if (
+                requested.reliability == ReliabilityPolicy.RELIABLE
+                and offered.reliability != ReliabilityPolicy.RELIABLE
+            ) or (
+                requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                and offered.durability != DurabilityPolicy.TRANSIENT_LOCAL
+            ):
+                self.get_logger().warning(
+                    f'{recorded.name}: {_node_name(info)} offers {offered.reliability.name} '
+                    f'{offered.durability.name}, the recording subscribed '
+                    f'{requested.reliability.name} {requested.durability.name} (to the first '
+                    'publishers): its messages are not recorded'
+                )
+
+    def _paused_between(self, node: str, since_ns: int, until_ns: int) -> bool:
+        """Whether `node`'s diagnostics said `paused` between two receive times (ns)."""
+        for name in (node.lstrip('/'), node.rsplit('/', 1)[-1]):
+            if any(since_ns <= t <= until_ns for t in self._paused_reports.get(name, ())):
+                return True
+        return False
+
+    def _note_diagnostics(self, data: bytes, received_ns: int) -> None:
+        """Remember when a node's diagnostics status said it was paused (the IMU's gaps)."""
+        array: Any = deserialize_message(data, self._diagnostic_array)
+        for status in array.status:
+            if status.message.startswith(PAUSED_MESSAGE):
+                reports = self._paused_reports.setdefault(status.name.lstrip('/'), [])
+                reports.append(received_ns)
+                del reports[:-PAUSE_REPORTS_KEPT]
 
     def _store_parameters(self, node: str, values: dict[str, object]) -> None:
         self._bag.update_custom_data({f'parameters.{node}': values})
 
-    def _subscribe(self, topic: str, msgtype: str) -> None:
-        publishers = self.get_publishers_info_by_topic(topic)
+    def _subscribe(self, topic: str, msgtype: str, publishers: Sequence[Any]) -> None:
         hashes = {str(info.topic_type_hash) for info in publishers}
         hashes = {h for h in hashes if h.startswith('RIHS01_')}  # rosbag2 skips unset hashes
         try:
@@ -312,10 +394,15 @@ class McapRecorder(Node):
             requested_qos(publishers, self._queue_depth),
             callback_group=PolledCallbackGroup(),
         )
-        recorded = RecordedTopic(topic, msgtype, subscription, cls)
+        self._learn_publishers(topic, publishers)
+        self._offers_checked.update(bytes(info.endpoint_gid) for info in publishers)
+        ledger = TopicLedger(
+            self._imu_rate if topic == IMU_TOPIC else None,
+            name_of=lambda key: self._publisher_name(topic, key),
+            paused_between=self._paused_between,
+        )
+        recorded = RecordedTopic(topic, msgtype, subscription, cls, ledger)
         recorded.single_publisher = len(publishers) == 1
-        if topic == IMU_TOPIC:
-            recorded.stamps = StampGaps(rate_hz=self._imu_rate)
         with self._lock:
             self._recorded[topic] = recorded
 
@@ -357,10 +444,11 @@ class McapRecorder(Node):
         """Take every message waiting on every subscription; returns how many.
 
         The hot path of the recorder: per message one take, one append to the open chunk and
-        the loss bookkeeping, with everything looked up once per subscription.
+        the ledger's bookkeeping, with everything looked up once per subscription. /diagnostics
+        goes first, so that a pause it reports is known before the IMU samples after it.
         """
         with self._lock:
-            recorded = list(self._recorded.values())
+            recorded = sorted(self._recorded.values(), key=lambda t: t.name != DIAGNOSTICS_TOPIC)
         taken = 0
         write = self._bag.write
         now = self.get_clock().now if self._sim_time else None
@@ -370,9 +458,14 @@ class McapRecorder(Node):
             take = handle.take_message
             cls = topic.message_class
             name = topic.name
-            observe_sequence = topic.sequences.observe
-            single = topic.single_publisher
-            observe_stamp = topic.stamps.observe if topic.stamps is not None else None
+            ledger = topic.ledger
+            if topic.forget_publishers:
+                topic.forget_publishers = False
+                ledger.forget_publishers()
+            observe = ledger.observe
+            single_key = b'' if topic.single_publisher else None
+            stamped = ledger.stamped
+            diagnostics = self._note_diagnostics if name == DIAGNOSTICS_TOPIC else None
             count = 0
             with handle:
                 while (message := take(cls, True)) is not None:
@@ -384,17 +477,15 @@ class McapRecorder(Node):
                     )
                     write(name, received, data, publish_time_ns=info['source_timestamp'])
                     count += 1
-                    sequence = info['publication_sequence_number']
-                    if sequence:
-                        gid = info.get('publisher_gid')  # Kilted's rclpy gives it, Jazzy's not
-                        if gid is not None:
-                            observe_sequence(gid['data'], sequence)
-                        elif single:
-                            observe_sequence(b'', sequence)
-                    if observe_stamp is not None:
-                        stamp = cdr_header_stamp_ns(data)
-                        if stamp is not None:
-                            observe_stamp(stamp)
+                    gid = info.get('publisher_gid')  # Kilted's rclpy gives it, Jazzy's not
+                    observe(
+                        single_key if gid is None else gid['data'],
+                        info['publication_sequence_number'] or 0,
+                        received,
+                        cdr_header_stamp_ns(data) if stamped else None,
+                    )
+                    if diagnostics is not None:
+                        diagnostics(data, received)
             topic.received += count
             taken += count
         if info is not None:
@@ -414,15 +505,19 @@ class McapRecorder(Node):
         for topic in recorded:
             report[f'loss.topic.{topic.name}'] = topic.lost
             report[f'recorded.{topic.name}'] = topic.received
-            if topic.stamps is not None:
+            report[f'gaps.{topic.name}'] = dict(topic.ledger.gaps)
+            report[f'publishers.{topic.name}'] = topic.ledger.publishers()
+            stamps = topic.stamps
+            if stamps is not None:
                 report.update(
                     {
-                        'loss.imu.samples_lost': topic.stamps.lost,
-                        'loss.imu.gaps': topic.stamps.gaps,
-                        'loss.imu.largest_gap_s': topic.stamps.largest_gap_ns / 1e9,
-                        'loss.imu.out_of_order': topic.stamps.out_of_order,
-                        'loss.imu.irregular': topic.stamps.irregular,
-                        'loss.imu.rate_hz': topic.stamps.rate_hz,
+                        'loss.imu.samples_lost': topic.lost,
+                        'loss.imu.largest_gap_s': stamps.largest_gap_ns / 1e9,
+                        'loss.imu.out_of_order': stamps.out_of_order,
+                        'loss.imu.irregular': stamps.irregular,
+                        'loss.imu.outliers': stamps.outliers,
+                        'loss.imu.rate_hz': stamps.rate_hz,
+                        'gaps.imu.samples_not_sent': topic.ledger.samples_not_sent,
                     }
                 )
         return report
@@ -434,9 +529,12 @@ class McapRecorder(Node):
         for topic in recorded:
             values[f'messages {topic.name}'] = topic.received
             values[f'lost {topic.name}'] = topic.lost
-            if topic.stamps is not None:
-                values['imu samples lost'] = topic.stamps.lost
-                values['imu largest gap (s)'] = topic.stamps.largest_gap_ns / 1e9
+            if topic.ledger.gaps:
+                values[f'gaps {topic.name}'] = dict(topic.ledger.gaps)
+            stamps = topic.stamps
+            if stamps is not None:
+                values['imu samples lost'] = topic.lost
+                values['imu largest gap (s)'] = stamps.largest_gap_ns / 1e9
         values['sequence numbers'] = self._sequence_kind
         values['take thread scheduling'] = self.scheduling
         lost = {t.name: t.lost for t in recorded if t.lost}
@@ -456,17 +554,34 @@ class McapRecorder(Node):
             if topic.lost > topic.warned_lost:
                 self.get_logger().warning(self._loss_text(topic, topic.lost - topic.warned_lost))
                 topic.warned_lost = topic.lost
+            gaps = sum(topic.ledger.gaps.values())
+            if gaps > topic.warned_gaps:
+                topic.warned_gaps = gaps
+                self.get_logger().info(self._gap_text(topic))
 
     @staticmethod
     def _loss_text(topic: RecordedTopic, new: int) -> str:
         text = f'{topic.name}: {new} messages lost (total {topic.lost} of {topic.received})'
-        if topic.stamps is not None and topic.stamps.lost:
+        if topic.ledger.sequence_lost:
+            text += f'; sequence numbers: {topic.ledger.sequence_lost} skipped'
+        stamps = topic.stamps
+        if stamps is not None and topic.lost > topic.ledger.sequence_lost:
             text += (
-                f'; IMU stamps: {topic.stamps.lost} samples missing in {topic.stamps.gaps} '
-                f'gaps, the longest {topic.stamps.largest_gap_ns / 1e9:.4f} s'
+                f'; IMU stamps: {topic.lost - topic.ledger.sequence_lost} samples missing, the '
+                f'longest spacing {stamps.largest_gap_ns / 1e9:.4f} s'
             )
-        if topic.sequences.lost:
-            text += f'; sequence numbers: {topic.sequences.lost} skipped'
+        return text
+
+    @staticmethod
+    def _gap_text(topic: RecordedTopic) -> str:
+        """Gaps that are no loss, by cause (paused, not sent, restarted, another publisher)."""
+        causes = ', '.join(f'{cause} {n}' for cause, n in sorted(topic.ledger.gaps.items()))
+        text = f'{topic.name}: gaps, not losses ({causes})'
+        if topic.ledger.samples_not_sent:
+            text += f'; {topic.ledger.samples_not_sent} sample periods with nothing sent'
+        publishers = topic.ledger.publishers()
+        if len(publishers) > 1:
+            text += f'; publishers {publishers}'
         return text
 
     def destroy_node(self) -> None:
@@ -495,6 +610,8 @@ class McapRecorder(Node):
             recorded = list(self._recorded.values())
         for topic in recorded:
             logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+            if topic.ledger.gaps:
+                logger.info(self._gap_text(topic))
         total = int(report['loss.total'])  # type: ignore[call-overload]
         if self._failure is not None:
             logger.error(f'the bag is incomplete: {self._failure}')
@@ -547,6 +664,11 @@ def _sequence_kind(info: Mapping[str, Any]) -> str:
     if info.get('publisher_gid') is not None:
         return 'per publisher (publisher_gid)'
     return 'single-publisher topics only (no publisher_gid)'
+
+
+def _node_name(info: Any) -> str:
+    """The full name of the node of a graph endpoint."""
+    return info.node_namespace.rstrip('/') + '/' + info.node_name
 
 
 def requested_qos(publishers: Sequence[Any], depth: int = QUEUE_DEPTH) -> QoSProfile:
