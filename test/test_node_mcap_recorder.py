@@ -288,3 +288,62 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_bag_recovers(
         )
     assert indexed == printed
     assert recorded_custom_data(tmp_path / 'out')['recording.complete'] == 'false'
+
+
+@pytest.mark.parametrize('version', [9, 8])
+def test_a_topic_whose_publisher_comes_late_is_recorded_with_the_qos_it_offers(
+    tmp_path: Path, ros_env: dict[str, str], version: int
+) -> None:
+    """As rosbag2: subscribed when the first publisher appears (a subscriber is no offer).
+
+    The subscription requests what the publisher offers, and the offer is written into
+    metadata.yaml and the MCAP channel's metadata.
+    """
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+    import yaml
+
+    topic = '/hoist/exciter/command'
+    bag = tmp_path / 'late'
+    arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{topic}]']
+    arguments += ['-p', f'metadata_version:={version}']
+    with GraphProbe() as probe, NodeProcess('mcap_recorder', arguments, ros_env) as recorder:
+        values = diagnostic_values(probe)
+        probe.node.create_subscription(Float64, topic, lambda message: None, 10)  # as the rig
+        waited = probe.spin_until(lambda: values().get('message', '').startswith('no pub'), 20.0)
+        assert waited, f'the recorder never reported itself waiting: {values()}'
+        assert probe.node.count_subscribers(topic) == 1, 'subscribed before any publisher'
+        latched = QoSProfile(
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        publisher = probe.node.create_publisher(Float64, topic, latched)
+        matched = probe.spin_until(lambda: publisher.get_subscription_count() > 1, 20.0)
+        assert matched, 'the recorder never subscribed to the late publisher'
+        requested = [
+            info.qos_profile
+            for info in probe.node.get_subscriptions_info_by_topic(topic)
+            if info.node_name == 'mcap_recorder'
+        ]
+        assert [(q.reliability, q.durability) for q in requested] == [
+            (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
+        ]
+        for k in range(100):
+            publisher.publish(Float64(data=float(k)))
+        arrived = probe.spin_until(lambda: values().get(f'messages {topic}') == '100', 20.0)
+        assert arrived, values()
+        code, _ = recorder.interrupt(timeout_s=20.0)
+        assert code == 0, recorder.output()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    [entry] = info['topics_with_message_count']
+    offered = entry['topic_metadata']['offered_qos_profiles']
+    profiles = offered if version >= 9 else yaml.safe_load(offered)
+    reliable, transient = ('reliable', 'transient_local') if version >= 9 else (1, 1)
+    assert [(p['reliability'], p['durability']) for p in profiles] == [(reliable, transient)]
+    assert entry['message_count'] == 100
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        [channel] = make_reader(stream).get_summary().channels.values()
+    assert yaml.safe_load(channel.metadata['offered_qos_profiles']) == yaml.safe_load(
+        offered if version < 9 else yaml.safe_dump(offered)
+    )
