@@ -27,6 +27,10 @@ ROW = re.compile(
     r'--out-dir bags (?P<name>\w+)` \| (?P<tolerance>[0-9.e-]+) \|$'
 )
 MAX_TOTAL_BYTES = 10_000_000
+# The rope energy sums squares of the modal states through numpy (BLAS, vectorised by the CPU):
+# another CPU rounds some values differently by a few ulp (4e-16 relative seen); a change of
+# the model or the scenario moves them by far more than this.
+ENERGY_RTOL = 1e-12
 
 
 def readme_rows() -> dict[str, float]:
@@ -48,7 +52,10 @@ def test_every_scenario_has_its_bag_and_a_readme_line() -> None:
 
 
 def test_all_together_are_under_10_mb() -> None:
-    size = sum(path.stat().st_size for path in BAGS.rglob('*') if path.is_file())
+    """The committed reference bags (the README's folders), not bags `make demo` added beside."""
+    files = [BAGS / 'README.md']
+    files += [path for name in SCENARIOS for path in (BAGS / name).rglob('*') if path.is_file()]
+    size = sum(path.stat().st_size for path in files)
     assert size < MAX_TOTAL_BYTES
 
 
@@ -98,7 +105,11 @@ def test_the_command_of_the_readme_remakes_the_bag(tmp_path: Path) -> None:
     remade, committed = read_recording(tmp_path / name), read_recording(BAGS / name)
     np.testing.assert_array_equal(remade.imu_stamp_ns, committed.imu_stamp_ns)
     np.testing.assert_array_equal(remade.imu, committed.imu)
-    np.testing.assert_array_equal(remade.rope['energy'], committed.rope['energy'])
+    energy = committed.rope['energy']
+    assert np.max(energy) > 0.0  # the forced run vibrates: the tolerance below is relative
+    np.testing.assert_allclose(
+        remade.rope['energy'], energy, rtol=ENERGY_RTOL, atol=ENERGY_RTOL * np.max(energy)
+    )
 
 
 def test_a_bags_mcap_file_alone_still_carries_the_runs_parameters(tmp_path: Path) -> None:
