@@ -22,6 +22,8 @@ ROPE_STATE_HEAD = (
 # std_msgs/Float64MultiArray, data = APPLIED_INPUTS_LAYOUT, log time = the sample's end stamp.
 APPLIED_INPUTS = '/hoist/rig/applied_inputs'
 APPLIED_INPUTS_LAYOUT = ('stamp', 'motor_setpoint', 'exciter_command', 'command_age')
+# The rope for RViz2 and Foxglove (rig/rope_view.py); relative: under the node's namespace.
+ROPE_MARKERS = 'hoist/rope/markers'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 
@@ -32,6 +34,7 @@ MESSAGE_TYPES = {
     JOINT_STATES: 'sensor_msgs/msg/JointState',
     ROPE_STATE: 'std_msgs/msg/Float64MultiArray',
     APPLIED_INPUTS: 'std_msgs/msg/Float64MultiArray',
+    ROPE_MARKERS: 'visualization_msgs/msg/MarkerArray',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
     CLOCK: 'rosgraph_msgs/msg/Clock',
 }

@@ -37,6 +37,7 @@ ROS_PACKAGES = {
     'std_srvs',
     'rosgraph_msgs',
     'rcl_interfaces',
+    'visualization_msgs',
 }
 
 

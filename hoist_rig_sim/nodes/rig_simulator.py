@@ -52,6 +52,7 @@ from hoist_rig_sim.nodes._params import (
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
+from hoist_rig_sim.nodes._rope_markers import RopeMarkers
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
@@ -65,6 +66,7 @@ from hoist_rig_sim.rig.engine import (
     thread_priorities,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
+from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS, RopeView
 from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
 
 _rclpy = rclpy_implementation
@@ -136,6 +138,11 @@ LOCKSTEP_PARAMETERS = tuple(
     for schema in LOCKSTEP_SCHEMAS
 )
 RECORD_PARAMETERS = (ParameterSpec.from_schema(BAG_PATH, read_only=True),)
+# hoist/rope/markers (rig/rope_view.py): the exaggeration can change while running.
+MARKER_PARAMETERS = tuple(
+    ParameterSpec.from_schema(schema, read_only=schema.name != 'markers.exaggeration')
+    for schema in MARKER_SCHEMAS
+)
 PLANT_PARAMETERS = rig_parameter_specs() + all_plant_specs()
 PARAMETERS = (
     PLANT_PARAMETERS
@@ -143,6 +150,7 @@ PARAMETERS = (
     + OUTPUT_PARAMETERS
     + LOCKSTEP_PARAMETERS
     + RECORD_PARAMETERS
+    + MARKER_PARAMETERS
     + (ALLOW_MULTIPLE_RIGS,)
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
@@ -233,6 +241,8 @@ class RosOutputs:
         self._node = node
         self._bag = bag
         self.publish_failures = 0
+        self.rope_view: RopeView | None = None  # the latest rope snapshot, for the markers
+        self.rope_view_wanted: Callable[[], bool] = _nobody
         self._warning_ns = -WARNING_INTERVAL_NS
         # Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements
         # may stall on a loaded machine, and a writer history shorter than the stall overwrites
@@ -277,6 +287,7 @@ class RosOutputs:
         self._joint = JointState(name=[joint_name], position=[0.0], velocity=[0.0], effort=[0.0])
         self._joint_bytes = _template(self._joint, JOINT_FIELDS)
         self._rope = _Float64ArrayTemplate(rope_state_labels(rig.config.rig.model.modes))
+        self._sensor_distance = rig.config.rig.sensor.distance_above_car
         self._applied = _Float64ArrayTemplate(topics.APPLIED_INPUTS_LAYOUT)
 
     def imu(self, stamp_ns: int, measured: Sequence[float]) -> None:
@@ -327,10 +338,25 @@ class RosOutputs:
         )
         data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
         self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
+        self.rope_view = RopeView(
+            stamp_ns,
+            sample.length,
+            sample.excitation,
+            rope.q,
+            self._sensor_distance,
+            rope.sensor_displacement,
+        )
 
     def rope_state_wanted(self) -> bool:
-        """A rope-state reader is matched, or the bag records it (else it is not computed)."""
-        return self._bag is not None or self._rope_publisher.get_subscription_count() > 0
+        """A rope-state reader or a markers viewer is matched, or the bag records the state.
+
+        Else the snapshot is not computed at all.
+        """
+        return (
+            self._bag is not None
+            or self._rope_publisher.get_subscription_count() > 0
+            or self.rope_view_wanted()
+        )
 
     def clock(self, stamp_ns: int) -> None:
         """/clock (only created on simulated time)."""
@@ -437,6 +463,7 @@ class RigSimulator(SchemaCheckedNode):
             lockstep=settings.lockstep is not None,
             bag=self._bag,
         )
+        self._markers = self._create_markers(values, lockstep=settings.lockstep is not None)
         self._subscriptions_by_topic: dict[str, Subscription] = {}
         speed = self._command_gate(SPEED_COMMAND_TOPIC, settings)
         exciter = self._command_gate(EXCITER_COMMAND_TOPIC, settings)
@@ -482,6 +509,16 @@ class RigSimulator(SchemaCheckedNode):
         )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag
+
+    def _create_markers(self, values: Mapping[str, Any], *, lockstep: bool) -> RopeMarkers | None:
+        """hoist/rope/markers at markers.rate (0: off; in lockstep only if markers.in_lockstep)."""
+        rate = float(values['markers.rate'])
+        if rate <= 0.0 or (lockstep and not values['markers.in_lockstep']):
+            return None
+        outputs = self._outputs
+        markers = RopeMarkers(self, lambda: outputs.rope_view, rate_hz=rate)
+        outputs.rope_view_wanted = markers.wanted
+        return markers
 
     def _command_gate(self, topic: str, settings: EngineSettings) -> CommandGate:
         if settings.lockstep is not None and topic in settings.lockstep.topics:
@@ -714,6 +751,10 @@ class RigSimulator(SchemaCheckedNode):
             }
         status = diag.diagnostic_status(self, level, message, values)
         diag.publish_status(self, self._diagnostics, status)
+
+
+def _nobody() -> bool:
+    return False
 
 
 def _trigger_callback(engine: RigEngine, action: Any) -> Any:
