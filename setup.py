@@ -53,7 +53,13 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE_NAME}']),
         (f'share/{PACKAGE_NAME}', ['package.xml']),
-        (f'share/{PACKAGE_NAME}/config', glob('config/*.yaml') + glob('config/*.xml')),
+        (
+            f'share/{PACKAGE_NAME}/config',
+            glob('config/*.yaml')
+            + glob('config/*.xml')
+            + glob('config/*.json')
+            + glob('config/*.rviz'),
+        ),
         (f'share/{PACKAGE_NAME}/config/plans', glob('config/plans/*.yaml')),
         (f'share/{PACKAGE_NAME}/msg_docs', glob('msg_docs/*.md')),
     ],
