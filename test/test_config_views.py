@@ -1,4 +1,4 @@
-"""config/foxglove_layout.json and config/rope.rviz show what the rig publishes, and are installed."""
+"""config/foxglove_layout.json and config/rope.rviz show what the rig publishes; installed."""
 
 from __future__ import annotations
 
