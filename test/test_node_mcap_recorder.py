@@ -14,6 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 import pytest
 from ros_support import GraphProbe, NodeProcess, run_installed
 from rosbags.rosbag2 import Reader, ReaderError
+import yaml
 
 AMPLITUDE = 2e-4  # m
 FREQUENCY = 5.0  # Hz
@@ -70,8 +71,6 @@ def test_recorded_bag_is_read_back_by_mcap_and_rosbags(
         count = sum(1 for c, _, _ in reader.messages() if c.topic == '/hoist/exciter/command')
     assert topics['/hoist/exciter/command'] == 'std_msgs/msg/Float64'
     assert count == len(values)
-
-    import yaml
 
     custom = recorded_custom_data(bag)
     generator = yaml.safe_load(custom['parameters./signal_generator'])
@@ -131,8 +130,6 @@ def recorded_custom_data(bag: Path) -> dict[str, str]:
     with Reader(bag) as reader:
         custom = reader.custom_data if hasattr(reader, 'custom_data') else None
     if custom is None:
-        import yaml
-
         info = yaml.safe_load((bag / 'metadata.yaml').read_text())
         custom = info['rosbag2_bagfile_information']['custom_data']
     return dict(custom)
@@ -168,7 +165,9 @@ def test_stamps_that_skip_with_the_numbering_running_on_are_a_gap_not_a_loss(
     assert custom['gaps.imu.samples_not_sent'] == ('10' if gap else '0')
     assert custom['publishers./hoist/sensor/imu'] == f'{{/graph_probe: {len(indices)}}}'
     assert custom['recording.complete'] == 'true'
-    assert custom['ros_distro'] == os.environ['ROS_DISTRO']
+    assert 'ros_distro' not in custom, "metadata.yaml's own ros_distro is not repeated"
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    assert metadata['rosbag2_bagfile_information']['ros_distro'] == os.environ['ROS_DISTRO']
     if os.environ['ROS_DISTRO'] != 'jazzy':
         assert custom['loss.sequence_numbers'] == 'per publisher (publisher_gid)'
     assert 'LOST' not in output
@@ -347,3 +346,20 @@ def test_a_topic_whose_publisher_comes_late_is_recorded_with_the_qos_it_offers(
     assert yaml.safe_load(channel.metadata['offered_qos_profiles']) == yaml.safe_load(
         offered if version < 9 else yaml.safe_dump(offered)
     )
+
+
+def test_the_bag_holds_the_parameters_of_the_runs_nodes_not_of_a_second_recorder(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    """Every node publishes /diagnostics: a node that publishes nothing else is no part of it."""
+    bag, other = tmp_path / 'first', tmp_path / 'second'
+    second = ['--ros-args', '-r', '__node:=other_recorder', '-p', f'bag_path:={other}']
+    second += ['-p', 'topics:=[/diagnostics]']
+    with NodeProcess('mcap_recorder', second, ros_env) as other_recorder:
+        record(bag, ros_env, seconds=3.0)
+        other_recorder.interrupt(timeout_s=10.0)
+    custom = recorded_custom_data(bag)
+    assert {key for key in custom if key.startswith('parameters.')} == {
+        'parameters./mcap_recorder',
+        'parameters./signal_generator',
+    }

@@ -6,12 +6,14 @@ from collections import Counter
 from collections.abc import Callable
 import json
 import math
+import os
 from pathlib import Path
 import subprocess
 import sys
 import time
 from typing import Any
 
+from mcap.reader import make_reader
 import numpy as np
 from ros_support import GraphProbe, NodeProcess
 import yaml
@@ -230,6 +232,7 @@ SPEED, EXCITATION = 40.0, 2e-4
 
 OFFLINE_RIG = """
 import json, sys
+from mcap.reader import make_reader
 import numpy as np
 from hoist_rig_sim.rig import RigConfig, RigSimulation
 flat, count, speed, exciter, out = json.loads(sys.argv[1])
@@ -451,6 +454,30 @@ def test_the_simulator_records_its_own_run_losslessly_and_its_inputs_replay_it_e
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     context = yaml.safe_load(info['custom_data'][f'parameters./{NODE}'])
     assert (context['seed'], context['initial_length']) == (11, 2.0)
+    assert info['custom_data']['recording.clock'] == 'simulated'  # real_time_factor 0
+    assert 'ros_distro' not in info['custom_data'], 'metadata.yaml has its own ros_distro'
+    assert info['ros_distro'] == os.environ['ROS_DISTRO']
+    assert info['starting_time']['nanoseconds_since_epoch'] == PERIOD_NS  # the first sample
+    offered = {
+        t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+        for t in info['topics_with_message_count']
+    }
+    assert offered.keys() == {
+        topics.IMU,
+        topics.JOINT_STATES,
+        topics.ROPE_STATE,
+        topics.APPLIED_INPUTS,
+        topics.CLOCK,
+    }
+    kinds = {name: [(q['reliability'], q['depth']) for q in qos] for name, qos in offered.items()}
+    assert kinds[topics.IMU] == [('reliable', 5000)]  # 5 s at 1 kHz, as published
+    assert kinds[topics.JOINT_STATES] == kinds[topics.ROPE_STATE] == [('reliable', 500)]
+    assert kinds[topics.CLOCK] == [('best_effort', 1)]
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        channels = make_reader(stream).get_summary().channels.values()
+    assert {c.topic: yaml.safe_load(c.metadata['offered_qos_profiles']) for c in channels} == {
+        name: yaml.safe_load(yaml.safe_dump(qos)) for name, qos in offered.items()
+    }
 
     recorded = read_bag(bag)
     assert set(recorded) == {

@@ -143,6 +143,7 @@ def test_metadata_carries_distro_context_qos_and_files(
     assert yaml.safe_load(custom['parameters']) == parameters
     assert custom['seed'] == '11' and custom['loss./hoist/sensor/imu'] == '0'
     assert custom['package_version'] and custom['rmw_implementation']
+    assert 'ros_distro' not in custom  # metadata.yaml's own, not repeated
     by_topic = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     (qos,) = by_topic[topics.EXCITER_COMMAND]['topic_metadata']['offered_qos_profiles']
     assert qos['reliability'] == 'best_effort'

@@ -291,7 +291,8 @@ class McapRecorder(Node):
 
         As rosbag2: a topic is subscribed when its first publisher appears, with the QoS its
         publishers offer (a topic that only has subscribers yet waits). Every node publishing a
-        recorded topic is asked for its parameters.
+        recorded topic other than /diagnostics (e.g. a second recorder) is asked for its
+        parameters.
         """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
@@ -309,6 +310,8 @@ class McapRecorder(Node):
                 recorded.single_publisher = True
                 recorded.forget_publishers = True
             self._warn_new_offers(recorded, publishers)
+            if recorded.name == DIAGNOSTICS_TOPIC:
+                continue  # every node publishes it: one that publishes nothing else is no part
             for info in publishers:
                 name = _node_name(info)
                 if name != own and not info.node_name.startswith('_'):

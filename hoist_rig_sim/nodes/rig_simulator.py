@@ -173,6 +173,25 @@ def imu_history_depth(rate: float) -> int:
     return min(50_000, max(STATE_HISTORY_DEPTH, round(WRITER_HISTORY_S * rate)))
 
 
+def published_qos(imu_rate: float) -> dict[str, QoSProfile]:
+    """The QoS of each output (msg_docs), also written into the simulator's own bag.
+
+    Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements may
+    stall on a loaded machine, and a writer history shorter than the stall overwrites samples
+    it never delivered (a recorder lost joint states with 10, and with 1 s under load average
+    6). Memory: about 2 MB for the IMU at 1 kHz. rclpy's time source subscribes to /clock best
+    effort, depth 1. The applied inputs are never published: the bag gives them the states'.
+    """
+    reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
+    return {
+        IMU_TOPIC: QoSProfile(depth=imu_history_depth(imu_rate)),
+        JOINT_STATES_TOPIC: reliable,
+        ROPE_STATE_TOPIC: reliable,
+        APPLIED_INPUTS_TOPIC: reliable,
+        CLOCK_TOPIC: QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+    }
+
+
 def rope_state_labels(modes: int) -> tuple[str, ...]:
     """Names of the entries of the rope-state array, in order, for n = modes."""
     index = range(1, modes + 1)
@@ -244,19 +263,19 @@ class RosOutputs:
         self.rope_view: RopeView | None = None  # the latest rope snapshot, for the markers
         self.rope_view_wanted: Callable[[], bool] = _nobody
         self._warning_ns = -WARNING_INTERVAL_NS
-        # Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements
-        # may stall on a loaded machine, and a writer history shorter than the stall overwrites
-        # samples it never delivered (a recorder lost joint states with 10, and with 1 s under
-        # load average 6). Memory: about 2 MB for the IMU at 1 kHz.
-        reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
-        samples = QoSProfile(depth=imu_history_depth(rig.config.accelerometer.rate))
-        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, samples)
-        self._joint_publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
-        self._rope_publisher = node.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
+        qos = published_qos(rig.config.accelerometer.rate)
+        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, qos[IMU_TOPIC])
+        self._joint_publisher = node.create_publisher(
+            JointState, JOINT_STATES_TOPIC, qos[JOINT_STATES_TOPIC]
+        )
+        self._rope_publisher = node.create_publisher(
+            Float64MultiArray, ROPE_STATE_TOPIC, qos[ROPE_STATE_TOPIC]
+        )
         self._clock_publisher: Publisher | None = None
-        if sim_time:  # rclpy's time source subscribes to /clock best effort, depth 1
-            clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-            self._clock_publisher = node.create_publisher(ClockMessage, CLOCK_TOPIC, clock_qos)
+        if sim_time:
+            self._clock_publisher = node.create_publisher(
+                ClockMessage, CLOCK_TOPIC, qos[CLOCK_TOPIC]
+            )
         self._imu_handle = self._imu_publisher.handle
         self._joint_handle = self._joint_publisher.handle
         self._rope_handle = self._rope_publisher.handle
@@ -453,7 +472,9 @@ class RigSimulator(SchemaCheckedNode):
         thread_priorities(values['thread_priority'], values['other_threads_priority'])
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
-        self._bag = self._open_bag(str(values['record.bag_path']), settings)
+        self._bag = self._open_bag(
+            str(values['record.bag_path']), settings, rig.config.accelerometer.rate
+        )
         self._outputs = RosOutputs(
             self,
             rig,
@@ -493,7 +514,7 @@ class RigSimulator(SchemaCheckedNode):
     def _values(self) -> dict[str, Any]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
-    def _open_bag(self, path: str, settings: EngineSettings) -> BagSink | None:
+    def _open_bag(self, path: str, settings: EngineSettings, imu_rate: float) -> BagSink | None:
         if not path:
             return None
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
@@ -505,7 +526,11 @@ class RigSimulator(SchemaCheckedNode):
             {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
             wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
             # as mcap_recorder stores each node's (msg_docs/mcap_recorder.md): compare reads them
-            custom_data={f'parameters.{self.get_fully_qualified_name()}': self._values()},
+            custom_data={
+                f'parameters.{self.get_fully_qualified_name()}': self._values(),
+                'recording.clock': 'simulated' if settings.sim_time else 'wall',
+            },
+            offered_qos=published_qos(imu_rate),
         )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag

@@ -85,14 +85,17 @@ def _git_commit() -> str | None:
 
 
 def run_context() -> dict[str, str]:
-    """What every bag records about the software: package version, git commit, ROS, RMW."""
+    """What every bag records about the software: package version, git commit, RMW.
+
+    The ROS release is metadata.yaml's own `ros_distro` (and the MCAP `rosbag2` record's), not
+    repeated here.
+    """
     context = {}
     with contextlib.suppress(importlib.metadata.PackageNotFoundError):
         context['package_version'] = importlib.metadata.version(PACKAGE)
     commit = _git_commit()
     if commit:
         context['git_commit'] = commit
-    context['ros_distro'] = os.environ.get('ROS_DISTRO', '')
     context['rmw_implementation'] = os.environ.get('RMW_IMPLEMENTATION', '') or 'rmw_fastrtps_cpp'
     return context
 

@@ -45,11 +45,14 @@ class BagSink:
         capacity: int = DEFAULT_CAPACITY,
         wait_when_full: bool = False,
         custom_data: Mapping[str, object] | None = None,
+        offered_qos: Mapping[str, object] | None = None,
     ) -> None:
         """Create the bag with `topics` (name -> message type) and start the writer thread.
 
         `custom_data` (the run's context: the simulator's parameters, seed) goes into the bag's
-        metadata as BagWriter writes it.
+        metadata as BagWriter writes it; `offered_qos` (topic -> the QoS its publisher offers,
+        as `BagWriter.add_topic` takes it) into each topic's `offered_qos_profiles`, so that
+        `ros2 bag play` publishes as the simulator did.
 
         Raises:
             RecordingError: the bag exists already or cannot be created.
@@ -57,7 +60,7 @@ class BagSink:
         self.path = Path(path)
         self._writer = BagWriter(self.path, custom_data=custom_data)
         for topic, msgtype in topics.items():
-            self._writer.add_topic(topic, msgtype)
+            self._writer.add_topic(topic, msgtype, offered_qos=(offered_qos or {}).get(topic))
         self._capacity = capacity
         self.wait_when_full = wait_when_full
         self._queue: deque[tuple[str, int, bytes]] = deque()
