@@ -67,3 +67,25 @@ def test_the_line_strip_passes_through_the_sensor_displacement_times_the_exagger
         )
         checked += 1
     assert checked >= 5, f'only {checked} of {len(arrays)} marker arrays matched a rope state'
+
+
+def test_the_serialized_template_renders_what_build_markers_builds() -> None:
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    from hoist_rig_sim.nodes._rope_markers import MarkersTemplate, build_markers
+    from hoist_rig_sim.rig.rope_view import RopeView
+
+    template = MarkersTemplate('lab_frame')
+    for stamp_ns, exaggeration, q in [
+        (1_700_000_000_123_456_789, 77.0, (1e-3, 2e-4, -1e-5, 1e-6)),
+        (42_000_000, 1.0, (-3e-3, 0.0, 5e-4, 0.0)),
+    ]:
+        view = RopeView(stamp_ns, 2.3, 1e-4, q, 0.5, 1.234e-3)
+        data = template.render(view, exaggeration=exaggeration)
+        rendered = deserialize_message(data, MarkerArray)
+        built = build_markers(view, exaggeration=exaggeration, frame_id='lab_frame')
+        for got, want in zip(rendered.markers, built.markers, strict=True):
+            assert got.header == want.header and got.pose == want.pose
+            assert got.points == want.points and got.scale == want.scale
+            assert (got.type, got.id, got.ns) == (want.type, want.id, want.ns)

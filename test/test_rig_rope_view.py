@@ -7,7 +7,7 @@ import pytest
 
 from hoist_rig_sim.model import RigParameters
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
-from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS, RopeView, rope_points
+from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS, ROPE_POINTS, RopeView, rope_points
 
 
 def test_the_drawn_shape_is_the_models_displacement_from_the_sheave_to_the_car() -> None:
@@ -22,8 +22,8 @@ def test_the_drawn_shape_is_the_models_displacement_from_the_sheave_to_the_car()
     np.testing.assert_allclose(y, model.displacement(state, inputs, x), rtol=0, atol=1e-15)
     assert x[0] == 0.0 and x[-1] == pytest.approx(inputs.length)
     assert y[0] == pytest.approx(inputs.excitation) and y[-1] == pytest.approx(0.0, abs=1e-15)
-    assert view.sensor_position in x.tolist() or np.isclose(x, view.sensor_position).any()
-    assert np.all(np.diff(x) > 0), 'the line strip runs down the rope'
+    assert np.isclose(x, view.sensor_position, rtol=0, atol=1e-12).sum() == 1
+    assert len(x) == ROPE_POINTS + 1 and np.all(np.diff(x) >= 0), 'down the rope, fixed size'
 
 
 def test_the_marker_parameters_have_ranges_and_units() -> None:

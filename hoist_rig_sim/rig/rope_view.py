@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from hoist_rig_sim.model.schema import ParameterSchema
 
-__all__ = ['MARKER_SCHEMAS', 'RopeView', 'rope_points']
+__all__ = ['MARKER_SCHEMAS', 'ROPE_POINTS', 'RopeView', 'rope_points']
 
 ROPE_POINTS = 64  # vertices of the line strip from the sheave to the car (plus the sensor's)
 FloatArray = NDArray[np.float64]
@@ -86,9 +86,12 @@ def rope_points(view: RopeView, points: int = ROPE_POINTS) -> tuple[FloatArray, 
     """(x, y) along the rope: x from the top (m), the sensor's x_s among them; y(x, t) (m).
 
     y = sum_i sqrt(2) sin(i pi x / l) q_i + e (1 - x / l), the model's expansion
-    (model/galerkin.py), evaluated at `points` evenly spaced x and at x_s.
+    (model/galerkin.py), evaluated at `points` evenly spaced x and at x_s: always points + 1
+    values, in order (the markers' message has a fixed layout).
     """
-    zeta = np.union1d(np.linspace(0.0, 1.0, points), [view.sensor_position / view.length])
+    even = np.linspace(0.0, 1.0, points)
+    sensor = view.sensor_position / view.length
+    zeta = np.insert(even, np.searchsorted(even, sensor), sensor)
     modes = np.arange(1, len(view.q) + 1) * math.pi
     y = math.sqrt(2.0) * np.sin(np.multiply.outer(zeta, modes)) @ np.asarray(view.q, float)
     return zeta * view.length, y + view.excitation * (1.0 - zeta)
