@@ -14,6 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 import pytest
 from ros_support import GraphProbe, NodeProcess, run_installed
 from rosbags.rosbag2 import Reader, ReaderError
+import yaml
 
 AMPLITUDE = 2e-4  # m
 FREQUENCY = 5.0  # Hz
@@ -70,8 +71,6 @@ def test_recorded_bag_is_read_back_by_mcap_and_rosbags(
         count = sum(1 for c, _, _ in reader.messages() if c.topic == '/hoist/exciter/command')
     assert topics['/hoist/exciter/command'] == 'std_msgs/msg/Float64'
     assert count == len(values)
-
-    import yaml
 
     custom = recorded_custom_data(bag)
     generator = yaml.safe_load(custom['parameters./signal_generator'])
@@ -131,17 +130,16 @@ def recorded_custom_data(bag: Path) -> dict[str, str]:
     with Reader(bag) as reader:
         custom = reader.custom_data if hasattr(reader, 'custom_data') else None
     if custom is None:
-        import yaml
-
         info = yaml.safe_load((bag / 'metadata.yaml').read_text())
         custom = info['rosbag2_bagfile_information']['custom_data']
     return dict(custom)
 
 
-@pytest.mark.parametrize('gap', [False, True], ids=['gapless', 'ten_missing'])
-def test_imu_loss_is_counted_reported_and_written_into_the_bag(
+@pytest.mark.parametrize('gap', [False, True], ids=['gapless', 'ten_not_sent'])
+def test_stamps_that_skip_with_the_numbering_running_on_are_a_gap_not_a_loss(
     tmp_path: Path, ros_env: dict[str, str], gap: bool
 ) -> None:
+    """Ten IMU stamps the publisher never sent: its sequence numbers run on, nothing is lost."""
     indices = [k for k in range(3000) if not (gap and 1500 <= k < 1510)]
     bag = tmp_path / 'imu'
     arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{IMU_TOPIC}]']
@@ -153,23 +151,28 @@ def test_imu_loss_is_counted_reported_and_written_into_the_bag(
             lambda: values().get(f'messages {IMU_TOPIC}') == str(len(indices)), 30.0
         )
         assert arrived, f'the recorder did not report every message: {values()}'
-        if gap:
-            assert values()['imu samples lost'] == '10'
-            assert values()['message'].startswith('lost messages')
+        assert values()['imu samples lost'] == '0'
+        assert values()['message'] == 'recording'
         code, _ = recorder.interrupt(timeout_s=20.0)
         output = recorder.output()
-    assert code == (1 if gap else 0), output  # fail_on_loss:=true
+    assert code == 0, output  # fail_on_loss:=true, and nothing was lost
     custom = recorded_custom_data(bag)
     assert custom['recorded./hoist/sensor/imu'] == str(len(indices))
-    assert custom['loss.imu.samples_lost'] == ('10' if gap else '0')
-    assert custom['loss.total'] == ('10' if gap else '0')
-    assert custom['loss.topic./hoist/sensor/imu'] == custom['loss.total']
+    assert custom['loss.imu.samples_lost'] == '0'
+    assert custom['loss.total'] == '0'
+    assert custom['loss.topic./hoist/sensor/imu'] == '0'
+    assert custom['gaps./hoist/sensor/imu'] == ('{not sent: 1}' if gap else '{}')
+    assert custom['gaps.imu.samples_not_sent'] == ('10' if gap else '0')
+    assert custom['publishers./hoist/sensor/imu'] == f'{{/graph_probe: {len(indices)}}}'
     assert custom['recording.complete'] == 'true'
-    assert custom['ros_distro'] == os.environ['ROS_DISTRO']
+    assert 'ros_distro' not in custom, "metadata.yaml's own ros_distro is not repeated"
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    assert metadata['rosbag2_bagfile_information']['ros_distro'] == os.environ['ROS_DISTRO']
     if os.environ['ROS_DISTRO'] != 'jazzy':
         assert custom['loss.sequence_numbers'] == 'per publisher (publisher_gid)'
+    assert 'LOST' not in output
     if gap:
-        assert 'LOST /hoist/sensor/imu' in output and '10 samples missing' in output
+        assert 'gaps, not losses (not sent 1); 10 sample periods with nothing sent' in output
     with Reader(bag) as reader:
         log_times = [t for _, t, _ in reader.messages()]
     assert len(log_times) == len(indices)
@@ -284,3 +287,79 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_bag_recovers(
         )
     assert indexed == printed
     assert recorded_custom_data(tmp_path / 'out')['recording.complete'] == 'false'
+
+
+@pytest.mark.parametrize('version', [9, 8])
+def test_a_topic_whose_publisher_comes_late_is_recorded_with_the_qos_it_offers(
+    tmp_path: Path, ros_env: dict[str, str], version: int
+) -> None:
+    """As rosbag2: subscribed when the first publisher appears (a subscriber is no offer).
+
+    The subscription requests what the publisher offers, and the offer is written into
+    metadata.yaml and the MCAP channel's metadata.
+    """
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+    import yaml
+
+    topic = '/hoist/exciter/command'
+    bag = tmp_path / 'late'
+    arguments = ['--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{topic}]']
+    arguments += ['-p', f'metadata_version:={version}']
+    with GraphProbe() as probe, NodeProcess('mcap_recorder', arguments, ros_env) as recorder:
+        values = diagnostic_values(probe)
+        probe.node.create_subscription(Float64, topic, lambda message: None, 10)  # as the rig
+        waited = probe.spin_until(lambda: values().get('message', '').startswith('no pub'), 20.0)
+        assert waited, f'the recorder never reported itself waiting: {values()}'
+        assert probe.node.count_subscribers(topic) == 1, 'subscribed before any publisher'
+        latched = QoSProfile(
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        publisher = probe.node.create_publisher(Float64, topic, latched)
+        matched = probe.spin_until(lambda: publisher.get_subscription_count() > 1, 20.0)
+        assert matched, 'the recorder never subscribed to the late publisher'
+        requested = [
+            info.qos_profile
+            for info in probe.node.get_subscriptions_info_by_topic(topic)
+            if info.node_name == 'mcap_recorder'
+        ]
+        assert [(q.reliability, q.durability) for q in requested] == [
+            (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
+        ]
+        for k in range(100):
+            publisher.publish(Float64(data=float(k)))
+        arrived = probe.spin_until(lambda: values().get(f'messages {topic}') == '100', 20.0)
+        assert arrived, values()
+        code, _ = recorder.interrupt(timeout_s=20.0)
+        assert code == 0, recorder.output()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    [entry] = info['topics_with_message_count']
+    offered = entry['topic_metadata']['offered_qos_profiles']
+    profiles = offered if version >= 9 else yaml.safe_load(offered)
+    reliable, transient = ('reliable', 'transient_local') if version >= 9 else (1, 1)
+    assert [(p['reliability'], p['durability']) for p in profiles] == [(reliable, transient)]
+    assert entry['message_count'] == 100
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        [channel] = make_reader(stream).get_summary().channels.values()
+    assert yaml.safe_load(channel.metadata['offered_qos_profiles']) == yaml.safe_load(
+        offered if version < 9 else yaml.safe_dump(offered)
+    )
+
+
+def test_the_bag_holds_the_parameters_of_the_runs_nodes_not_of_a_second_recorder(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    """Every node publishes /diagnostics: a node that publishes nothing else is no part of it."""
+    bag, other = tmp_path / 'first', tmp_path / 'second'
+    second = ['--ros-args', '-r', '__node:=other_recorder', '-p', f'bag_path:={other}']
+    second += ['-p', 'topics:=[/diagnostics]']
+    with NodeProcess('mcap_recorder', second, ros_env) as other_recorder:
+        record(bag, ros_env, seconds=3.0)
+        other_recorder.interrupt(timeout_s=10.0)
+    custom = recorded_custom_data(bag)
+    assert {key for key in custom if key.startswith('parameters.')} == {
+        'parameters./mcap_recorder',
+        'parameters./signal_generator',
+    }

@@ -52,6 +52,7 @@ from hoist_rig_sim.nodes._params import (
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
+from hoist_rig_sim.nodes._rope_markers import RopeMarkers
 from hoist_rig_sim.nodes._serialized import SerializedTemplate
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
@@ -65,6 +66,7 @@ from hoist_rig_sim.rig.engine import (
     thread_priorities,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
+from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS, RopeView
 from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
 
 _rclpy = rclpy_implementation
@@ -136,6 +138,11 @@ LOCKSTEP_PARAMETERS = tuple(
     for schema in LOCKSTEP_SCHEMAS
 )
 RECORD_PARAMETERS = (ParameterSpec.from_schema(BAG_PATH, read_only=True),)
+# hoist/rope/markers (rig/rope_view.py): the exaggeration can change while running.
+MARKER_PARAMETERS = tuple(
+    ParameterSpec.from_schema(schema, read_only=schema.name != 'markers.exaggeration')
+    for schema in MARKER_SCHEMAS
+)
 PLANT_PARAMETERS = rig_parameter_specs() + all_plant_specs()
 PARAMETERS = (
     PLANT_PARAMETERS
@@ -143,6 +150,7 @@ PARAMETERS = (
     + OUTPUT_PARAMETERS
     + LOCKSTEP_PARAMETERS
     + RECORD_PARAMETERS
+    + MARKER_PARAMETERS
     + (ALLOW_MULTIPLE_RIGS,)
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
@@ -163,6 +171,25 @@ DESCRIPTION = (
 def imu_history_depth(rate: float) -> int:
     """Keep-last depth of the IMU writer: WRITER_HISTORY_S at `rate` (Hz), 500 .. 50 000."""
     return min(50_000, max(STATE_HISTORY_DEPTH, round(WRITER_HISTORY_S * rate)))
+
+
+def published_qos(imu_rate: float) -> dict[str, QoSProfile]:
+    """The QoS of each output (msg_docs), also written into the simulator's own bag.
+
+    Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements may
+    stall on a loaded machine, and a writer history shorter than the stall overwrites samples
+    it never delivered (a recorder lost joint states with 10, and with 1 s under load average
+    6). Memory: about 2 MB for the IMU at 1 kHz. rclpy's time source subscribes to /clock best
+    effort, depth 1. The applied inputs are never published: the bag gives them the states'.
+    """
+    reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
+    return {
+        IMU_TOPIC: QoSProfile(depth=imu_history_depth(imu_rate)),
+        JOINT_STATES_TOPIC: reliable,
+        ROPE_STATE_TOPIC: reliable,
+        APPLIED_INPUTS_TOPIC: reliable,
+        CLOCK_TOPIC: QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+    }
 
 
 def rope_state_labels(modes: int) -> tuple[str, ...]:
@@ -233,20 +260,22 @@ class RosOutputs:
         self._node = node
         self._bag = bag
         self.publish_failures = 0
+        self.rope_view: RopeView | None = None  # the latest rope snapshot, for the markers
+        self.rope_view_wanted: Callable[[], bool] = _nobody
         self._warning_ns = -WARNING_INTERVAL_NS
-        # Reliable writers keep WRITER_HISTORY_S of each stream: a subscriber's acknowledgements
-        # may stall on a loaded machine, and a writer history shorter than the stall overwrites
-        # samples it never delivered (a recorder lost joint states with 10, and with 1 s under
-        # load average 6). Memory: about 2 MB for the IMU at 1 kHz.
-        reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
-        samples = QoSProfile(depth=imu_history_depth(rig.config.accelerometer.rate))
-        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, samples)
-        self._joint_publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
-        self._rope_publisher = node.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
+        qos = published_qos(rig.config.accelerometer.rate)
+        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, qos[IMU_TOPIC])
+        self._joint_publisher = node.create_publisher(
+            JointState, JOINT_STATES_TOPIC, qos[JOINT_STATES_TOPIC]
+        )
+        self._rope_publisher = node.create_publisher(
+            Float64MultiArray, ROPE_STATE_TOPIC, qos[ROPE_STATE_TOPIC]
+        )
         self._clock_publisher: Publisher | None = None
-        if sim_time:  # rclpy's time source subscribes to /clock best effort, depth 1
-            clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-            self._clock_publisher = node.create_publisher(ClockMessage, CLOCK_TOPIC, clock_qos)
+        if sim_time:
+            self._clock_publisher = node.create_publisher(
+                ClockMessage, CLOCK_TOPIC, qos[CLOCK_TOPIC]
+            )
         self._imu_handle = self._imu_publisher.handle
         self._joint_handle = self._joint_publisher.handle
         self._rope_handle = self._rope_publisher.handle
@@ -277,6 +306,7 @@ class RosOutputs:
         self._joint = JointState(name=[joint_name], position=[0.0], velocity=[0.0], effort=[0.0])
         self._joint_bytes = _template(self._joint, JOINT_FIELDS)
         self._rope = _Float64ArrayTemplate(rope_state_labels(rig.config.rig.model.modes))
+        self._sensor_distance = rig.config.rig.sensor.distance_above_car
         self._applied = _Float64ArrayTemplate(topics.APPLIED_INPUTS_LAYOUT)
 
     def imu(self, stamp_ns: int, measured: Sequence[float]) -> None:
@@ -327,10 +357,25 @@ class RosOutputs:
         )
         data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
         self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
+        self.rope_view = RopeView(
+            stamp_ns,
+            sample.length,
+            sample.excitation,
+            rope.q,
+            self._sensor_distance,
+            rope.sensor_displacement,
+        )
 
     def rope_state_wanted(self) -> bool:
-        """A rope-state reader is matched, or the bag records it (else it is not computed)."""
-        return self._bag is not None or self._rope_publisher.get_subscription_count() > 0
+        """A rope-state reader or a markers viewer is matched, or the bag records the state.
+
+        Else the snapshot is not computed at all.
+        """
+        return (
+            self._bag is not None
+            or self._rope_publisher.get_subscription_count() > 0
+            or self.rope_view_wanted()
+        )
 
     def clock(self, stamp_ns: int) -> None:
         """/clock (only created on simulated time)."""
@@ -427,7 +472,9 @@ class RigSimulator(SchemaCheckedNode):
         thread_priorities(values['thread_priority'], values['other_threads_priority'])
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
-        self._bag = self._open_bag(str(values['record.bag_path']), settings)
+        self._bag = self._open_bag(
+            str(values['record.bag_path']), settings, rig.config.accelerometer.rate
+        )
         self._outputs = RosOutputs(
             self,
             rig,
@@ -437,6 +484,7 @@ class RigSimulator(SchemaCheckedNode):
             lockstep=settings.lockstep is not None,
             bag=self._bag,
         )
+        self._markers = self._create_markers(values, lockstep=settings.lockstep is not None)
         self._subscriptions_by_topic: dict[str, Subscription] = {}
         speed = self._command_gate(SPEED_COMMAND_TOPIC, settings)
         exciter = self._command_gate(EXCITER_COMMAND_TOPIC, settings)
@@ -466,7 +514,7 @@ class RigSimulator(SchemaCheckedNode):
     def _values(self) -> dict[str, Any]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
-    def _open_bag(self, path: str, settings: EngineSettings) -> BagSink | None:
+    def _open_bag(self, path: str, settings: EngineSettings, imu_rate: float) -> BagSink | None:
         if not path:
             return None
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
@@ -478,10 +526,24 @@ class RigSimulator(SchemaCheckedNode):
             {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
             wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
             # as mcap_recorder stores each node's (msg_docs/mcap_recorder.md): compare reads them
-            custom_data={f'parameters.{self.get_fully_qualified_name()}': self._values()},
+            custom_data={
+                f'parameters.{self.get_fully_qualified_name()}': self._values(),
+                'recording.clock': 'simulated' if settings.sim_time else 'wall',
+            },
+            offered_qos=published_qos(imu_rate),
         )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag
+
+    def _create_markers(self, values: Mapping[str, Any], *, lockstep: bool) -> RopeMarkers | None:
+        """hoist/rope/markers at markers.rate (0: off; in lockstep only if markers.in_lockstep)."""
+        rate = float(values['markers.rate'])
+        if rate <= 0.0 or (lockstep and not values['markers.in_lockstep']):
+            return None
+        outputs = self._outputs
+        markers = RopeMarkers(self, lambda: outputs.rope_view, rate_hz=rate)
+        outputs.rope_view_wanted = markers.wanted
+        return markers
 
     def _command_gate(self, topic: str, settings: EngineSettings) -> CommandGate:
         if settings.lockstep is not None and topic in settings.lockstep.topics:
@@ -714,6 +776,10 @@ class RigSimulator(SchemaCheckedNode):
             }
         status = diag.diagnostic_status(self, level, message, values)
         diag.publish_status(self, self._diagnostics, status)
+
+
+def _nobody() -> bool:
+    return False
 
 
 def _trigger_callback(engine: RigEngine, action: Any) -> Any:
