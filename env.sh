@@ -5,8 +5,7 @@
 #   . ./env.sh jazzy      # ROS 2 Jazzy
 #
 # It activates the venv, sources the colcon install (AMENT_PREFIX_PATH, PYTHONPATH, ...), keeps
-# DDS on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE or a Fast DDS profile is already set
-# (every socket on loopback: the package's profile with SYSTEM_DEFAULT), and, where no real
+# DDS on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE is already set, and, where no real
 # `ros2` exists, defines a `ros2 run` that resolves executables as ros2cli does.
 
 _hoist_root=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -38,24 +37,19 @@ else
   echo "env.sh: install$_hoist_suffix/ is not built yet: run 'make build ROS_DISTRO=$_hoist_distro'" >&2
 fi
 
-# Keep DDS on this machine unless the user chose otherwise. With no Fast DDS profile of the
-# user's and the discovery range unset (or LOCALHOST), the package's profile (shared memory, UDP
-# on the loopback interface only, unicast discovery to 127.0.0.1) puts every DDS port on
-# 127.0.0.1; with the range unset, also ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that
-# the profile alone rules and no socket at all is off loopback (LOCALHOST makes the rmw add a UDP
-# transport of its own, two send sockets off loopback; docs/security.md). Without the profile
-# (not built yet, or the user's own): LOCALHOST. Fast DDS 3 (Kilted) reads FASTDDS_..., Fast
-# DDS 2 (Jazzy) FASTRTPS_...; the other name is left unset (Kilted warns about it).
+# Keep DDS discovery on this machine unless the user chose otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# ... and its sockets: with LOCALHOST and no Fast DDS profile of the user's, the package's profile
+# (shared memory, UDP on the loopback interface only, unicast discovery to 127.0.0.1) puts every
+# DDS listening port on 127.0.0.1 (docs/security.md). Fast DDS 3 (Kilted) reads FASTDDS_...,
+# Fast DDS 2 (Jazzy) FASTRTPS_...; the other name is left unset (Kilted warns about it).
 _hoist_profile="$_hoist_root/install$_hoist_suffix/hoist_rig_sim/share/hoist_rig_sim/config/dds_local_only.xml"
 if [ -n "${HOIST_DDS_PROFILE:-}" ]; then  # sourced again (another distro?): choose anew
   [ "${FASTDDS_DEFAULT_PROFILES_FILE:-}" = "$HOIST_DDS_PROFILE" ] && unset FASTDDS_DEFAULT_PROFILES_FILE
   [ "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" = "$HOIST_DDS_PROFILE" ] && unset FASTRTPS_DEFAULT_PROFILES_FILE
-  [ -n "${HOIST_DDS_RANGE:-}" ] && [ "$HOIST_DDS_RANGE" = "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" ] \
-    && unset ROS_AUTOMATIC_DISCOVERY_RANGE
-  unset HOIST_DDS_PROFILE HOIST_DDS_RANGE
+  unset HOIST_DDS_PROFILE
 fi
-case "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" in ''|LOCALHOST) _hoist_local=1;; *) _hoist_local='';; esac
-if [ -n "$_hoist_local" ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ] \
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = LOCALHOST ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ] \
     && [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -f "$_hoist_profile" ]; then
   if [ "$_hoist_distro" = jazzy ]; then
     export FASTRTPS_DEFAULT_PROFILES_FILE="$_hoist_profile"
@@ -63,11 +57,7 @@ if [ -n "$_hoist_local" ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ] \
     export FASTDDS_DEFAULT_PROFILES_FILE="$_hoist_profile"
   fi
   export HOIST_DDS_PROFILE="$_hoist_profile"  # the profile env.sh chose (tests look at it)
-  if [ -z "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" ]; then
-    export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT HOIST_DDS_RANGE=SYSTEM_DEFAULT
-  fi
 fi
-export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 
 if ! command -v ros2 >/dev/null 2>&1 || [ "$(type -t ros2)" = function ]; then
   ros2() {
@@ -84,4 +74,4 @@ if ! command -v ros2 >/dev/null 2>&1 || [ "$(type -t ros2)" = function ]; then
     "$prefix/lib/$2/$3" "${@:4}"
   }
 fi
-unset _hoist_root _hoist_distro _hoist_suffix _hoist_site _hoist_lib _hoist_profile _hoist_local
+unset _hoist_root _hoist_distro _hoist_suffix _hoist_site _hoist_lib _hoist_profile

@@ -3,8 +3,7 @@
   Fast DDS profile of hoist_rig_sim: DDS stays on this host, really.
 
   env.sh selects it (FASTDDS_DEFAULT_PROFILES_FILE, FASTRTPS_DEFAULT_PROFILES_FILE) when
-  ROS_AUTOMATIC_DISCOVERY_RANGE is unset (then with SYSTEM_DEFAULT: this profile alone rules) or
-  LOCALHOST and no profile of your own is set. Shared memory
+  ROS_AUTOMATIC_DISCOVERY_RANGE is LOCALHOST and no profile of your own is set. Shared memory
   between processes of this host, UDP only on the loopback interface, discovery by unicast to
   127.0.0.1 (no multicast): no socket of a node is bound to another address. See
   docs/security.md. Fast DDS 2.14 (Jazzy) and 3.x (Kilted) read it alike.

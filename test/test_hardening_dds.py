@@ -8,7 +8,6 @@ remains (docs/security.md): with LOCALHOST the rmw adds a UDP transport of its o
 localhost discovery, whose two send sockets have ephemeral ports, one on 0.0.0.0 and one on the
 host's address; DDS locators (the ports peers are told to send to) never use them. With
 ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT the profile alone rules: every socket on loopback.
-Issue 16: that is env.sh's default now (the range unset: the profile and SYSTEM_DEFAULT).
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ import os
 from pathlib import Path
 import socket
 import struct
-import subprocess
 
 import pytest
 from ros_support import GraphProbe, NodeProcess
@@ -26,14 +24,6 @@ from ros_support import GraphProbe, NodeProcess
 # The RTPS well-known ports of a domain (DDSI-RTPS 9.6.1.1: PB 7400, DG 250, PG 2, d0..d3).
 PORT_BASE, DOMAIN_GAIN, PARTICIPANT_GAIN = 7400, 250, 2
 PROFILE = Path(os.environ.get('HOIST_DDS_PROFILE', ''))
-ROOT = Path(__file__).resolve().parents[1]
-DDS_VARIABLES = (
-    'ROS_AUTOMATIC_DISCOVERY_RANGE',
-    'FASTDDS_DEFAULT_PROFILES_FILE',
-    'FASTRTPS_DEFAULT_PROFILES_FILE',
-    'HOIST_DDS_PROFILE',
-    'HOIST_DDS_RANGE',
-)
 
 
 def bound_sockets(
@@ -79,22 +69,10 @@ def well_known_ports(domain_id: int, participants: int = 10) -> set[int]:
     return ports
 
 
-def env_sh_defaults(env: dict[str, str], **given: str) -> dict[str, str]:
-    """What `. ./env.sh` sets for DDS in a shell where the user set none of it but `given`."""
-    clean = {k: v for k, v in env.items() if k not in DDS_VARIABLES} | given
-    shown = ' '.join(f'{name}=${{{name}:-}}' for name in DDS_VARIABLES)
-    script = f'. ./env.sh {env.get("ROS_DISTRO", "kilted")} >/dev/null && echo {shown}'
-    result = subprocess.run(
-        ['bash', '-c', script], cwd=ROOT, env=clean, capture_output=True, text=True, check=True
-    )
-    pairs = (item.split('=', 1) for item in result.stdout.split())
-    return {name: value for name, value in pairs if value}
-
-
-def sockets_of_a_running_node(env: dict[str, str], name: str = 'signal_generator') -> list:
-    with NodeProcess(name, [], env) as node:
+def sockets_of_a_running_node(env: dict[str, str]) -> list:
+    with NodeProcess('signal_generator', [], env) as node:
         with GraphProbe() as probe:
-            assert probe.spin_until(lambda: name in probe.node_names(), 20.0)
+            assert probe.spin_until(lambda: 'signal_generator' in probe.node_names(), 20.0)
         sockets = bound_sockets(node.process.pid)
         code, _ = node.interrupt(timeout_s=10.0)
     assert code == 0
@@ -107,34 +85,14 @@ def local_env(ros_env: dict[str, str]) -> dict[str, str]:
     if not PROFILE.is_file():
         pytest.skip('env.sh selected no DDS profile (the user set ROS_AUTOMATIC_DISCOVERY_RANGE '
                     'or a profile of their own)')  # fmt: skip
-    assert ros_env['ROS_AUTOMATIC_DISCOVERY_RANGE'] in ('LOCALHOST', 'SYSTEM_DEFAULT')
-    return dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    assert ros_env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    return ros_env
 
 
 def test_env_sh_selects_the_installed_profile_for_this_distro(local_env: dict[str, str]) -> None:
     variable = 'FASTRTPS' if local_env.get('ROS_DISTRO') == 'jazzy' else 'FASTDDS'
     assert local_env[f'{variable}_DEFAULT_PROFILES_FILE'] == str(PROFILE)
     assert PROFILE.parts[-3:] == ('hoist_rig_sim', 'config', 'dds_local_only.xml')
-
-
-def test_env_sh_by_default_keeps_every_socket_of_the_rig_on_loopback(
-    ros_env: dict[str, str],
-) -> None:
-    defaults = env_sh_defaults(ros_env)
-    variable = 'FASTRTPS' if ros_env.get('ROS_DISTRO') == 'jazzy' else 'FASTDDS'
-    assert defaults['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT', defaults
-    profile = Path(defaults[f'{variable}_DEFAULT_PROFILES_FILE'])
-    assert profile.parts[-3:] == ('hoist_rig_sim', 'config', 'dds_local_only.xml')
-    env = {k: v for k, v in ros_env.items() if k not in DDS_VARIABLES} | defaults
-    sockets = sockets_of_a_running_node(env, 'rig_simulator')
-    off_loopback = [(address, port) for _, address, port in sockets if not address.is_loopback]
-    assert not off_loopback, sockets
-
-
-def test_env_sh_keeps_a_discovery_range_the_user_set(ros_env: dict[str, str]) -> None:
-    for chosen in ('LOCALHOST', 'SUBNET'):
-        defaults = env_sh_defaults(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE=chosen)
-        assert defaults['ROS_AUTOMATIC_DISCOVERY_RANGE'] == chosen
 
 
 def test_every_dds_port_of_a_node_is_bound_to_loopback(local_env: dict[str, str]) -> None:
