@@ -69,10 +69,10 @@ def well_known_ports(domain_id: int, participants: int = 10) -> set[int]:
     return ports
 
 
-def sockets_of_a_running_node(env: dict[str, str]) -> list:
-    with NodeProcess('signal_generator', [], env) as node:
+def sockets_of_a_running_node(env: dict[str, str], name: str = 'signal_generator') -> list:
+    with NodeProcess(name, [], env) as node:
         with GraphProbe() as probe:
-            assert probe.spin_until(lambda: 'signal_generator' in probe.node_names(), 20.0)
+            assert probe.spin_until(lambda: name in probe.node_names(), 20.0)
         sockets = bound_sockets(node.process.pid)
         code, _ = node.interrupt(timeout_s=10.0)
     assert code == 0
@@ -109,7 +109,10 @@ def test_every_dds_port_of_a_node_is_bound_to_loopback(local_env: dict[str, str]
     assert len(others) <= 2, others
 
 
-def test_with_the_profile_alone_every_socket_is_on_loopback(local_env: dict[str, str]) -> None:
+@pytest.mark.parametrize('node', ['signal_generator', 'rig_simulator'])
+def test_with_the_profile_alone_every_socket_is_on_loopback(
+    local_env: dict[str, str], node: str
+) -> None:
     env = dict(local_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')
-    sockets = sockets_of_a_running_node(env)
+    sockets = sockets_of_a_running_node(env, node)
     assert all(address.is_loopback for _, address, _ in sockets), sockets

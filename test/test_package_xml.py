@@ -25,6 +25,14 @@ ROSDEP_KEYS = {
     'zstandard': 'python3-zstandard',
     'lz4': 'python3-lz4',
     'pytest': 'python3-pytest',  # the installed test kit, hoist_rig_sim.testing
+    # studies and identification (requirements/ros-host.txt where rosdep lacks the -pip keys)
+    'dask': 'python3-dask-pip',
+    'distributed': 'python3-dask-pip',
+    'pandas': 'python3-pandas',
+    'pyarrow': 'python3-pyarrow-pip',
+    'xarray': 'python3-xarray-pip',
+    'SALib': 'python3-salib-pip',
+    'tqdm': 'python3-tqdm',
 }
 ROS_PACKAGES = {
     'rclpy',
