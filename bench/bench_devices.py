@@ -105,15 +105,15 @@ class StampListener:
 def lockstep_run(duration: float, *, generator: bool) -> list[tuple[str, str]]:
     lockstep_topics = [topics.SPEED_COMMAND] + ([topics.EXCITER_COMMAND] if generator else [])
     simulator = {
-        'lockstep': True,
+        'lockstep.enabled': True,
         'lockstep.period': 0.01,
         'lockstep.topics': lockstep_topics,
         'lockstep.timeout': 30.0,
     }
-    controller = {'lockstep': True, 'cycles': 1000, 'pause': 0.5}
+    controller = {'lockstep.enabled': True, 'cycles': 1000, 'pause': 0.5}
     processes = {'vfd_controller': Process(node_command('vfd_controller', controller))}
     if generator:
-        settings = {'lockstep': True, 'publish_rate': 100.0, 'frequency': 8.0}
+        settings = {'lockstep.enabled': True, 'publish_rate': 100.0, 'frequency': 8.0}
         processes['signal_generator'] = Process(node_command('signal_generator', settings))
     processes['rig_simulator'] = Process(node_command('rig_simulator', simulator))
     listener = StampListener()

@@ -210,7 +210,7 @@ class Rig:
             self._observer = _Observer(self.domain_id)
             values: dict[str, object] = {'record.bag_path': str(self.bag)}
             if lockstep:
-                values['lockstep'] = True
+                values['lockstep.enabled'] = True
                 if lockstep_topics is not None:
                     values['lockstep.topics'] = list(lockstep_topics)
             if start_paused:

@@ -28,7 +28,7 @@ def run(core: GeneratorCore, times: np.ndarray, speeds: np.ndarray | None = None
 
 def test_gate_on_fades_in_with_a_raised_cosine_then_is_the_waveform() -> None:
     fade = 0.2
-    core = GeneratorCore(Sine(A, 5.0), GateSettings(mode='on', fade_time=fade))
+    core = GeneratorCore(Sine(A, 5.0), GateSettings(mode='always', fade_time=fade))
     t = np.arange(0.0, 1.0, PERIOD)
     out = run(core, t)
     gain = 0.5 - 0.5 * np.cos(np.pi * np.clip(t / fade, 0.0, 1.0))
@@ -36,7 +36,7 @@ def test_gate_on_fades_in_with_a_raised_cosine_then_is_the_waveform() -> None:
 
 
 def test_gate_off_gives_zero() -> None:
-    core = GeneratorCore(CONSTANT, GateSettings(mode='off'))
+    core = GeneratorCore(CONSTANT, GateSettings(mode='never'))
     assert set(run(core, np.arange(0.0, 1.0, PERIOD))) == {0.0}
 
 
@@ -80,7 +80,7 @@ def test_a_gate_that_closes_mid_fade_turns_back_smoothly() -> None:
 def test_switching_the_waveform_off_and_on_fades_instead_of_stepping() -> None:
     fade = 0.1
     sine = Sine(A, 5.0)
-    core = GeneratorCore(Off(), GateSettings(mode='on', fade_time=fade))
+    core = GeneratorCore(Off(), GateSettings(mode='always', fade_time=fade))
     t = np.arange(0.0, 1.5, PERIOD)
     out = []
     for time in t:
@@ -108,7 +108,7 @@ def test_without_a_rope_speed_the_moving_gate_stays_closed() -> None:
 
 def test_the_window_opens_after_start_delay_and_closes_after_duration() -> None:
     core = GeneratorCore(
-        CONSTANT, GateSettings(mode='on', fade_time=0.0, start_delay=0.5, duration=1.0)
+        CONSTANT, GateSettings(mode='always', fade_time=0.0, start_delay=0.5, duration=1.0)
     )
     t = np.arange(10.0, 12.0, PERIOD)  # any clock: t0 is the first call + start_delay
     out = run(core, t)

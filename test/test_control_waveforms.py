@@ -142,7 +142,7 @@ def test_the_waveform_settings_build_each_waveform() -> None:
     assert isinstance(chirp, Chirp) and chirp.logarithmic
     assert isinstance(build(waveform='burst', amplitude=A, frequency=F), Burst)
     assert isinstance(build(waveform='noise', amplitude=A, noise_period=10.0), Noise)
-    assert build(waveform='off').value(1.0) == 0.0
+    assert build(waveform='none').value(1.0) == 0.0
 
 
 @pytest.mark.parametrize(

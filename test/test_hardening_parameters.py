@@ -390,7 +390,8 @@ def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
     assert node_run.returncode == 1
     (line,) = output_lines(node_run)
     values = {spec.name: spec.default for spec in SIMULATOR_PARAMETERS}
-    values |= {'lockstep': True, name: value if name == 'lockstep.on_timeout' else float(value)}
+    setting = value if name == 'lockstep.on_timeout' else float(value)
+    values |= {'lockstep.enabled': True, name: setting}
     with pytest.raises(ParameterError) as caught:
         EngineSettings.from_values(values, 1000.0, known_topics=[topics.SPEED_COMMAND])
     assert caught.value.name == name

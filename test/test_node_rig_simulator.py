@@ -542,7 +542,7 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
     for on_timeout in ('wait', 'stop'):
         bag = tmp_path / f'lockstep_{on_timeout}'
         parameters = {
-            'lockstep': True,
+            'lockstep.enabled': True,
             'lockstep.period': 0.01,
             'lockstep.timeout': 0.5,
             'lockstep.on_timeout': on_timeout,

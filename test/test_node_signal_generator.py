@@ -110,7 +110,7 @@ def test_lockstep_answers_once_per_joint_state_and_gates_on_motion(
     amplitude, frequency, fade, period = 1e-3, 5.0, 0.1, 0.01
     args = [
         '--ros-args',
-        '-p', 'lockstep:=true',
+        '-p', 'lockstep.enabled:=true',
         '-p', 'gate.mode:=moving',
         '-p', f'gate.fade_time:={fade}',
         '-p', f'amplitude:={amplitude}',
@@ -146,7 +146,7 @@ def test_lockstep_answers_once_per_joint_state_and_gates_on_motion(
 def test_square_in_lockstep_is_the_closed_form_at_the_stamps(ros_env: dict[str, str]) -> None:
     args = [
         '--ros-args',
-        '-p', 'lockstep:=true',
+        '-p', 'lockstep.enabled:=true',
         '-p', 'waveform:=square',
         '-p', 'gate.fade_time:=0.0',
         '-p', 'amplitude:=2e-3',

@@ -112,7 +112,7 @@ def ideal_sheave(t: float, answers: list[float]) -> tuple[float, float]:
 def test_lockstep_answers_each_joint_state_once_deterministically(
     ros_env: dict[str, str],
 ) -> None:
-    args = ['--ros-args', '-p', 'lockstep:=true', '-p', 'initial_wait:=0.1']
+    args = ['--ros-args', '-p', 'lockstep.enabled:=true', '-p', 'initial_wait:=0.1']
     runs = []
     for _ in range(2):
         with NodeProcess('vfd_controller', args, ros_env), GraphProbe() as probe:

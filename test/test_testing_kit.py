@@ -90,7 +90,7 @@ def test_in_lockstep_a_move_ends_within_a_millimetre_and_every_period_is_answere
     target_m = 1.5
     rig.run_node(
         'vfd_controller',
-        parameters={'lockstep': True, 'plan.type': 'move', 'plan.target_length': target_m},
+        parameters={'lockstep.enabled': True, 'plan.type': 'move', 'plan.target_length': target_m},
     )
     rig.wait_until(lambda state: abs(state.length - target_m) < 1e-3 and abs(state.speed) < 1e-4)
     data = rig.stop()

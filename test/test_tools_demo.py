@@ -364,6 +364,6 @@ def test_end_lengths_are_taken_at_rest_just_before_the_next_move() -> None:
 def test_ros_arguments_are_passed_on_and_strings_stay_strings() -> None:
     args = ['demo', '--bag', 'b', '--ros-args', '-p', 'a:=1', '--', '--x', '--ros-args', '-r', 'q']
     assert demo.ros_arguments(args) == ['--ros-args', '-p', 'a:=1', '--ros-args', '-r', 'q']
-    assert parameter_arguments({'waveform': 'off', 'on': True, 'n': 2, 'x': 0.5}) == [
-        '--ros-args', '-p', "waveform:='off'", '-p', 'on:=true', '-p', 'n:=2', '-p', 'x:=0.5',
+    assert parameter_arguments({'waveform': 'none', 'on': True, 'n': 2, 'x': 0.5}) == [
+        '--ros-args', '-p', "waveform:='none'", '-p', 'on:=true', '-p', 'n:=2', '-p', 'x:=0.5',
     ]  # fmt: skip

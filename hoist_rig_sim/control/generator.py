@@ -6,7 +6,7 @@ own, so the same calls give the same outputs.
 
 - Output window: t0 = the first call's t + `start_delay`; the waveform runs on tau = t - t0
   and the window is open for 0 <= tau < `duration` (`duration` 0: for ever).
-- Gate (`gate.mode`): `on` (open within the window), `off` (closed), or `moving`: open within
+- Gate (`gate.mode`): `always` (open within the window), `never` (closed), or `moving`: open within
   the window while the rope moves, |rope speed| > `gate.speed_threshold` (m/s), from the drive's
   joint states; closed while no speed has been received.
 - Fades: the output is g x w(tau). The gain g = (1 - cos(pi p)) / 2 is a raised cosine of the
@@ -15,7 +15,7 @@ own, so the same calls give the same outputs.
   smoothly; `gate.fade_time` 0 steps. The position at a call moves by the time since the
   previous call in the gate state of the previous call: the gain is 0 at the call that finds
   the gate open and rises from there as (1 - cos(pi (t - t_open) / fade_time)) / 2.
-  `waveform: off` closes the gate too: the previous waveform fades out, and the next one
+  `waveform: none` closes the gate too: the previous waveform fades out, and the next one
   fades in. The waveform runs on through the closed gate (a free
   running generator with its output gated), so reopening continues it where it is.
 """
@@ -32,12 +32,16 @@ from hoist_rig_sim.model.schema import ParameterSchema
 
 __all__ = ['GATE_MODES', 'GATE_SCHEMAS', 'GateSettings', 'GeneratorCore', 'raised_cosine']
 
-GATE_MODES = ('on', 'off', 'moving')
+GATE_MODES = ('always', 'never', 'moving')
 
 #: One schema per gate parameter (the generator's ROS names): type, unit, range, default.
 GATE_SCHEMAS: tuple[ParameterSchema, ...] = (
     ParameterSchema(
-        'gate.mode', 'on', 'on, off, or moving (while the rope moves)', choices=GATE_MODES
+        'gate.mode',
+        'always',
+        'always, never, or moving (while the rope moves)',
+        choices=GATE_MODES,
+        renamed=(('on', 'always'), ('off', 'never')),  # YAML reads on and off as bools
     ),
     ParameterSchema(
         'gate.fade_time', 0.2, 'raised-cosine fade in and out; 0 = step', 0.0, unit='s'
@@ -76,7 +80,7 @@ class GateSettings:
     """When the output is on (ROS names in brackets).
 
     Attributes:
-        mode: 'on', 'off' or 'moving' (`gate.mode`).
+        mode: 'always', 'never' or 'moving' (`gate.mode`).
         fade_time: raised-cosine fade in and out (s), 0 = step (`gate.fade_time`).
         speed_threshold: |rope speed| above which the rope counts as moving (m/s)
             (`gate.speed_threshold`).
@@ -107,7 +111,7 @@ class GeneratorCore:
         self._last_t: float | None = None
         self._fade = 0.0
         self._open = False
-        self._fading: Waveform | None = None  # the waveform that fades out after `off`
+        self._fading: Waveform | None = None  # the waveform that fades out after `none`
         self.outputs = 0
 
     @property
@@ -153,7 +157,7 @@ class GeneratorCore:
         if gate.mode == 'moving':
             moving = rope_speed is not None and abs(rope_speed) > gate.speed_threshold
         else:
-            moving = gate.mode == 'on'
+            moving = gate.mode == 'always'
         was_open = self._open
         off = isinstance(self.waveform, Off)
         self._open = moving and not off and self._window_open(tau)

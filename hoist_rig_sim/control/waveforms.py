@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-WAVEFORMS = ('off', 'sine', 'square', 'triangle', 'chirp_linear', 'chirp_log', 'burst', 'noise')
+WAVEFORMS = ('none', 'sine', 'square', 'triangle', 'chirp_linear', 'chirp_log', 'burst', 'noise')
 TWO_PI = 2.0 * math.pi
 # The noise peak is found on a grid this many times finer than the band edge's period.
 _NOISE_OVERSAMPLING = 32
@@ -95,7 +95,13 @@ def _time(name: str, default: float, description: str) -> ParameterSchema:
 #: What depends on other parameters (the stroke, the output rate in use, a burst that fits its
 #: period, the noise's line count) is checked by `make_waveform`.
 WAVEFORM_SCHEMAS: tuple[ParameterSchema, ...] = (
-    ParameterSchema('waveform', 'sine', 'output waveform; off publishes 0 m', choices=WAVEFORMS),
+    ParameterSchema(
+        'waveform',
+        'sine',
+        'output waveform; none publishes 0 m',
+        choices=WAVEFORMS,
+        renamed=(('off', 'none'),),  # YAML reads off as false
+    ),
     ParameterSchema(
         'amplitude',
         5e-4,
@@ -478,7 +484,7 @@ def make_waveform(
             schema in WaveformSettings.
     """
     s = settings  # each value passed its schema (WaveformSettings)
-    if s.waveform == 'off':
+    if s.waveform == 'none':
         return Off()
     amplitude, offset, phase, frequency = s.amplitude, s.offset, s.phase, s.frequency
     if amplitude + abs(offset) > stroke_limit:

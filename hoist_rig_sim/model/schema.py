@@ -23,6 +23,7 @@ __all__ = [
     'ParameterSchema',
     'Value',
     'check_fields',
+    'enumerated_schemas',
     'field_schemas',
     'format_number',
     'schema_field',
@@ -30,6 +31,14 @@ __all__ = [
 ]
 
 Value = float | int | str | bool | list[str]
+
+# The words YAML 1.1 reads as booleans (PyYAML, rcl's `-p NAME:=VALUE` and params files): an
+# enumerated value that was one of them is renamed, and the old word is refused naming the new.
+_YAML_BOOLEANS = {'on': True, 'yes': True, 'y': True, 'true': True}
+_YAML_BOOLEANS |= {'off': False, 'no': False, 'n': False, 'false': False}
+# Every schema with choices, by (name, choices), as each is made: the test that every enumerated
+# value stays a string in YAML covers a new one without being told about it.
+_ENUMERATED: dict[tuple[str, tuple[str, ...]], ParameterSchema] = {}
 
 
 def format_number(value: float | int) -> str:
@@ -68,6 +77,9 @@ class ParameterSchema:
         limit_note: appended to a refusal above the maximum: why the bound is there, what
             would be needed.
         exclusive_minimum: the minimum itself is refused (a time or rate that must be > 0).
+        renamed: (old value, new value) of choices renamed because YAML read the old one as a
+            bool ('off' -> 'none'); the old one, as a string or as the bool YAML made of it,
+            is refused with a message that names the new one.
     """
 
     name: str
@@ -80,6 +92,12 @@ class ParameterSchema:
     allow_empty: bool = True
     limit_note: str = ''
     exclusive_minimum: bool = False
+    renamed: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        """Register an enumerated schema (see `enumerated_schemas`)."""
+        if self.choices:
+            _ENUMERATED.setdefault((self.name, self.choices), self)
 
     @property
     def kind(self) -> type:
@@ -152,6 +170,7 @@ class ParameterSchema:
         return checked
 
     def _check_string(self, value: object) -> str:
+        self._refuse_renamed(value)
         if not isinstance(value, str):
             raise self._refuse(f'must be a string, got {_show(value)}')
         if self.choices and value not in self.choices:
@@ -159,6 +178,18 @@ class ParameterSchema:
         if not self.allow_empty and not value.strip():
             raise self._refuse('must not be empty')
         return value
+
+    def _refuse_renamed(self, value: object) -> None:
+        """Raise naming the new value when `value` is a renamed one (or YAML's bool of it)."""
+        for old, new in self.renamed:
+            as_yaml = _YAML_BOOLEANS.get(old.lower())
+            if isinstance(value, bool) and value is as_yaml:
+                why = f' (YAML reads a bare {old} as {str(value).lower()})'
+            elif value == old:
+                why = ''
+            else:
+                continue
+            raise self._refuse(f'value {old!r} is now {new!r}{why}: write {new}')
 
     def _number(self, value: object) -> float:
         if isinstance(value, str):
@@ -186,6 +217,11 @@ class ParameterSchema:
 
     def _refuse(self, reason: str) -> ParameterError:
         return ParameterError(self.name, f'{self.name} {reason}')
+
+
+def enumerated_schemas() -> list[ParameterSchema]:
+    """Every schema with choices made so far (import a module to have its schemas here)."""
+    return list(_ENUMERATED.values())
 
 
 def _show(value: object) -> str:

@@ -28,6 +28,9 @@ from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
 _INT64_MAX = 2**63 - 1
+#: Parameters renamed so that no name is also the namespace of others (`ros2 param dump` and
+#: nested params files hold every parameter): old name -> new name. The old one is refused.
+RENAMED_PARAMETERS = {'lockstep': 'lockstep.enabled'}
 
 
 @dataclass(frozen=True)
@@ -96,11 +99,16 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
     reads exactly as in the other executables.
 
     Raises:
-        ParameterError: a start-up value refused by its schema, naming the parameter.
+        ParameterError: a start-up value refused by its schema, naming the parameter, or a
+            value for a renamed parameter (RENAMED_PARAMETERS), naming the new name.
     """
     # rclpy keeps the values of -p and --params-file here until each parameter is declared;
     # there is no public accessor (Jazzy and Kilted alike).
     overrides = getattr(node, '_parameter_overrides', {})
+    declared = {spec.name for spec in specs}
+    for old, new in RENAMED_PARAMETERS.items():
+        if old in overrides and new in declared:
+            raise ParameterError(old, f'{old} is now {new}: write {new}:={overrides[old].value}')
     for spec in specs:
         value: object = spec.default
         override = overrides.get(spec.name)

@@ -118,7 +118,7 @@ READ_ONLY = frozenset(
         'start_paused',
         'thread_priority',
         'other_threads_priority',
-        'lockstep',
+        'lockstep.enabled',
         'lockstep.period',
         'lockstep.topics',
     }

@@ -2,13 +2,13 @@
 
 Publishes the commanded exciter displacement (m) on /hoist/exciter/command: sine, square,
 triangle, linear or logarithmic chirp, burst or band-limited white noise
-(`hoist_rig_sim.control.waveforms`), gated on, off or only while the rope moves, with raised
+(`hoist_rig_sim.control.waveforms`), gated always, never or only while the rope moves, with raised
 cosine fades (`hoist_rig_sim.control.GeneratorCore`). Its time is, in real time, the system
 time of absolute deadlines every 1 / `publish_rate`, kept by an output thread of its own that
 also takes the joint states (`_paced_output.PacedOutput`: no executor callback per output);
 with use_sim_time the node clock (sim time) on an executor timer at `publish_rate`; with
-`lockstep:=true` the stamp of each /hoist/drive/joint_states message, answered with exactly one
-command. Swap it for your own node publishing std_msgs/Float64 on the same topic.
+`lockstep.enabled:=true` the stamp of each /hoist/drive/joint_states message, answered with
+exactly one command. Swap it for your own node publishing std_msgs/Float64 on the same topic.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ PARAMETERS = (
     *plant_parameter_specs(ExciterParameters(), only=('exciter.stroke_limit',)),
     *plant_parameter_specs(DriveParameters(), only=('drive.sheave_radius',)),
     ParameterSpec(
-        'lockstep',
+        'lockstep.enabled',
         False,
         f'answer each {FEEDBACK_TOPIC} message with one command (no timer)',
         read_only=True,
@@ -73,7 +73,7 @@ LATE_FLOOR_NS = 10_000_000  # 10 ms: shorter hiccups of a 1 kHz timer are schedu
 DESCRIPTION = (
     'Function generator of the hoisting rig: publishes the exciter command [m] on\n'
     f'{COMMAND_TOPIC} (std_msgs/Float64): sine, square, triangle, linear or log chirp,\n'
-    'burst, band-limited noise; gated on, off or while the rope moves, with raised-cosine\n'
+    'burst, band-limited noise; gated always, never or while the rope moves, with raised-cosine\n'
     'fades. Real time: every 1/publish_rate from an output thread (system time); sim time\n'
     '(use_sim_time): on a timer at publish_rate; lockstep: one command per\n'
     f'{FEEDBACK_TOPIC} message at its stamp. See msg_docs/signal_generator.md.'
@@ -159,7 +159,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         self._stamp_period: float | None = None
         self._published = 0
         self._output_timing = OutputTiming(round(NS_PER_S / self._rate))
-        lockstep = bool(self.get_parameter('lockstep').value)
+        lockstep = bool(self.get_parameter('lockstep.enabled').value)
         if not lockstep and self.get_parameter('use_sim_time').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)

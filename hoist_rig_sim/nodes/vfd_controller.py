@@ -4,8 +4,9 @@ Plays motion plans - the paper's down - pause - up cycle (Fig. 5), a single move
 length, or a plan file (config/plans/paper_cycle.yaml) - and publishes the motor shaft speed
 setpoint (rad/s, positive lowers the car) on /hoist/motor/speed_command. The logic is
 `hoist_rig_sim.control.VfdCore`; this node feeds it the drive's feedback from
-/hoist/drive/joint_states and its time: the node clock on a timer, or, with `lockstep:=true`,
-the stamp of each joint-state message, answered with exactly one setpoint.
+/hoist/drive/joint_states and its time: the node clock on a timer, or, with
+`lockstep.enabled:=true`, the stamp of each joint-state message, answered with exactly one
+setpoint.
 Swap it for your own controller publishing std_msgs/Float64 on the same topic.
 """
 
@@ -62,7 +63,7 @@ PLAN_PARAMETERS = (
     ),
     ParameterSpec('autostart', True, 'start the plan at launch (else on ~/start)', read_only=True),
     ParameterSpec(
-        'lockstep',
+        'lockstep.enabled',
         False,
         f'answer each {FEEDBACK_TOPIC} message with one setpoint (no timer)',
         read_only=True,
@@ -100,7 +101,7 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         self._published = 0
         self._status_period = 1.0 / float(self.get_parameter('status_rate').value)
         self._last_status: tuple[float, str] | None = None
-        if not self.get_parameter('lockstep').value:
+        if not self.get_parameter('lockstep.enabled').value:
             self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
             self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
             rate = float(self.get_parameter('command_rate').value)
@@ -115,7 +116,7 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         if self.get_parameter('autostart').value:
             with self._lock:
                 self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
-        if self.get_parameter('lockstep').value:  # last: its thread answers at once
+        if self.get_parameter('lockstep.enabled').value:  # last: its thread answers at once
             self.start_lockstep(COMMAND_TOPIC, self._answer)
 
     # -- configuration -----------------------------------------------------------------------

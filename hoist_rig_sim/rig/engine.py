@@ -158,7 +158,7 @@ ENGINE_SCHEMAS: tuple[ParameterSchema, ...] = (
 #: highest accelerometer.rate.
 LOCKSTEP_SCHEMAS: tuple[ParameterSchema, ...] = (
     ParameterSchema(
-        'lockstep',
+        'lockstep.enabled',
         False,
         'synchronous mode: advance lockstep.period, publish, wait for every lockstep topic to '
         'answer the joint state (msg_docs/rig_simulator.md, Lockstep)',
@@ -414,7 +414,7 @@ class EngineSettings:
             ParameterError: naming the first value refused, in its schema's words.
         """
         lockstep = None
-        if _checked('lockstep', values['lockstep']):
+        if _checked('lockstep.enabled', values['lockstep.enabled']):
             lockstep = LockstepSettings.create(
                 period_s=values['lockstep.period'],
                 rate=sample_rate,

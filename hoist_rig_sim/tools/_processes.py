@@ -58,7 +58,7 @@ def ros_environment(
 
 
 def yaml_value(value: object) -> str:
-    """`value` as the YAML text `-p NAME:=TEXT` needs: strings quoted ('off' is no bool)."""
+    """`value` as the YAML text `-p NAME:=TEXT` needs: strings quoted ('1e5' stays a string)."""
     if isinstance(value, str):
         return "'" + value.replace("'", "''") + "'"
     if isinstance(value, bool):

@@ -274,13 +274,13 @@ def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> 
     if name == 'rig_simulator':
         if lockstep:
             return {
-                'lockstep': True,
+                'lockstep.enabled': True,
                 'lockstep.topics': list(LOCKSTEP_TOPICS),
                 'record.bag_path': str(bag),
             }
         return {'start_paused': True}
     if name == 'vfd_controller':
-        return {**controller_overrides(), **({'lockstep': True} if lockstep else {})}
+        return {**controller_overrides(), **({'lockstep.enabled': True} if lockstep else {})}
     return generator_arguments(scenario, lockstep)
 
 
@@ -295,9 +295,9 @@ def generator_arguments(scenario: Scenario, lockstep: bool) -> dict[str, Any]:
             **excitation,
             'waveform': 'sine',
             'duration': scenario.excitation_end,
-            'lockstep': True,
+            'lockstep.enabled': True,
         }
-    return {**excitation, 'waveform': 'off', 'publish_rate': GENERATOR_RATE_HZ}
+    return {**excitation, 'waveform': 'none', 'publish_rate': GENERATOR_RATE_HZ}
 
 
 class Observer:
@@ -471,7 +471,7 @@ class Demonstration:
             raise DemoError(f'rig_simulator did not start running: {error}')
         switches = [
             (0.0, {'waveform': 'sine'}),
-            (self.scenario.excitation_end, {'waveform': 'off'}),
+            (self.scenario.excitation_end, {'waveform': 'none'}),
         ]
         self._follow_plan(observer, switches)
 
