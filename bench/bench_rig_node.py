@@ -135,7 +135,7 @@ class Listener:
 
     def _on_diagnostics(self, message: object) -> None:
         for status in message.status:  # type: ignore[attr-defined]
-            if status.name == 'rig_simulator':
+            if status.name == '/rig_simulator':
                 self.diagnostics.append({item.key: item.value for item in status.values})
 
     def _once(self) -> None:

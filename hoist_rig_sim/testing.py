@@ -19,7 +19,9 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set, recording its own run
 (`record.bag_path`: every IMU sample, joint state, rope state and applied input, lossless).
 Processes started through it are always stopped (SIGINT, then SIGKILL) when the test ends.
 Options come from the marker `@pytest.mark.rig(...)` (the arguments of `Rig`); the fixture
-`rig_factory` starts further rigs, e.g. two lockstep runs to compare.
+`rig_factory` starts further rigs, e.g. two lockstep runs to compare. With `namespace='/lab1'`
+the simulator and every node started by `run_node` run under /lab1 (topics /lab1/hoist/...,
+services /lab1/rig_simulator/...): give your own commands `rig.ros_args` to follow.
 
 What a controller must do to drive the rig: msg_docs/controller_guide.md.
 """
@@ -183,6 +185,8 @@ class Rig:
         params_file: a parameter file for the simulator (and for nodes started with
             `run_node(..., params_file=True)`).
         start_paused: start paused (call `resume()`).
+        namespace: the rig's ROS namespace ('/' or e.g. '/lab1'), passed to the simulator and
+            to every `run_node` as `--ros-args -r __ns:=NAMESPACE`.
     """
 
     def __init__(
@@ -194,8 +198,12 @@ class Rig:
         parameters: Mapping[str, object] | None = None,
         params_file: str | Path | None = None,
         start_paused: bool = False,
+        namespace: str = '/',
     ) -> None:
         self.directory = Path(directory)
+        self.namespace = namespace
+        #: The ROS arguments that put a node into the rig's namespace (empty at the root).
+        self.ros_args = [] if namespace == '/' else ['--ros-args', '-r', f'__ns:={namespace}']
         self.bag = self.directory / 'bag'
         self.lockstep = lockstep
         self.params_file = Path(params_file) if params_file is not None else None
@@ -207,7 +215,7 @@ class Rig:
         self.env = ros_environment(domain_id=self.domain_id)
         os.environ.setdefault(DISCOVERY_RANGE, LOCALHOST)  # this process's own observer too
         try:
-            self._observer = _Observer(self.domain_id)
+            self._observer = _Observer(self.domain_id, namespace)
             values: dict[str, object] = {'record.bag_path': str(self.bag)}
             if lockstep:
                 values['lockstep.enabled'] = True
@@ -217,7 +225,8 @@ class Rig:
                 values['start_paused'] = True
             values.update(parameters or {})
             self.simulator = self._start(
-                SIMULATOR, [installed_executable(SIMULATOR), *self._ros_args(values, True)]
+                SIMULATOR,
+                [installed_executable(SIMULATOR), *self._ros_args(values, True), *self.ros_args],
             )
             self._wait_for_node(SIMULATOR)
         except BaseException:
@@ -264,12 +273,13 @@ class Rig:
             executable: its name under lib/<package>/.
             package: the package it belongs to (yours, or this one).
             parameters: ROS parameters for it (`-p NAME:=VALUE`).
-            ros_args: further ROS arguments (e.g. ['-r', 'from:=to']).
+            ros_args: further ROS arguments (e.g. ['-r', 'from:=to']); the rig's namespace is
+                passed already.
             params_file: pass the rig's parameter file to it too.
             node_name: the name of its node (default: the executable's name).
             wait: return once that node has joined the graph.
         """
-        args = self._ros_args(parameters or {}, params_file) + list(ros_args)
+        args = self._ros_args(parameters or {}, params_file) + self.ros_args + list(ros_args)
         process = self._start(executable, [installed_executable(executable, package), *args])
         if wait:
             self._wait_for_node(node_name or executable, process)
@@ -281,7 +291,7 @@ class Rig:
 
     def _wait_for_node(self, node: str, process: NodeProcess | None = None) -> None:
         deadline = time.monotonic() + START_TIMEOUT_S
-        while node not in self._observer.node_names():
+        while (node, self._observer.namespace) not in self._observer.node_names():
             self.check_processes()
             if time.monotonic() > deadline:
                 raise RigError(f'{node} did not join the graph within {START_TIMEOUT_S:g} s')
@@ -360,17 +370,17 @@ class Rig:
 
     def reset(self) -> str:
         """`~/reset`: drive at rest at the start, faults cleared; a new command must follow."""
-        message = self._observer.trigger(f'/{SIMULATOR}/reset')
+        message = self._observer.trigger(f'{SIMULATOR}/reset')
         self._observer.fault = None
         return message
 
     def pause(self) -> str:
         """`~/pause`."""
-        return self._observer.trigger(f'/{SIMULATOR}/pause')
+        return self._observer.trigger(f'{SIMULATOR}/pause')
 
     def resume(self) -> str:
         """`~/resume`."""
-        return self._observer.trigger(f'/{SIMULATOR}/resume')
+        return self._observer.trigger(f'{SIMULATOR}/resume')
 
     # -- the end -----------------------------------------------------------------------------
 
@@ -394,7 +404,7 @@ class Rig:
         self._observer.close()
         if failures:
             raise RigError('; '.join(failures) + f' (logs in {self.directory / "logs"})')
-        self._data = read_rig_data(self.bag)
+        self._data = read_rig_data(self.bag, namespace=self.namespace)
         return self._data
 
     def close(self) -> None:
@@ -412,11 +422,11 @@ class Rig:
         self.close()
 
 
-def read_rig_data(bag: Path) -> RigData:
-    """The rig's recorded run (its own bag) as RigData."""
+def read_rig_data(bag: Path, *, namespace: str = '/') -> RigData:
+    """The rig's recorded run (its own bag, the rig in `namespace`) as RigData."""
     from hoist_rig_sim.analysis import read_recording
 
-    recording = read_recording(bag)
+    recording = read_recording(bag, namespace=namespace)
     rope = recording.rope
     origin_ns = 0  # the stamp of rig time 0: the first rope state's stamp minus its time
     if len(rope.get('stamp', ())):
@@ -441,7 +451,7 @@ def read_rig_data(bag: Path) -> RigData:
 class _Observer:
     """The test's own view of the rig: rope state and diagnostics, services; spun on demand."""
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, namespace: str = '/') -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -454,7 +464,10 @@ class _Observer:
             domain_id=domain_id,
             signal_handler_options=SignalHandlerOptions.NO,
         )
-        self.node = rclpy.create_node('rig_test_kit', context=self.context)
+        # In the rig's namespace: relative topic and service names are the rig's.
+        self.node = rclpy.create_node('rig_test_kit', context=self.context, namespace=namespace)
+        self.namespace = self.node.get_namespace()
+        self._simulator = f'{self.namespace.rstrip("/")}/{SIMULATOR}'  # its diagnostics name
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.fault: str | None = None
@@ -466,7 +479,8 @@ class _Observer:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64MultiArray
 
-        self.node.create_subscription(Float64MultiArray, topics.ROPE_STATE, self._on_rope, qos)
+        rope_state = topics.relative(topics.ROPE_STATE)
+        self.node.create_subscription(Float64MultiArray, rope_state, self._on_rope, qos)
         self.node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10
         )
@@ -480,7 +494,7 @@ class _Observer:
 
     def _on_diagnostics(self, message: Any) -> None:
         for status in message.status:
-            if status.name.split('/')[-1].split(':')[0].strip() != SIMULATOR:
+            if status.name.split(':')[0].strip() != self._simulator:
                 continue
             # 'FAULT: lower limit switch, call ~/reset' (latched limit switch or divergence).
             text = str(status.message)
@@ -505,8 +519,8 @@ class _Observer:
         if not self._closed:
             self.executor.spin_once(timeout_sec=timeout_s)
 
-    def node_names(self) -> list[str]:
-        return list(self.node.get_node_names())
+    def node_names(self) -> list[tuple[str, str]]:
+        return list(self.node.get_node_names_and_namespaces())
 
     def trigger(self, service: str, timeout_s: float = 10.0) -> str:
         from std_srvs.srv import Trigger
@@ -543,7 +557,7 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         'markers',
         'rig(**options): options of the `rig` fixture (hoist_rig_sim.testing.Rig arguments: '
-        'lockstep, lockstep_topics, parameters, params_file, start_paused)',
+        'lockstep, lockstep_topics, parameters, params_file, start_paused, namespace)',
     )
 
 

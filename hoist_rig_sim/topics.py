@@ -2,6 +2,11 @@
 
 CONTRACT.md fixes the contract topics; the others are this package's own. Every node, recorder,
 reader and tool takes the names from here, and msg_docs/ documents each.
+
+The constants are the names at the root namespace (`/hoist/...`, as a bag of a rig at the root
+holds them). The nodes use the rig's topics as relative names (`relative`): a rig started with
+`--ros-args -r __ns:=/lab1` publishes `/lab1/hoist/...` (`in_namespace`), so that one rig runs
+per namespace. `/diagnostics` and `/clock` are global, as in ROS.
 """
 
 from __future__ import annotations
@@ -43,6 +48,21 @@ IMU_FRAME_ID = ParameterSchema(
 JOINT_NAME = ParameterSchema(
     'joint_name', 'sheave_joint', 'name of the sheave joint in joint_states', allow_empty=False
 )
+
+GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
+
+
+def relative(topic: str) -> str:
+    """The name a node uses for `topic` (a root name): 'hoist/sensor/imu'; a global one as is."""
+    return topic if topic in GLOBAL_TOPICS else topic.lstrip('/')
+
+
+def in_namespace(topic: str, namespace: str) -> str:
+    """The full name of `topic` (a root name) in `namespace`: '/lab1/hoist/sensor/imu'."""
+    if topic in GLOBAL_TOPICS:
+        return topic
+    return f'{namespace.rstrip("/")}/{relative(topic)}'
+
 
 # The topics `mcap_recorder` records by default: the rig's graph as a user sees it.
 RIG_TOPICS = (SPEED_COMMAND, EXCITER_COMMAND, IMU, JOINT_STATES, ROPE_STATE, DIAGNOSTICS, CLOCK)

@@ -71,7 +71,7 @@ def test_a_move_in_lockstep_ends_within_1_mm_and_the_gate_follows_the_motion(
 
         def on_diagnostics(message: DiagnosticArray) -> None:
             for status in message.status:
-                if status.name == 'rig_simulator':
+                if status.name == '/rig_simulator':
                     diagnostics.append({item.key: item.value for item in status.values})
 
         probe.node.create_subscription(

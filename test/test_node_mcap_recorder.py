@@ -117,7 +117,7 @@ def diagnostic_values(probe: GraphProbe) -> Callable[[], dict[str, str]]:
 
     def on_status(array: DiagnosticArray) -> None:
         for status in array.status:
-            if status.name == 'mcap_recorder':
+            if status.name == '/mcap_recorder':
                 latest.clear()
                 latest.update({v.key: v.value for v in status.values})
                 latest['level'] = str(status.level[0] if status.level else 0)

@@ -68,7 +68,7 @@ class RigProbe(GraphProbe):
 
     def _on_diagnostics(self, message: Any) -> None:
         for status in message.status:
-            if status.name == NODE:
+            if status.name == f'/{NODE}':
                 values = {item.key: item.value for item in status.values}
                 self.diagnostics.append((status.level[0], status.message, values))
 
@@ -522,7 +522,7 @@ class Participant(GraphProbe):
 
     def _on_diagnostics(self, message: Any) -> None:
         for status in message.status:
-            if status.name == NODE:
+            if status.name == f'/{NODE}':
                 values = {item.key: item.value for item in status.values}
                 self.diagnostics.append((status.level[0], status.message, values))
 

@@ -112,12 +112,16 @@ class Recording:
         return self.imu[:, 1]
 
 
-def read_recording(path: str | Path, *, allow_truncated: bool = False) -> Recording:
+def read_recording(
+    path: str | Path, *, allow_truncated: bool = False, namespace: str = '/'
+) -> Recording:
     """Read the rig's topics of the bag at `path`.
 
     Args:
         path: a bag folder or an MCAP file.
         allow_truncated: read the complete chunks of a cut file instead of refusing it.
+        namespace: the rig's namespace ('/lab1': its topics are /lab1/hoist/...); `counts`
+            keeps the names the bag holds, the series are the same as at the root.
 
     Raises:
         TruncatedBagError: a file of the bag is cut off (allow_truncated False); the message
@@ -125,7 +129,9 @@ def read_recording(path: str | Path, *, allow_truncated: bool = False) -> Record
         RecordingError: the bag cannot be read or a topic has an unexpected type; the message
             names it.
     """
-    raw = read_raw(path, topics=READ_TOPICS, allow_truncated=allow_truncated)
+    names = {topics.in_namespace(topic, namespace): topic for topic in READ_TOPICS}
+    raw = read_raw(path, topics=set(names), allow_truncated=allow_truncated)
+    raw.topics = {names.get(name, name): data for name, data in raw.topics.items()}
     return recording_from_raw(raw)
 
 

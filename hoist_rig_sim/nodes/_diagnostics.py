@@ -26,10 +26,10 @@ def create_diagnostics_publisher(node: Node) -> Publisher:
 def diagnostic_status(
     node: Node, level: bytes, message: str, values: Mapping[str, object]
 ) -> DiagnosticStatus:
-    """One status named after the node, with `values` as key/value strings."""
+    """One status named by the node's full name ('/lab1/rig_simulator'), `values` as strings."""
     return DiagnosticStatus(
         level=level,
-        name=f'{node.get_name()}',
+        name=node.get_fully_qualified_name(),
         message=message,
         hardware_id=HARDWARE_ID,
         values=[KeyValue(key=key, value=_format(value)) for key, value in values.items()],

@@ -1,8 +1,9 @@
-"""The ROS graph around a node: one rig per graph, and the right message types on its inputs.
+"""The ROS graph around a node: one rig per namespace, and the right message types on its inputs.
 
-Two simulators on one domain both publish (their IMU streams interleave, one `~/pause` pauses
-both), and a publisher of the wrong type on a command topic is simply not matched by DDS:
-neither is an error anywhere else. `GraphGuard` looks for both in the graph cache (no message is
+Two simulators in one namespace of one domain both publish (their IMU streams interleave), and a
+publisher of the wrong type on a command topic is simply not matched by DDS: neither is an error
+anywhere else. Rigs in other namespaces (`--ros-args -r __ns:=/lab2`) have topics of their own
+and are no rivals. `GraphGuard` looks for both in the graph cache (no message is
 exchanged): `refuse_rivals` once at start, `problems` at the diagnostics rate.
 """
 
@@ -34,8 +35,9 @@ _WATCH_PERIOD_S = 0.1
 ALLOW_MULTIPLE_RIGS = ParameterSpec(
     'allow_multiple_rigs',
     False,
-    'start even if another rig_simulator (same node name, or another publisher of the IMU, '
-    'joint states or rope state) is on the graph; otherwise exit 1 naming it',
+    'start even if another rig is in this namespace of the graph (a node of the same full '
+    'name, or another publisher of its IMU, joint states or rope state); otherwise exit 1 '
+    'naming it. Rigs in other namespaces are no rivals',
     read_only=True,
 )
 RIG_OUTPUTS = (topics.IMU, topics.JOINT_STATES, topics.ROPE_STATE)
@@ -52,7 +54,8 @@ class GraphGuard:
 
     Attributes:
         node: the node whose graph is watched.
-        outputs: topic -> message type (e.g. 'sensor_msgs/msg/Imu') this node alone publishes.
+        outputs: topic -> message type (e.g. 'sensor_msgs/msg/Imu') this node alone publishes;
+            a relative name is resolved in the node's namespace.
         inputs: topic -> message type this node subscribes (commands).
         reported: problems already logged (each is logged once, while it lasts).
     """
@@ -123,10 +126,12 @@ class GraphGuard:
             time.sleep(_POLL_S)  # its endpoints are known, its node name not yet: wait for it
             found = self.rivals() or found
         if found:
+            namespace = self.node.get_namespace()
             raise GraphError(
-                f'another rig is on this ROS graph (domain and discovery range): '
-                f'{_readable("; ".join(found))}. Stop it, use another ROS_DOMAIN_ID, or set '
-                'allow_multiple_rigs:=true'
+                f'another rig is in namespace {namespace} of this ROS graph (domain and '
+                f'discovery range): {_readable("; ".join(found))}. Stop it, start this one in '
+                'another namespace (--ros-args -r __ns:=/NAME), use another ROS_DOMAIN_ID, or '
+                'set allow_multiple_rigs:=true'
             )
 
     def wrong_types(self) -> list[str]:
@@ -168,6 +173,6 @@ def rig_guard(node: Node) -> GraphGuard:
     """The graph checks of the rig simulator: its sensor outputs and its command inputs."""
     return GraphGuard(
         node,
-        outputs={topic: topics.MESSAGE_TYPES[topic] for topic in RIG_OUTPUTS},
-        inputs={topic: topics.MESSAGE_TYPES[topic] for topic in RIG_INPUTS},
+        outputs={topics.relative(topic): topics.MESSAGE_TYPES[topic] for topic in RIG_OUTPUTS},
+        inputs={topics.relative(topic): topics.MESSAGE_TYPES[topic] for topic in RIG_INPUTS},
     )

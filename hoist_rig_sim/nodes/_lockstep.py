@@ -29,7 +29,7 @@ from std_msgs.msg import Float64
 from hoist_rig_sim import topics
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 
-FEEDBACK_TOPIC = topics.JOINT_STATES
+FEEDBACK_TOPIC = topics.relative(topics.JOINT_STATES)  # in the node's namespace
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 (msg_docs/rig_simulator.md, QoS in lockstep)
 _WAIT_TIMEOUT_NS = 100_000_000  # look at the context (shutdown) at least this often
 # The first answer waits this long at most for the output publisher to match a reader.

@@ -24,6 +24,7 @@ import threading
 import time
 from typing import Any
 
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -31,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
@@ -40,7 +42,10 @@ from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import SequenceGaps, StampGaps, cdr_header_stamp_ns
 
 NODE_NAME = 'mcap_recorder'
-RIG_TOPICS = list(topics.RIG_TOPICS)
+RCLError = rclpy_implementation.RCLError
+# Relative names: the rig's topics in the recorder's namespace (`-r __ns:=/lab1`), and the global
+# /diagnostics and /clock.
+RIG_TOPICS = [topics.relative(topic) for topic in topics.RIG_TOPICS]
 IMU_TOPIC = topics.IMU
 DISCOVERY_PERIOD_S = 0.2
 # Keep-last depth of each reader: 1.5 s of a 20 kHz stream (30 s of the 1 kHz IMU) between two
@@ -56,7 +61,12 @@ PARAMETERS = (
         'folder of the new bag; empty = bags/rig_YYYYmmdd-HHMMSS under the working directory',
         read_only=True,
     ),
-    ParameterSpec('topics', RIG_TOPICS, 'topics to record (string array)', read_only=True),
+    ParameterSpec(
+        'topics',
+        RIG_TOPICS,
+        "topics to record (string array); relative names are in the recorder's namespace",
+        read_only=True,
+    ),
     ParameterSpec(
         'metadata_version',
         9,
@@ -223,7 +233,8 @@ class McapRecorder(Node):
         declare_parameters(self, PARAMETERS)
         value = self._value
         path = value('bag_path') or str(default_bag_path())
-        self._wanted = list(value('topics'))
+        self._wanted = [self._full_name(topic) for topic in value('topics')]
+        self._imu_topic = self._full_name(topics.relative(IMU_TOPIC))
         self._imu_rate = float(value('imu.rate'))
         self._fail_on_loss = bool(value('fail_on_loss'))
         self._queue_depth = int(value('queue_depth'))
@@ -264,12 +275,21 @@ class McapRecorder(Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
+    def _full_name(self, topic: str) -> str:
+        """`topic` resolved in this node's namespace (and remapped), or ParameterError."""
+        try:
+            return self.resolve_topic_name(topic)
+        except RCLError as error:
+            raise ParameterError('topics', f'topics: {topic!r}: {error}') from None
+
     # -- discovery (executor thread) ------------------------------------------------------
 
     def _discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher now; follow publisher counts.
 
-        Every node publishing a recorded topic is asked for its parameters.
+        Every node publishing a recorded topic is asked for its parameters; on the global
+        /diagnostics and /clock only the nodes of this recorder's namespace (the rig's), not
+        those of rigs in other namespaces.
         """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
@@ -281,8 +301,11 @@ class McapRecorder(Node):
             if single != recorded.single_publisher:
                 recorded.single_publisher = single
                 recorded.sequences.forget()
+            rig_only = recorded.name in topics.GLOBAL_TOPICS
             for info in publishers:
                 name = info.node_namespace.rstrip('/') + '/' + info.node_name
+                if rig_only and info.node_namespace != self.get_namespace():
+                    continue
                 if name != own and not info.node_name.startswith('_'):
                     self._collector.visit(name)
 
@@ -314,7 +337,7 @@ class McapRecorder(Node):
         )
         recorded = RecordedTopic(topic, msgtype, subscription, cls)
         recorded.single_publisher = len(publishers) == 1
-        if topic == IMU_TOPIC:
+        if topic == self._imu_topic:
             recorded.stamps = StampGaps(rate_hz=self._imu_rate)
         with self._lock:
             self._recorded[topic] = recorded

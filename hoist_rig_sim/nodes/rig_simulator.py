@@ -181,11 +181,32 @@ def rig_config(values: Mapping[str, object]) -> RigConfig:
     return RigConfig.from_flat({name: values[name] for name in REBUILD_NAMES})
 
 
-def engine_settings(values: Mapping[str, Any], sample_rate: float) -> EngineSettings:
-    """The engine's live settings from parameter values (ParameterError if invalid)."""
-    return EngineSettings.from_values(
-        values, sample_rate, known_topics=(SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC)
-    )
+def engine_settings(
+    values: Mapping[str, Any], sample_rate: float, resolve: Callable[[str], str]
+) -> EngineSettings:
+    """The engine's live settings from parameter values (ParameterError if invalid).
+
+    Topics are full names: `resolve` (the node's `resolve_topic_name`) places the command
+    topics and the relative names of `lockstep.topics` in the node's namespace.
+    """
+    commands = (SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC)
+    known = tuple(resolve(topics.relative(topic)) for topic in commands)
+    resolved = {**values, 'lockstep.topics': _resolved(values['lockstep.topics'], resolve)}
+    return EngineSettings.from_values(resolved, sample_rate, known_topics=known)
+
+
+def _resolved(names: object, resolve: Callable[[str], str]) -> object:
+    """Each topic name of a list resolved (a value that is no list is left to its schema)."""
+    if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
+        return names
+    return [_resolved_name(name, resolve) for name in names]
+
+
+def _resolved_name(name: str, resolve: Callable[[str], str]) -> str:
+    try:
+        return resolve(name)
+    except RCLError:  # not a valid topic name: refused as no command topic of the rig
+        return name
 
 
 def raw_take(subscription: Subscription) -> Any:
@@ -208,6 +229,17 @@ def raw_take(subscription: Subscription) -> Any:
         return decoder.unpack_from(data, 4)[0], dict(info)
 
     return take
+
+
+# What the simulator's own bag (record.bag_path) may hold, under the full names of the topics.
+RECORDED_TOPICS = (
+    IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, CLOCK_TOPIC, APPLIED_INPUTS_TOPIC,
+)  # fmt: skip
+
+
+def full_topic_name(node: Node, topic: str) -> str:
+    """The full name of the rig's `topic` (a root name, topics.py) in `node`'s namespace."""
+    return node.resolve_topic_name(topics.relative(topic))
 
 
 class RosOutputs:
@@ -240,9 +272,16 @@ class RosOutputs:
         # load average 6). Memory: about 2 MB for the IMU at 1 kHz.
         reliable = QoSProfile(depth=STATE_HISTORY_DEPTH)
         samples = QoSProfile(depth=imu_history_depth(rig.config.accelerometer.rate))
-        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, samples)
-        self._joint_publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
-        self._rope_publisher = node.create_publisher(Float64MultiArray, ROPE_STATE_TOPIC, reliable)
+        # The rig's topics are relative names (topics.py): a namespace moves the whole rig.
+        self._full_names = {topic: full_topic_name(node, topic) for topic in RECORDED_TOPICS}
+        relative = topics.relative
+        self._imu_publisher = node.create_publisher(Imu, relative(IMU_TOPIC), samples)
+        self._joint_publisher = node.create_publisher(
+            JointState, relative(JOINT_STATES_TOPIC), reliable
+        )
+        self._rope_publisher = node.create_publisher(
+            Float64MultiArray, relative(ROPE_STATE_TOPIC), reliable
+        )
         self._clock_publisher: Publisher | None = None
         if sim_time:  # rclpy's time source subscribes to /clock best effort, depth 1
             clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -352,12 +391,12 @@ class RosOutputs:
             data = self._applied.render(
                 (stamp_ns / NS_PER_S, motor_setpoint, exciter_command, command_age)
             )
-            self._bag.put(APPLIED_INPUTS_TOPIC, stamp_ns, data)
+            self._bag.put(self._full_names[APPLIED_INPUTS_TOPIC], stamp_ns, data)
 
     def _send(self, handle: Any, topic: str, stamp_ns: int, data: bytes) -> None:
         """Record and publish serialized bytes (`Publisher.publish` without its type checks)."""
         if self._bag is not None:
-            self._bag.put(topic, stamp_ns, data)
+            self._bag.put(self._full_names[topic], stamp_ns, data)
         try:
             with handle:
                 handle.publish_raw(data)
@@ -417,13 +456,13 @@ class RigSimulator(SchemaCheckedNode):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
         values = self._values()
-        self._graph = rig_guard(self)  # one rig per graph, right types on the commands
+        self._graph = rig_guard(self)  # one rig per namespace, right types on the commands
         rig = RigSimulation(rig_config(values))
         _warm_up(rig.config)
         if not values['allow_multiple_rigs']:
             self._graph.refuse_rivals()  # discovery ran during the warm-up
             self._graph.watch_start()
-        settings = engine_settings(values, rig.config.accelerometer.rate)
+        settings = engine_settings(values, rig.config.accelerometer.rate, self.resolve_topic_name)
         thread_priorities(values['thread_priority'], values['other_threads_priority'])
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
@@ -472,10 +511,11 @@ class RigSimulator(SchemaCheckedNode):
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
         if settings.sim_time:
             recorded.append(CLOCK_TOPIC)
+        names = {topic: full_topic_name(self, topic) for topic in recorded}
         deadlines = settings.lockstep is None and settings.real_time_factor > 0.0
         bag = BagSink(
             path,
-            {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
+            {names[topic]: topics.MESSAGE_TYPES[topic] for topic in recorded},
             wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
             # as mcap_recorder stores each node's (msg_docs/mcap_recorder.md): compare reads them
             custom_data={f'parameters.{self.get_fully_qualified_name()}': self._values()},
@@ -483,7 +523,8 @@ class RigSimulator(SchemaCheckedNode):
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag
 
-    def _command_gate(self, topic: str, settings: EngineSettings) -> CommandGate:
+    def _command_gate(self, root_name: str, settings: EngineSettings) -> CommandGate:
+        topic = full_topic_name(self, root_name)  # the engine knows each topic by its full name
         if settings.lockstep is not None and topic in settings.lockstep.topics:
             qos = QoSProfile(depth=LOCKSTEP_DEPTH)  # reliable: no answer is ever dropped
         else:  # best effort matches reliable and best-effort publishers
@@ -494,7 +535,7 @@ class RigSimulator(SchemaCheckedNode):
             )
         subscription = self.create_subscription(
             Float64,
-            topic,
+            topics.relative(root_name),
             _taken_by_the_stepping_thread,
             qos,
             callback_group=PolledCallbackGroup(),
@@ -602,7 +643,9 @@ class RigSimulator(SchemaCheckedNode):
         try:
             new_rig = RigSimulation(rig_config(values)) if rebuild else None
             rig = new_rig or engine.rig
-            settings = engine_settings(values, rig.config.accelerometer.rate)
+            settings = engine_settings(
+                values, rig.config.accelerometer.rate, self.resolve_topic_name
+            )
         except HoistRigSimError as error:
             return self.refuse_parameters(str(error))
         if settings.sim_time != engine.settings.sim_time:

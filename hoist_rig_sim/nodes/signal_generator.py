@@ -161,15 +161,16 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         self._output_timing = OutputTiming(round(NS_PER_S / self._rate))
         lockstep = bool(self.get_parameter('lockstep.enabled').value)
         if not lockstep and self.get_parameter('use_sim_time').value:
-            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
-            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+            feedback, command = topics.relative(FEEDBACK_TOPIC), topics.relative(COMMAND_TOPIC)
+            self.create_subscription(JointState, feedback, self._on_joint_states, 10)
+            self._publisher = self.create_publisher(Float64, command, 10)
             self.create_timer(1.0 / self._rate, self._on_tick)
         elif not lockstep:
             self._paced = PacedOutput(
                 self,
                 rate=self._rate,
-                output_topic=COMMAND_TOPIC,
-                feedback_topic=FEEDBACK_TOPIC,
+                output_topic=topics.relative(COMMAND_TOPIC),
+                feedback_topic=topics.relative(FEEDBACK_TOPIC),
                 qos=QoSProfile(depth=10),
                 value_at=self._value_at,
                 on_output=self._output_timing.tick,
@@ -180,7 +181,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         if self._paced is not None:  # last: its thread publishes at once
             self._paced.start()
         if lockstep:  # last: its thread answers at once
-            self.start_lockstep(COMMAND_TOPIC, self._answer)
+            self.start_lockstep(topics.relative(COMMAND_TOPIC), self._answer)
 
     def _values(self) -> dict[str, object]:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}

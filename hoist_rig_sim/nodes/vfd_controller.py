@@ -102,8 +102,9 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         self._status_period = 1.0 / float(self.get_parameter('status_rate').value)
         self._last_status: tuple[float, str] | None = None
         if not self.get_parameter('lockstep.enabled').value:
-            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
-            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+            feedback, command = topics.relative(FEEDBACK_TOPIC), topics.relative(COMMAND_TOPIC)
+            self.create_subscription(JointState, feedback, self._on_joint_states, 10)
+            self._publisher = self.create_publisher(Float64, command, 10)
             rate = float(self.get_parameter('command_rate').value)
             self.create_timer(1.0 / rate, self._on_tick)
         self._status = self.create_publisher(String, STATUS_TOPIC, 10)
@@ -117,7 +118,7 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
             with self._lock:
                 self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
         if self.get_parameter('lockstep.enabled').value:  # last: its thread answers at once
-            self.start_lockstep(COMMAND_TOPIC, self._answer)
+            self.start_lockstep(topics.relative(COMMAND_TOPIC), self._answer)
 
     # -- configuration -----------------------------------------------------------------------
 

@@ -173,8 +173,9 @@ LOCKSTEP_SCHEMAS: tuple[ParameterSchema, ...] = (
     ),
     ParameterSchema(
         'lockstep.topics',
-        [rig_topics.SPEED_COMMAND],
-        'the command topics whose answer every lockstep period waits for',
+        [rig_topics.relative(rig_topics.SPEED_COMMAND)],
+        'the command topics whose answer every lockstep period waits for; a relative name is '
+        "the rig's topic in the simulator's namespace",
     ),
     ParameterSchema(
         'lockstep.timeout',

@@ -78,14 +78,19 @@ STOP_ORDER = ('vfd_controller', 'signal_generator', 'rig_simulator', 'mcap_recor
 # In lockstep the simulator records its own run (record.bag_path: lossless, and nothing paced
 # by DDS beside the participants), so there is no recorder.
 LOCKSTEP_NODES = ('rig_simulator', 'vfd_controller', 'signal_generator')
-LOCKSTEP_TOPICS = (topics.SPEED_COMMAND, topics.EXCITER_COMMAND)
+# Relative names, as the nodes have them: the demo runs in the namespace of its ROS arguments
+# (`--ros-args -r __ns:=/lab1`: every node, topic and service of the rig under /lab1).
+LOCKSTEP_TOPICS = tuple(topics.relative(t) for t in (topics.SPEED_COMMAND, topics.EXCITER_COMMAND))
 # Recorded topics that must have the recorder's subscription before the simulator runs.
-RECORDED_BEFORE_START = (
-    topics.SPEED_COMMAND,
-    topics.EXCITER_COMMAND,
-    topics.IMU,
-    topics.JOINT_STATES,
-    topics.ROPE_STATE,
+RECORDED_BEFORE_START = tuple(
+    topics.relative(topic)
+    for topic in (
+        topics.SPEED_COMMAND,
+        topics.EXCITER_COMMAND,
+        topics.IMU,
+        topics.JOINT_STATES,
+        topics.ROPE_STATE,
+    )
 )
 NS_PER_S = 1_000_000_000
 FloatArray = NDArray[np.float64]
@@ -315,7 +320,10 @@ class Observer:
         self.last_arrival = time.monotonic()
         # Best effort: the demo's watching never holds a reliable writer (nor a lockstep period).
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, qos)
+        self.node.create_subscription(
+            JointState, topics.relative(topics.JOINT_STATES), self._on_joint_states, qos
+        )
+        self.namespace = self.node.get_namespace()  # the rig's, from the user's ROS arguments
 
     def _on_joint_states(self, message: object) -> None:
         stamp = message.header.stamp  # type: ignore[attr-defined]
@@ -335,10 +343,14 @@ class Observer:
             return None
         return (self.last_stamp_ns - self.first_stamp_ns) / NS_PER_S
 
+    def full_name(self, name: str) -> str:
+        """The full name of node (or service) `name` in the rig's namespace."""
+        return f'{self.namespace.rstrip("/")}/{name}'
+
     def missing_nodes(self, names: Sequence[str]) -> list[str]:
-        """Which of `names` are not in the graph yet."""
-        present = set(self.node.get_node_names())
-        return [name for name in names if name not in present]
+        """Which of `names` are not in the graph (in the rig's namespace) yet."""
+        present = set(self.node.get_node_names_and_namespaces())
+        return [name for name in names if (name, self.namespace) not in present]
 
     def unrecorded_topics(self, recorder: str, wanted: Sequence[str]) -> list[str]:
         """Which of `wanted` the recorder has no subscription on yet."""
@@ -346,7 +358,7 @@ class Observer:
             topic
             for topic in wanted
             if not any(
-                info.node_name == recorder
+                info.node_name == recorder and info.node_namespace == self.namespace
                 for info in self.node.get_subscriptions_info_by_topic(topic)
             )
         ]
@@ -355,6 +367,7 @@ class Observer:
         """Call a std_srvs/Trigger service; None on success, else why it failed."""
         from std_srvs.srv import Trigger
 
+        service = self.full_name(service)
         client: Any = self.node.create_client(Trigger, service)
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
@@ -372,7 +385,8 @@ class Observer:
         """Set parameters of another node; None on success, else why it failed."""
         from rcl_interfaces.srv import SetParameters
 
-        client: Any = self.node.create_client(SetParameters, f'/{node}/set_parameters')
+        node = self.full_name(node)
+        client: Any = self.node.create_client(SetParameters, f'{node}/set_parameters')
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 return f'{node} offers no set_parameters service'
@@ -466,7 +480,7 @@ class Demonstration:
             raise DemoError(f'mcap_recorder did not subscribe to {missing}')
         settle = time.monotonic() + MATCH_SETTLE_S
         self.wait_until(observer, lambda: time.monotonic() > settle, settle + 1.0)
-        error = observer.trigger('/rig_simulator/resume', timeout_s=10.0)
+        error = observer.trigger('rig_simulator/resume', timeout_s=10.0)
         if error:
             raise DemoError(f'rig_simulator did not start running: {error}')
         switches = [
@@ -718,6 +732,7 @@ def run_demo(
         interrupted = True
     finally:
         start_ns = observer.first_stamp_ns
+        namespace = observer.namespace
         observer.close()
         problems = run.stop()
     print(run.exit_codes(), flush=True)
@@ -732,7 +747,7 @@ def run_demo(
     failures = [failure] if failure else problems
     if not failures and start_ns is not None:
         try:
-            recording = read_recording(bag)
+            recording = read_recording(bag, namespace=namespace)
         except RecordingError as error:
             failures.append(str(error))
         else:
