@@ -1,4 +1,4 @@
-"""One rig per graph, and the wrong message type on a command topic is reported.
+"""One rig per namespace, and the wrong message type on a command topic is reported.
 
 Reproductions of issue 10 through the installed executables: two `rig_simulator` processes on
 one domain both published (the IMU stream interleaved); a `std_msgs/Int32` publisher on
@@ -26,7 +26,7 @@ def test_a_second_rig_exits_1_naming_the_first(ros_env: dict[str, str]) -> None:
         started = time.monotonic()
         assert wait_until_joined('rig_simulator')
         # past the first rig's own start window: a rival seen inside it would end the first
-        # one instead (msg_docs/rig_simulator.md, One rig per graph)
+        # one instead (msg_docs/rig_simulator.md, One rig per namespace)
         time.sleep(max(0.0, started + START_WINDOW_S + 1.0 - time.monotonic()))
         with NodeProcess(
             'rig_simulator', ['--ros-args', '-r', '__node:=rig_b'], ros_env
@@ -35,7 +35,7 @@ def test_a_second_rig_exits_1_naming_the_first(ros_env: dict[str, str]) -> None:
             output = second.output()
         assert code == 1, output
         (line,) = [line for line in output.splitlines() if line.startswith('ERROR')]
-        assert line.startswith('ERROR: another rig is on this ROS graph')
+        assert line.startswith('ERROR: another rig is in namespace / of this ROS graph')
         assert f'{topics.IMU} is also published by /rig_simulator' in line
         assert 'allow_multiple_rigs:=true' in line
         assert first.process.poll() is None  # the first one goes on
