@@ -393,7 +393,9 @@ def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
     setting = value if name == 'lockstep.on_timeout' else float(value)
     values |= {'lockstep.enabled': True, name: setting}
     with pytest.raises(ParameterError) as caught:
-        EngineSettings.from_values(values, 1000.0, known_topics=[topics.SPEED_COMMAND])
+        # the default lockstep.topics is the relative name, which the node resolves
+        known = [topics.relative(topics.SPEED_COMMAND)]
+        EngineSettings.from_values(values, 1000.0, known_topics=known)
     assert caught.value.name == name
     assert line == f'ERROR: {caught.value}' and line.startswith(f'ERROR: {start}'), line
 
