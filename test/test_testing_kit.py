@@ -105,6 +105,25 @@ def test_in_lockstep_a_move_ends_within_a_millimetre_and_every_period_is_answere
 
 
 @pytest.mark.slow
+@pytest.mark.rig(lockstep=True, namespace='/lab1')
+def test_a_rig_in_a_namespace_runs_its_nodes_there_and_records_its_topics(rig: Rig) -> None:
+    target_m = 1.2
+    rig.run_node(
+        'vfd_controller',
+        parameters={'lockstep.enabled': True, 'plan.type': 'move', 'plan.target_length': target_m},
+    )
+    rig.wait_until(lambda state: abs(state.length - target_m) < 1e-3 and abs(state.speed) < 1e-4)
+    rig.pause()  # the simulator's service in /lab1
+    data = rig.stop()
+
+    assert rig.ros_args == ['--ros-args', '-r', '__ns:=/lab1']
+    assert TOP_M + data.joint_position[-1] * SHEAVE_RADIUS_M == pytest.approx(target_m, abs=1e-3)
+    recorded = set(data.recording.counts)
+    assert {topics.in_namespace(topics.IMU, '/lab1'), '/lab1/hoist/drive/joint_states'} <= recorded
+    assert not [name for name in recorded if name.startswith('/hoist/')]
+
+
+@pytest.mark.slow
 @pytest.mark.rig(parameters={'travel.max_length': 1.0})
 def test_a_limit_switch_latches_a_fault_that_reset_clears_and_a_new_command_restarts(
     rig: Rig, tmp_path: Path
