@@ -50,14 +50,14 @@ def test_a_chirp_across_the_first_natural_frequency_shows_the_resonance(
     assert F0 < natural[0] < F1 < natural[1]
     bag = tmp_path / 'chirp'
     simulator = ros_args(
-        lockstep='true',
+        lockstep__enabled='true',
         lockstep__period=PERIOD,
         lockstep__topics=f"['{topics.EXCITER_COMMAND}']",
         initial_length=LENGTH,
         record__bag_path=str(bag),
     )
     generator = ros_args(
-        lockstep='true',
+        lockstep__enabled='true',
         publish_rate=1 / PERIOD,
         waveform='chirp_linear',
         amplitude=AMPLITUDE,

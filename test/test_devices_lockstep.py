@@ -48,16 +48,16 @@ def test_a_move_in_lockstep_ends_within_1_mm_and_the_gate_follows_the_motion(
     bag = tmp_path / 'lockstep'
     lockstep_topics = f"['{topics.SPEED_COMMAND}','{topics.EXCITER_COMMAND}']"
     simulator = ros_args(
-        lockstep='true',
+        lockstep__enabled='true',
         lockstep__period=PERIOD,
         lockstep__topics=lockstep_topics,
         record__bag_path=str(bag),
     )
     controller = ros_args(
-        lockstep='true', plan__type='move', plan__target_length=TARGET, status_rate=100.0
+        lockstep__enabled='true', plan__type='move', plan__target_length=TARGET, status_rate=100.0
     )
     generator = ros_args(
-        lockstep='true',
+        lockstep__enabled='true',
         publish_rate=1 / PERIOD,
         amplitude=5e-4,
         frequency=8.0,

@@ -108,7 +108,9 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
     declared = {spec.name for spec in specs}
     for old, new in RENAMED_PARAMETERS.items():
         if old in overrides and new in declared:
-            raise ParameterError(old, f'{old} is now {new}: write {new}:={overrides[old].value}')
+            value = overrides[old].value
+            shown = str(value).lower() if isinstance(value, bool) else value
+            raise ParameterError(old, f'{old} is now {new}: write {new}:={shown}')
     for spec in specs:
         value: object = spec.default
         override = overrides.get(spec.name)
