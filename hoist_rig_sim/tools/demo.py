@@ -160,9 +160,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog='demo',
         description=__doc__.split('\n\n')[0] if __doc__ else None,
         epilog='ROS arguments after --ros-args (e.g. --params-file config/steel_rope.yaml) '
-        'are passed on to every node. Exit 0: every node started and stopped cleanly, every '
-        'IMU sample of the plan recorded, the end lengths within 5 mm of the plan; 1: the run '
-        'failed (the message says what); 2: usage error.',
+        'are passed on to every node; -r __ns:=/lab1 runs the whole rig in /lab1 (topics '
+        '/lab1/hoist/..., services /lab1/rig_simulator/...). Exit 0: every node started and '
+        'stopped cleanly, every IMU sample of the plan recorded, the end lengths within 5 mm '
+        'of the plan; 1: the run failed (the message says what); 2: usage error.',
     )
     parser.add_argument(
         '--bag', type=Path, help='bag folder to write (new); default bags/demo_YYYYmmdd-HHMMSS'
