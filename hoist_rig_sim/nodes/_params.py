@@ -10,7 +10,7 @@ so a node refuses a value with the same message as `offline` and `compare`: at s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 import dataclasses
 from dataclasses import dataclass
 import sys
@@ -105,18 +105,22 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
     # rclpy keeps the values of -p and --params-file here until each parameter is declared;
     # there is no public accessor (Jazzy and Kilted alike).
     overrides = getattr(node, '_parameter_overrides', {})
-    declared = {spec.name for spec in specs}
-    for old, new in RENAMED_PARAMETERS.items():
-        if old in overrides and new in declared:
-            value = overrides[old].value
-            shown = str(value).lower() if isinstance(value, bool) else value
-            raise ParameterError(old, f'{old} is now {new}: write {new}:={shown}')
+    _refuse_renamed(overrides, {spec.name for spec in specs})
     for spec in specs:
         value: object = spec.default
         override = overrides.get(spec.name)
         if override is not None:
             value = spec.check(override.value)
         node.declare_parameter(spec.name, value, spec.descriptor(), ignore_override=True)
+
+
+def _refuse_renamed(overrides: Mapping[str, Parameter], declared: set[str]) -> None:
+    """Raise ParameterError for a value given to a renamed parameter, naming its new name."""
+    for old, new in RENAMED_PARAMETERS.items():
+        if old in overrides and new in declared:
+            value = overrides[old].value
+            shown = str(value).lower() if isinstance(value, bool) else value
+            raise ParameterError(old, f'{old} is now {new}: write {new}:={shown}')
 
 
 def parameters_help(specs: Sequence[ParameterSpec]) -> str:
