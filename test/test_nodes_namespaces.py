@@ -21,6 +21,7 @@ from ros_support import GraphProbe, NodeProcess, installed_executable
 from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.analysis.bag_reader import read_raw
+from hoist_rig_sim.analysis.recording import recorded_namespace
 
 DEMO_TIMEOUT_S = 300.0
 # A short travel per rig (the demo's two cycles between 0.8 m and it): different in each lab,
@@ -178,6 +179,20 @@ def test_each_lab_is_recorded_into_its_own_bag_under_its_namespace(
     assert nodes == {f'{namespace}/{node}' for node in NODES}
     spacing_ns = np.diff(recording.imu_stamp_ns)
     assert spacing_ns.min() == spacing_ns.max() == 1_000_000
+    found = read_recording(bag, namespace=None)  # as `compare` reads it: its IMU's namespace
+    assert np.array_equal(found.imu_stamp_ns, recording.imu_stamp_ns)
+
+
+def test_a_bags_namespace_is_that_of_its_one_imu_topic() -> None:
+    def metadata(*names: str) -> dict[str, object]:
+        listed = [{'topic_metadata': {'name': name}} for name in names]
+        return {'topics_with_message_count': listed}
+
+    assert recorded_namespace(metadata('/diagnostics', '/lab1/hoist/sensor/imu')) == '/lab1'
+    assert recorded_namespace(metadata('/a/b/hoist/sensor/imu')) == '/a/b'
+    assert recorded_namespace(metadata('/hoist/sensor/imu')) == '/'
+    assert recorded_namespace(metadata('/lab1/hoist/sensor/imu', '/hoist/sensor/imu')) == '/'
+    assert recorded_namespace({}) == '/'
 
 
 def test_the_lockstep_demo_runs_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.analysis.bag_reader import RawBag, read_raw
+from hoist_rig_sim.analysis.bag_reader import RawBag, bag_files, read_raw
 from hoist_rig_sim.analysis.messages import (
     decode_float64,
     decode_imu,
@@ -113,7 +113,7 @@ class Recording:
 
 
 def read_recording(
-    path: str | Path, *, allow_truncated: bool = False, namespace: str = '/'
+    path: str | Path, *, allow_truncated: bool = False, namespace: str | None = '/'
 ) -> Recording:
     """Read the rig's topics of the bag at `path`.
 
@@ -121,7 +121,9 @@ def read_recording(
         path: a bag folder or an MCAP file.
         allow_truncated: read the complete chunks of a cut file instead of refusing it.
         namespace: the rig's namespace ('/lab1': its topics are /lab1/hoist/...); `counts`
-            keeps the names the bag holds, the series are the same as at the root.
+            keeps the names the bag holds, the series are the same as at the root. None: the
+            namespace of the one IMU topic metadata.yaml lists (the root if it lists the root's,
+            none or several).
 
     Raises:
         TruncatedBagError: a file of the bag is cut off (allow_truncated False); the message
@@ -129,10 +131,25 @@ def read_recording(
         RecordingError: the bag cannot be read or a topic has an unexpected type; the message
             names it.
     """
+    if namespace is None:
+        namespace = recorded_namespace(bag_files(path)[1])
     names = {topics.in_namespace(topic, namespace): topic for topic in READ_TOPICS}
     raw = read_raw(path, topics=set(names), allow_truncated=allow_truncated)
     raw.topics = {names.get(name, name): data for name, data in raw.topics.items()}
     return recording_from_raw(raw)
+
+
+def recorded_namespace(metadata: dict[str, object]) -> str:
+    """The rig's namespace in a bag's metadata: that of its one IMU topic, else the root."""
+    listed = metadata.get('topics_with_message_count')
+    names = [
+        str(entry.get('topic_metadata', {}).get('name', ''))
+        for entry in (listed if isinstance(listed, list) else [])
+        if isinstance(entry, dict)
+    ]
+    suffix = IMU_TOPIC  # '/hoist/sensor/imu': the IMU topic in any namespace ends so
+    found = [name[: -len(suffix)] or '/' for name in names if name.endswith(suffix)]
+    return found[0] if len(found) == 1 else '/'
 
 
 def recording_from_raw(raw: RawBag) -> Recording:

@@ -37,7 +37,8 @@ class Outcome:
 
 
 def _read(path: Path, allow_truncated: bool) -> Recording:
-    recording = read_recording(path, allow_truncated=allow_truncated)
+    # A rig's bag in any namespace (/lab1/hoist/...): the namespace of its IMU topic.
+    recording = read_recording(path, allow_truncated=allow_truncated, namespace=None)
     if len(recording.imu_stamp_ns) < 2:
         raise RecordingError(f'bag {path}: fewer than 2 IMU samples on the IMU topic')
     return recording
