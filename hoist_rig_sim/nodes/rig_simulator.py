@@ -155,8 +155,9 @@ DESCRIPTION = (
     f'std_msgs/Float64; publishes {IMU_TOPIC} (sensor_msgs/Imu) at accelerometer.rate,\n'
     f'{JOINT_STATES_TOPIC}, {ROPE_STATE_TOPIC} (std_msgs/Float64MultiArray), /diagnostics,\n'
     'and /clock when real_time_factor != 1 or in lockstep. Services (std_srvs/Trigger):\n'
-    '~/reset, ~/pause, ~/resume, ~/step (one sample, while paused). See\n'
-    'msg_docs/rig_simulator.md.'
+    '~/reset, ~/pause, ~/resume, ~/step (one sample, while paused). The topics are the\n'
+    'names at the root: --ros-args -r __ns:=/lab1 moves them to /lab1/hoist/... (one rig per\n'
+    'namespace). See msg_docs/rig_simulator.md.'
 )
 
 
@@ -406,7 +407,8 @@ class RosOutputs:
             if now_ns - self._warning_ns >= WARNING_INTERVAL_NS:
                 self._warning_ns = now_ns
                 self._node.get_logger().warning(
-                    f'publishing on {topic} failed ({self.publish_failures} failures so far): '
+                    f'publishing on {self._full_names[topic]} failed '
+                    f'({self.publish_failures} failures so far): '
                     f'{error}'
                 )
 
