@@ -390,9 +390,12 @@ def test_the_simulator_and_its_engine_refuse_a_setting_with_the_same_line(
     assert node_run.returncode == 1
     (line,) = output_lines(node_run)
     values = {spec.name: spec.default for spec in SIMULATOR_PARAMETERS}
-    values |= {'lockstep': True, name: value if name == 'lockstep.on_timeout' else float(value)}
+    setting = value if name == 'lockstep.on_timeout' else float(value)
+    values |= {'lockstep.enabled': True, name: setting}
     with pytest.raises(ParameterError) as caught:
-        EngineSettings.from_values(values, 1000.0, known_topics=[topics.SPEED_COMMAND])
+        # the default lockstep.topics is the relative name, which the node resolves
+        known = [topics.relative(topics.SPEED_COMMAND)]
+        EngineSettings.from_values(values, 1000.0, known_topics=known)
     assert caught.value.name == name
     assert line == f'ERROR: {caught.value}' and line.startswith(f'ERROR: {start}'), line
 

@@ -70,7 +70,7 @@ class RigProbe(GraphProbe):
 
     def _on_diagnostics(self, message: Any) -> None:
         for status in message.status:
-            if status.name == NODE:
+            if status.name == f'/{NODE}':
                 values = {item.key: item.value for item in status.values}
                 self.diagnostics.append((status.level[0], status.message, values))
 
@@ -549,7 +549,7 @@ class Participant(GraphProbe):
 
     def _on_diagnostics(self, message: Any) -> None:
         for status in message.status:
-            if status.name == NODE:
+            if status.name == f'/{NODE}':
                 values = {item.key: item.value for item in status.values}
                 self.diagnostics.append((status.level[0], status.message, values))
 
@@ -569,7 +569,7 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
     for on_timeout in ('wait', 'stop'):
         bag = tmp_path / f'lockstep_{on_timeout}'
         parameters = {
-            'lockstep': True,
+            'lockstep.enabled': True,
             'lockstep.period': 0.01,
             'lockstep.timeout': 0.5,
             'lockstep.on_timeout': on_timeout,

@@ -155,7 +155,9 @@ class RopeMarkers:
         self._latest = latest
         self._published_ns: int | None = None
         self._template: MarkersTemplate | None = None
-        self.publisher = node.create_publisher(MarkerArray, topics.ROPE_MARKERS, MARKERS_QOS)
+        self.publisher = node.create_publisher(
+            MarkerArray, topics.relative(topics.ROPE_MARKERS), MARKERS_QOS
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(1.0 / rate_hz, self._on_timer, clock=steady)
 

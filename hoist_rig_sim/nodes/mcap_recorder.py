@@ -27,6 +27,7 @@ import threading
 import time
 from typing import Any
 
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -35,6 +36,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
@@ -44,7 +46,10 @@ from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
 
 NODE_NAME = 'mcap_recorder'
-RIG_TOPICS = list(topics.RIG_TOPICS)
+RCLError = rclpy_implementation.RCLError
+# Relative names: the rig's topics in the recorder's namespace (`-r __ns:=/lab1`), and the global
+# /diagnostics and /clock.
+RIG_TOPICS = [topics.relative(topic) for topic in topics.RIG_TOPICS]
 IMU_TOPIC = topics.IMU
 DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS
 PAUSED_MESSAGE = 'paused'  # how rig_simulator's diagnostics status says it is paused
@@ -65,7 +70,12 @@ PARAMETERS = (
         'folder of the new bag; empty = bags/rig_YYYYmmdd-HHMMSS under the working directory',
         read_only=True,
     ),
-    ParameterSpec('topics', RIG_TOPICS, 'topics to record (string array)', read_only=True),
+    ParameterSpec(
+        'topics',
+        RIG_TOPICS,
+        "topics to record (string array); relative names are in the recorder's namespace",
+        read_only=True,
+    ),
     ParameterSpec(
         'metadata_version',
         9,
@@ -238,7 +248,8 @@ class McapRecorder(Node):
         declare_parameters(self, PARAMETERS)
         value = self._value
         path = value('bag_path') or str(default_bag_path())
-        self._wanted = list(value('topics'))
+        self._wanted = [self._full_name(topic) for topic in value('topics')]
+        self._imu_topic = self._full_name(topics.relative(IMU_TOPIC))
         self._imu_rate = float(value('imu.rate'))
         self._fail_on_loss = bool(value('fail_on_loss'))
         self._queue_depth = int(value('queue_depth'))
@@ -284,6 +295,13 @@ class McapRecorder(Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
+    def _full_name(self, topic: str) -> str:
+        """`topic` resolved in this node's namespace (and remapped), or ParameterError."""
+        try:
+            return self.resolve_topic_name(topic)
+        except RCLError as error:
+            raise ParameterError('topics', f'topics: {topic!r}: {error}') from None
+
     # -- discovery (executor thread) ------------------------------------------------------
 
     def _discover(self) -> None:
@@ -292,7 +310,8 @@ class McapRecorder(Node):
         As rosbag2: a topic is subscribed when its first publisher appears, with the QoS its
         publishers offer (a topic that only has subscribers yet waits). Every node publishing a
         recorded topic other than /diagnostics (e.g. a second recorder) is asked for its
-        parameters.
+        parameters; on the global /clock only the nodes of this recorder's namespace (the rig's),
+        not those of rigs in other namespaces.
         """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._wanted and topic not in self._recorded:
@@ -312,8 +331,11 @@ class McapRecorder(Node):
             self._warn_new_offers(recorded, publishers)
             if recorded.name == DIAGNOSTICS_TOPIC:
                 continue  # every node publishes it: one that publishes nothing else is no part
+            rig_only = recorded.name in topics.GLOBAL_TOPICS
             for info in publishers:
                 name = _node_name(info)
+                if rig_only and info.node_namespace != self.get_namespace():
+                    continue
                 if name != own and not info.node_name.startswith('_'):
                     self._collector.visit(name)
 
@@ -400,7 +422,7 @@ class McapRecorder(Node):
         self._learn_publishers(topic, publishers)
         self._offers_checked.update(bytes(info.endpoint_gid) for info in publishers)
         ledger = TopicLedger(
-            self._imu_rate if topic == IMU_TOPIC else None,
+            self._imu_rate if topic == self._imu_topic else None,
             name_of=lambda key: self._publisher_name(topic, key),
             paused_between=self._paused_between,
         )

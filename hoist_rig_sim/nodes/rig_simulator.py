@@ -120,7 +120,7 @@ READ_ONLY = frozenset(
         'start_paused',
         'thread_priority',
         'other_threads_priority',
-        'lockstep',
+        'lockstep.enabled',
         'lockstep.period',
         'lockstep.topics',
     }
@@ -163,8 +163,9 @@ DESCRIPTION = (
     f'std_msgs/Float64; publishes {IMU_TOPIC} (sensor_msgs/Imu) at accelerometer.rate,\n'
     f'{JOINT_STATES_TOPIC}, {ROPE_STATE_TOPIC} (std_msgs/Float64MultiArray), /diagnostics,\n'
     'and /clock when real_time_factor != 1 or in lockstep. Services (std_srvs/Trigger):\n'
-    '~/reset, ~/pause, ~/resume, ~/step (one sample, while paused). See\n'
-    'msg_docs/rig_simulator.md.'
+    '~/reset, ~/pause, ~/resume, ~/step (one sample, while paused). The topics are the\n'
+    'names at the root: --ros-args -r __ns:=/lab1 moves them to /lab1/hoist/... (one rig per\n'
+    'namespace). See msg_docs/rig_simulator.md.'
 )
 
 
@@ -208,11 +209,32 @@ def rig_config(values: Mapping[str, object]) -> RigConfig:
     return RigConfig.from_flat({name: values[name] for name in REBUILD_NAMES})
 
 
-def engine_settings(values: Mapping[str, Any], sample_rate: float) -> EngineSettings:
-    """The engine's live settings from parameter values (ParameterError if invalid)."""
-    return EngineSettings.from_values(
-        values, sample_rate, known_topics=(SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC)
-    )
+def engine_settings(
+    values: Mapping[str, Any], sample_rate: float, resolve: Callable[[str], str]
+) -> EngineSettings:
+    """The engine's live settings from parameter values (ParameterError if invalid).
+
+    Topics are full names: `resolve` (the node's `resolve_topic_name`) places the command
+    topics and the relative names of `lockstep.topics` in the node's namespace.
+    """
+    commands = (SPEED_COMMAND_TOPIC, EXCITER_COMMAND_TOPIC)
+    known = tuple(resolve(topics.relative(topic)) for topic in commands)
+    resolved = {**values, 'lockstep.topics': _resolved(values['lockstep.topics'], resolve)}
+    return EngineSettings.from_values(resolved, sample_rate, known_topics=known)
+
+
+def _resolved(names: object, resolve: Callable[[str], str]) -> object:
+    """Each topic name of a list resolved (a value that is no list is left to its schema)."""
+    if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
+        return names
+    return [_resolved_name(name, resolve) for name in names]
+
+
+def _resolved_name(name: str, resolve: Callable[[str], str]) -> str:
+    try:
+        return resolve(name)
+    except RCLError:  # not a valid topic name: refused as no command topic of the rig
+        return name
 
 
 def raw_take(subscription: Subscription) -> Any:
@@ -235,6 +257,17 @@ def raw_take(subscription: Subscription) -> Any:
         return decoder.unpack_from(data, 4)[0], dict(info)
 
     return take
+
+
+# What the simulator's own bag (record.bag_path) may hold, under the full names of the topics.
+RECORDED_TOPICS = (
+    IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, CLOCK_TOPIC, APPLIED_INPUTS_TOPIC,
+)  # fmt: skip
+
+
+def full_topic_name(node: Node, topic: str) -> str:
+    """The full name of the rig's `topic` (a root name, topics.py) in `node`'s namespace."""
+    return node.resolve_topic_name(topics.relative(topic))
 
 
 class RosOutputs:
@@ -264,12 +297,15 @@ class RosOutputs:
         self.rope_view_wanted: Callable[[], bool] = _nobody
         self._warning_ns = -WARNING_INTERVAL_NS
         qos = published_qos(rig.config.accelerometer.rate)
-        self._imu_publisher = node.create_publisher(Imu, IMU_TOPIC, qos[IMU_TOPIC])
+        # The rig's topics are relative names (topics.py): a namespace moves the whole rig.
+        self._full_names = {topic: full_topic_name(node, topic) for topic in RECORDED_TOPICS}
+        relative = topics.relative
+        self._imu_publisher = node.create_publisher(Imu, relative(IMU_TOPIC), qos[IMU_TOPIC])
         self._joint_publisher = node.create_publisher(
-            JointState, JOINT_STATES_TOPIC, qos[JOINT_STATES_TOPIC]
+            JointState, relative(JOINT_STATES_TOPIC), qos[JOINT_STATES_TOPIC]
         )
         self._rope_publisher = node.create_publisher(
-            Float64MultiArray, ROPE_STATE_TOPIC, qos[ROPE_STATE_TOPIC]
+            Float64MultiArray, relative(ROPE_STATE_TOPIC), qos[ROPE_STATE_TOPIC]
         )
         self._clock_publisher: Publisher | None = None
         if sim_time:
@@ -397,12 +433,12 @@ class RosOutputs:
             data = self._applied.render(
                 (stamp_ns / NS_PER_S, motor_setpoint, exciter_command, command_age)
             )
-            self._bag.put(APPLIED_INPUTS_TOPIC, stamp_ns, data)
+            self._bag.put(self._full_names[APPLIED_INPUTS_TOPIC], stamp_ns, data)
 
     def _send(self, handle: Any, topic: str, stamp_ns: int, data: bytes) -> None:
         """Record and publish serialized bytes (`Publisher.publish` without its type checks)."""
         if self._bag is not None:
-            self._bag.put(topic, stamp_ns, data)
+            self._bag.put(self._full_names[topic], stamp_ns, data)
         try:
             with handle:
                 handle.publish_raw(data)
@@ -412,7 +448,8 @@ class RosOutputs:
             if now_ns - self._warning_ns >= WARNING_INTERVAL_NS:
                 self._warning_ns = now_ns
                 self._node.get_logger().warning(
-                    f'publishing on {topic} failed ({self.publish_failures} failures so far): '
+                    f'publishing on {self._full_names[topic]} failed '
+                    f'({self.publish_failures} failures so far): '
                     f'{error}'
                 )
 
@@ -462,13 +499,13 @@ class RigSimulator(SchemaCheckedNode):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
         values = self._values()
-        self._graph = rig_guard(self)  # one rig per graph, right types on the commands
+        self._graph = rig_guard(self)  # one rig per namespace, right types on the commands
         rig = RigSimulation(rig_config(values))
         _warm_up(rig.config)
         if not values['allow_multiple_rigs']:
             self._graph.refuse_rivals()  # discovery ran during the warm-up
             self._graph.watch_start()
-        settings = engine_settings(values, rig.config.accelerometer.rate)
+        settings = engine_settings(values, rig.config.accelerometer.rate, self.resolve_topic_name)
         thread_priorities(values['thread_priority'], values['other_threads_priority'])
         self._refused_parameters = 0
         self._diagnostics_mark = (time.monotonic_ns(), 0, 0)
@@ -520,17 +557,18 @@ class RigSimulator(SchemaCheckedNode):
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
         if settings.sim_time:
             recorded.append(CLOCK_TOPIC)
+        names = {topic: full_topic_name(self, topic) for topic in recorded}
         deadlines = settings.lockstep is None and settings.real_time_factor > 0.0
         bag = BagSink(
             path,
-            {topic: topics.MESSAGE_TYPES[topic] for topic in recorded},
+            {names[topic]: topics.MESSAGE_TYPES[topic] for topic in recorded},
             wait_when_full=not deadlines,  # no deadline to keep: wait for the writer, lose none
             # as mcap_recorder stores each node's (msg_docs/mcap_recorder.md): compare reads them
             custom_data={
                 f'parameters.{self.get_fully_qualified_name()}': self._values(),
                 'recording.clock': 'simulated' if settings.sim_time else 'wall',
             },
-            offered_qos=published_qos(imu_rate),
+            offered_qos={names[t]: q for t, q in published_qos(imu_rate).items() if t in names},
         )
         self.get_logger().info(f'recording its own run into {bag.path}')
         return bag
@@ -545,7 +583,8 @@ class RigSimulator(SchemaCheckedNode):
         outputs.rope_view_wanted = markers.wanted
         return markers
 
-    def _command_gate(self, topic: str, settings: EngineSettings) -> CommandGate:
+    def _command_gate(self, root_name: str, settings: EngineSettings) -> CommandGate:
+        topic = full_topic_name(self, root_name)  # the engine knows each topic by its full name
         if settings.lockstep is not None and topic in settings.lockstep.topics:
             qos = QoSProfile(depth=LOCKSTEP_DEPTH)  # reliable: no answer is ever dropped
         else:  # best effort matches reliable and best-effort publishers
@@ -556,7 +595,7 @@ class RigSimulator(SchemaCheckedNode):
             )
         subscription = self.create_subscription(
             Float64,
-            topic,
+            topics.relative(root_name),
             _taken_by_the_stepping_thread,
             qos,
             callback_group=PolledCallbackGroup(),
@@ -664,7 +703,9 @@ class RigSimulator(SchemaCheckedNode):
         try:
             new_rig = RigSimulation(rig_config(values)) if rebuild else None
             rig = new_rig or engine.rig
-            settings = engine_settings(values, rig.config.accelerometer.rate)
+            settings = engine_settings(
+                values, rig.config.accelerometer.rate, self.resolve_topic_name
+            )
         except HoistRigSimError as error:
             return self.refuse_parameters(str(error))
         if settings.sim_time != engine.settings.sim_time:

@@ -4,8 +4,9 @@ Plays motion plans - the paper's down - pause - up cycle (Fig. 5), a single move
 length, or a plan file (config/plans/paper_cycle.yaml) - and publishes the motor shaft speed
 setpoint (rad/s, positive lowers the car) on /hoist/motor/speed_command. The logic is
 `hoist_rig_sim.control.VfdCore`; this node feeds it the drive's feedback from
-/hoist/drive/joint_states and its time: the node clock on a timer, or, with `lockstep:=true`,
-the stamp of each joint-state message, answered with exactly one setpoint.
+/hoist/drive/joint_states and its time: the node clock on a timer, or, with
+`lockstep.enabled:=true`, the stamp of each joint-state message, answered with exactly one
+setpoint.
 Swap it for your own controller publishing std_msgs/Float64 on the same topic.
 """
 
@@ -62,7 +63,7 @@ PLAN_PARAMETERS = (
     ),
     ParameterSpec('autostart', True, 'start the plan at launch (else on ~/start)', read_only=True),
     ParameterSpec(
-        'lockstep',
+        'lockstep.enabled',
         False,
         f'answer each {FEEDBACK_TOPIC} message with one setpoint (no timer)',
         read_only=True,
@@ -100,9 +101,10 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         self._published = 0
         self._status_period = 1.0 / float(self.get_parameter('status_rate').value)
         self._last_status: tuple[float, str] | None = None
-        if not self.get_parameter('lockstep').value:
-            self.create_subscription(JointState, FEEDBACK_TOPIC, self._on_joint_states, 10)
-            self._publisher = self.create_publisher(Float64, COMMAND_TOPIC, 10)
+        if not self.get_parameter('lockstep.enabled').value:
+            feedback, command = topics.relative(FEEDBACK_TOPIC), topics.relative(COMMAND_TOPIC)
+            self.create_subscription(JointState, feedback, self._on_joint_states, 10)
+            self._publisher = self.create_publisher(Float64, command, 10)
             rate = float(self.get_parameter('command_rate').value)
             self.create_timer(1.0 / rate, self._on_tick)
         self._status = self.create_publisher(String, STATUS_TOPIC, 10)
@@ -115,8 +117,8 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         if self.get_parameter('autostart').value:
             with self._lock:
                 self._core.request_start()  # PlanError (exit 1, the reason printed) if refused
-        if self.get_parameter('lockstep').value:  # last: its thread answers at once
-            self.start_lockstep(COMMAND_TOPIC, self._answer)
+        if self.get_parameter('lockstep.enabled').value:  # last: its thread answers at once
+            self.start_lockstep(topics.relative(COMMAND_TOPIC), self._answer)
 
     # -- configuration -----------------------------------------------------------------------
 
