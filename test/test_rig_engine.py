@@ -39,6 +39,7 @@ class FakeClock:
 
     def __init__(self) -> None:
         self.now_ns = 0
+        self.stopped_ns = 0  # wall time that went by with the process stopped (no CPU time)
         self.sleeps: list[int] = []
 
     def monotonic_ns(self) -> int:
@@ -46,6 +47,9 @@ class FakeClock:
 
     def system_ns(self) -> int:
         return EPOCH_NS + self.now_ns
+
+    def process_time_ns(self) -> int:  # busy all the time, unless a test stops the process
+        return self.now_ns - self.stopped_ns
 
     def sleep(self, duration_ns: int, wake: threading.Event) -> None:
         self.sleeps.append(duration_ns)
@@ -408,6 +412,19 @@ def test_falling_behind_real_time_is_an_error_of_its_own_naming_model_modes() ->
     assert level == 'error'
     assert 'falling behind real time' in message and 'model.modes' in message
     assert any('model.modes' in text for kind, text in bench.logger.lines if kind == 'error')
+
+
+def test_a_stopped_process_is_told_apart_from_a_slow_model() -> None:
+    bench = Bench(settings())
+    bench.speed.items.append(0.0)
+    for _ in range(20):
+        bench.engine.run_once()
+    assert bench.engine.health()[0] == 'ok'
+    bench.clock.now_ns += 2 * NS_PER_S  # SIGSTOP: the wall clock goes on, no CPU time is used
+    bench.clock.stopped_ns += 2 * NS_PER_S
+    level, message = bench.engine.health()  # at SIGCONT, before the stepping thread catches up
+    assert level == 'error' and 'falling behind real time' in message
+    assert 'it was stopped' in message and 'model.modes' not in message
 
 
 # -- lockstep -----------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ from typing import Literal, cast
 from numpy.typing import ArrayLike
 
 from hoist_rig_sim.model import checks
-from hoist_rig_sim.model.errors import ParameterError, ParameterFileError
+from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import (
     ConstantLength,
@@ -591,19 +591,17 @@ def plan_spec_from_mapping(data: object, *, source: str = 'plan') -> PlanSpec:
 
 
 def load_plan_file(path: str | Path) -> PlanSpec:
-    """Read a plan file (YAML).
+    """Read a plan file (YAML), as parameter files are read (`hoist_rig_sim.files`).
 
     Raises:
-        ParameterFileError: the file cannot be read or is not YAML (named by its path).
+        ParameterFileError: the file cannot be read, is larger than 1 MiB, is not UTF-8, is
+            not YAML or is nested too deep (one line naming the file).
         PlanError: the plan in it is malformed.
     """
-    import yaml
+    from hoist_rig_sim.files import read_yaml_file
 
     file = Path(path)
-    try:
-        data = yaml.safe_load(file.read_text())
-    except (OSError, yaml.YAMLError) as error:
-        raise ParameterFileError(str(file), f'cannot read plan file {file}: {error}') from error
+    data = read_yaml_file(file, what='plan file')
     return plan_spec_from_mapping(data, source=str(file))
 
 

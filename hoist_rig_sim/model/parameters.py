@@ -317,18 +317,10 @@ def load_parameter_file(path: str | Path) -> dict[str, object]:
         ParameterFileError: the file cannot be read or is not a ROS 2 parameter file; the
             message names the file and the problem.
     """
-    import yaml  # local import: only the file loader needs PyYAML
+    from hoist_rig_sim.files import read_yaml_file  # here: hoist_rig_sim.files imports model
 
     file_name = str(path)
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-        document = yaml.safe_load(text)
-    except OSError as err:
-        raise ParameterFileError(file_name, f'{file_name}: cannot read: {err}') from err
-    except yaml.YAMLError as err:
-        raise ParameterFileError(
-            file_name, f'{file_name}: invalid YAML{_yaml_where(err)}'
-        ) from err
+    document = read_yaml_file(path, what='')
     if not isinstance(document, dict) or not document:
         raise ParameterFileError(
             file_name, f'{file_name}: expected a mapping of node names to ros__parameters'
@@ -346,15 +338,6 @@ def load_parameter_file(path: str | Path) -> dict[str, object]:
             )
         _flatten_into(flat, parameters, prefix='')
     return flat
-
-
-def _yaml_where(error: Exception) -> str:
-    """' at line L, column C: problem' of a YAML error, on one line."""
-    mark = getattr(error, 'problem_mark', None)
-    problem = getattr(error, 'problem', None) or ' '.join(str(error).split())
-    if mark is None:
-        return f': {problem}'
-    return f' at line {mark.line + 1}, column {mark.column + 1}: {problem}'
 
 
 def _flatten_into(

@@ -31,6 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.files import check_output_folder
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
@@ -219,10 +220,13 @@ class McapRecorder(Node):
     """Subscribes to the wanted topics as they appear and writes everything to one bag."""
 
     def __init__(self, **node_options: Any) -> None:
+        # Before Node.__init__: rclpy destroys a node whose construction failed, at shutdown.
+        self._recording = False
         super().__init__(NODE_NAME, **node_options)
         declare_parameters(self, PARAMETERS)
         value = self._value
         path = value('bag_path') or str(default_bag_path())
+        check_output_folder(path, option='bag_path', new=True)  # one line, before any work
         self._wanted = list(value('topics'))
         self._imu_rate = float(value('imu.rate'))
         self._fail_on_loss = bool(value('fail_on_loss'))
@@ -259,6 +263,7 @@ class McapRecorder(Node):
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self._thread = threading.Thread(target=self._take_loop, name='take', daemon=True)
         self._thread.start()
+        self._recording = True
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
     def _value(self, name: str) -> Any:
@@ -471,6 +476,9 @@ class McapRecorder(Node):
 
     def destroy_node(self) -> None:
         """Take what is still queued, finish the bag, print the summary, tear the node down."""
+        if not self._recording:  # refused at start-up (the reason is printed): no bag to finish
+            super().destroy_node()
+            return
         self._stop.set()
         self._thread.join(timeout=10.0)
         if self._failure is None:
@@ -494,7 +502,13 @@ class McapRecorder(Node):
         with self._lock:
             recorded = list(self._recorded.values())
         for topic in recorded:
-            logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+            if self._failure is None:
+                logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+            else:  # what came after the failure was never taken: how much is not known
+                logger.info(
+                    f'{topic.name}: {topic.received} messages taken before the recording '
+                    'failed, the later ones not recorded'
+                )
         total = int(report['loss.total'])  # type: ignore[call-overload]
         if self._failure is not None:
             logger.error(f'the bag is incomplete: {self._failure}')

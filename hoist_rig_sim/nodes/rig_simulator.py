@@ -40,6 +40,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.files import check_output_folder
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -469,6 +470,7 @@ class RigSimulator(SchemaCheckedNode):
     def _open_bag(self, path: str, settings: EngineSettings) -> BagSink | None:
         if not path:
             return None
+        check_output_folder(path, option='record.bag_path', new=True)  # one line, before work
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
         if settings.sim_time:
             recorded.append(CLOCK_TOPIC)
@@ -572,7 +574,12 @@ class RigSimulator(SchemaCheckedNode):
             self._thread.join(timeout=2.0)
         if self._bag is not None:
             self._bag.close()
-            if self._bag.lost:
+            if self._bag.error is not None:
+                self.get_logger().error(
+                    f'record.bag_path: the bag is incomplete ({self._bag.written} messages '
+                    f'written, {self._bag.lost} lost): {self._bag.error}'
+                )
+            elif self._bag.lost:
                 self.get_logger().error(
                     f'record.bag_path: {self._bag.lost} message(s) lost (the writer could not '
                     f'keep up): {self._bag.path} is incomplete'
@@ -583,7 +590,8 @@ class RigSimulator(SchemaCheckedNode):
     def exit_code(self) -> int:
         """1 when stepping stopped on an error or the bag lost messages, else 0."""
         engine_code = self.engine.exit_code if self.engine is not None else 0
-        return 1 if engine_code or (self._bag is not None and self._bag.lost) else 0
+        bag = self._bag
+        return 1 if engine_code or (bag is not None and (bag.lost or bag.error)) else 0
 
     # -- parameters --------------------------------------------------------------------------
 

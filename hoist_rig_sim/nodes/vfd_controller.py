@@ -31,6 +31,7 @@ from hoist_rig_sim.control import (
     ControllerState,
     SpeedCommander,
     VfdCore,
+    load_plan_file,
     plan_spec_from_parameters,
 )
 from hoist_rig_sim.model.errors import HoistRigSimError
@@ -150,6 +151,9 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
         values.update((parameter.name, parameter.value) for parameter in parameters)
         try:
             new = self._build_core(values)
+            changed_file = next((p.value for p in parameters if p.name == 'plan.file'), '')
+            if changed_file and values['plan.type'] != 'file':  # checked when set (msg_docs)
+                new.check(load_plan_file(str(changed_file)))
         except HoistRigSimError as error:
             return SetParametersResult(successful=False, reason=str(error))
         assert new.spec is not None

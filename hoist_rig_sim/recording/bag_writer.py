@@ -35,6 +35,7 @@ from typing import Any, BinaryIO, Literal
 
 import yaml
 
+from hoist_rig_sim.files import PathError, check_output_folder, write_text
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.recording.definitions import DefinitionError, message_definition
 from hoist_rig_sim.recording.mcap_file import (
@@ -109,15 +110,6 @@ def _as_text(value: object) -> str:
     return text.removesuffix('\n...\n').strip()
 
 
-def _write_atomically(path: Path, text: str) -> None:
-    temporary = path.with_name(f'.{path.name}.tmp')
-    with temporary.open('w', encoding='utf-8') as stream:
-        stream.write(text)
-        stream.flush()
-        os.fsync(stream.fileno())
-    os.replace(temporary, path)
-
-
 @dataclass
 class _Topic:
     channel_id: int
@@ -188,8 +180,10 @@ class BagWriter:
         ):
             if not value > 0:
                 raise RecordingError(f'bag {self.path}: {name} must be positive, not {value}')
-        if self.path.exists():
-            raise RecordingError(f'bag {self.path} exists already: choose another name')
+        try:
+            check_output_folder(self.path, option='bag', new=True)
+        except PathError as error:
+            raise RecordingError(str(error)) from None
         self.metadata_version = metadata_version
         self.ros_distro = os.environ.get('ROS_DISTRO', '') if ros_distro is None else ros_distro
         self._compression: Compression = compression
@@ -460,7 +454,7 @@ class BagWriter:
             )
 
     def _write_metadata_yaml(self) -> None:
-        _write_atomically(self.path / 'metadata.yaml', dump_metadata(self.metadata()))
+        write_text(self.path / 'metadata.yaml', dump_metadata(self.metadata()), fsync=True)
 
     def __enter__(self) -> BagWriter:
         return self

@@ -29,6 +29,8 @@ from mcap.reader import make_reader
 import yaml
 import zstandard
 
+from hoist_rig_sim.files import write_text
+from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.recording.bag_writer import CONTEXT_RECORD, ROSBAG2_RECORD, RecordingError
 from hoist_rig_sim.recording.mcap_file import (
     ChunkBuilder,
@@ -379,12 +381,21 @@ def _file_number(path: Path) -> int:
 
 
 def _storage_files(bag: Path, recorded: dict[str, Any] | None) -> list[Path]:
-    """The bag's .mcap files: in metadata.yaml's order, then the others by their number."""
-    if bag.is_file():
-        return [bag]
+    """The bag folder's .mcap files: in metadata.yaml's order, then the others by their number.
+
+    Raises:
+        RecordingError: metadata.yaml lists a file that is not there (a repair would list fewer
+            files than the bag had).
+    """
     found = {p.name: p for p in bag.glob('*.mcap')}
     listed = [Path(p).name for p in (recorded or {}).get('relative_file_paths', []) or []]
-    ordered = [found[name] for name in listed if name in found]
+    missing = [name for name in listed if name not in found]
+    if missing:
+        raise RecordingError(
+            f'bag {bag}: metadata.yaml lists {", ".join(missing)}, which is not in the folder: '
+            'nothing changed (restore the file, or repair a copy without it into --out)'
+        )
+    ordered = [found[name] for name in listed]
     rest = sorted((p for p in found.values() if p not in ordered), key=_file_number)
     return ordered + rest
 
@@ -433,29 +444,34 @@ def repair_bag(bag: str | Path, out: str | Path | None = None) -> RepairReport:
     """Recover what a cut bag holds into a complete, readable bag.
 
     Args:
-        bag: the bag folder (or one .mcap file).
+        bag: the bag folder, or one .mcap file of it: every file of the folder is repaired
+            (a split bag is never cut down to the file named).
         out: folder of the repaired bag (must not exist); None = repair in place: each cut
-            file is kept beside the repaired one as `<name>.cut`.
+            file is kept beside the repaired one as `<name>.cut`, metadata.yaml as
+            `metadata.yaml.orig`.
 
     Raises:
         RepairUsageError: the bag does not exist, or the output exists.
-        RecordingError: the bag holds no MCAP file, or writing the output failed (the message
-            names the cause; nothing is overwritten).
+        RecordingError: the bag holds no MCAP file, metadata.yaml lists a file that is missing,
+            or writing the output failed (the message names the cause; nothing is
+            overwritten).
     """
     source = Path(bag)
     if not source.exists():
         raise RepairUsageError(f'bag {source} does not exist')
-    folder = source if source.is_dir() else source.parent
+    folder = source if source.is_dir() else source.parent  # one file: the whole bag it is of
     output = Path(out) if out is not None else folder
     if out is not None and output.exists():
         raise RepairUsageError(f'output {output} exists already: choose another folder')
-    recorded = _read_metadata_yaml(folder / 'metadata.yaml') if source.is_dir() else None
-    files = _storage_files(source, recorded)
+    recorded = _read_metadata_yaml(folder / 'metadata.yaml')
+    files = _storage_files(folder, recorded)
     if not files:
-        raise RecordingError(f'bag {source} holds no .mcap file')
+        raise RecordingError(f'bag {folder} holds no .mcap file')
     try:
         if out is not None:
             output.mkdir(parents=True)
+        else:
+            _keep_original(folder / 'metadata.yaml')
     except OSError as err:
         raise RecordingError(f'cannot create {output}: {err}') from err
 
@@ -485,12 +501,22 @@ def repair_bag(bag: str | Path, out: str | Path | None = None) -> RepairReport:
 
     metadata = _metadata(reports, channels, schemas, recorded, embedded, context)
     try:
-        temporary = output / '.metadata.yaml.tmp'
-        temporary.write_text(dump_metadata(metadata), encoding='utf-8')
-        os.replace(temporary, output / 'metadata.yaml')
-    except OSError as err:
+        write_text(output / 'metadata.yaml', dump_metadata(metadata), fsync=True)
+    except (OSError, HoistRigSimError) as err:
         raise RecordingError(f'cannot write {output / "metadata.yaml"}: {err}') from err
     return RepairReport(source, output, reports)
+
+
+def _keep_original(metadata_yaml: Path) -> None:
+    """Keep the bag's metadata.yaml as metadata.yaml.orig (.orig.1, ... when repaired again)."""
+    if not metadata_yaml.exists():
+        return
+    kept = metadata_yaml.with_name(f'{metadata_yaml.name}.orig')
+    number = 0
+    while kept.exists():
+        number += 1
+        kept = metadata_yaml.with_name(f'{metadata_yaml.name}.orig.{number}')
+    shutil.copy2(metadata_yaml, kept)
 
 
 def _metadata(

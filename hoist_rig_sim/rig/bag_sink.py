@@ -18,7 +18,7 @@ import threading
 import time
 
 from hoist_rig_sim.model.schema import ParameterSchema
-from hoist_rig_sim.recording import BagWriter
+from hoist_rig_sim.recording import BagWriter, RecordingError
 
 __all__ = ['BAG_PATH', 'BagSink']
 
@@ -105,10 +105,17 @@ class BagSink:
             queue.clear()
 
     def close(self) -> None:
-        """Write what is queued, then complete the bag (summary, metadata). Idempotent."""
+        """Write what is queued, then complete the bag (summary, metadata). Idempotent.
+
+        A failure to complete the bag (a full disk) is not raised: it is kept in `error` for
+        the caller to report, as a failure of the writer thread is.
+        """
         self._closing.set()
         self._thread.join()
-        self._writer.close()
+        try:
+            self._writer.close()
+        except RecordingError as error:
+            self.error = self.error or str(error)
 
     def __enter__(self) -> BagSink:
         return self

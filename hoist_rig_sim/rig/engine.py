@@ -217,6 +217,9 @@ def thread_priorities(thread_priority: object, other_threads_priority: object) -
 # Falling behind real time: the last sample left this long after its deadline, and later than at
 # the previous health check.
 BEHIND_LAG_NS = 50_000_000
+# ... and when the process used less CPU time than this share of the wall time meanwhile, it was
+# not running (stopped, starved): a slow model keeps the stepping thread busy all the time.
+STARVED_CPU_SHARE = 0.5
 
 Take = Callable[[], 'tuple[float, Mapping[str, Any]] | None']
 Health = Literal['ok', 'warn', 'error']
@@ -233,13 +236,17 @@ class EngineClock(Protocol):
         """System (wall) time (ns): the stamps in real time."""
         ...
 
+    def process_time_ns(self) -> int:
+        """CPU time the process has used (ns): tells a stopped process from a slow model."""
+        ...
+
     def sleep(self, duration_ns: int, wake: threading.Event) -> None:
         """Sleep for duration_ns, or less when `wake` is set (a request arrived)."""
         ...
 
 
 class SystemClock:
-    """The real clocks: time.monotonic_ns, time.time_ns, and a sleep a request can cut short."""
+    """The real clocks (monotonic, wall, the process's CPU time) and a sleep a request can end."""
 
     def monotonic_ns(self) -> int:
         """time.monotonic_ns()."""
@@ -248,6 +255,10 @@ class SystemClock:
     def system_ns(self) -> int:
         """time.time_ns()."""
         return time.time_ns()
+
+    def process_time_ns(self) -> int:
+        """time.process_time_ns()."""
+        return time.process_time_ns()
 
     def sleep(self, duration_ns: int, wake: threading.Event) -> None:
         """Short waits sleep through (precise); long ones wait on `wake`, ending early."""
@@ -557,7 +568,7 @@ class RigEngine:
         self.error: str | None = None  # why stepping stopped, if it did
         self.exit_code = 0
         self.scheduling = 'normal'
-        self._health_mark: tuple[int, int, int] | None = None  # (monotonic, index, lag) ns
+        self._health_mark: tuple[int, int, int, int] | None = None  # monotonic, index, lag, CPU
         self._behind_warning_ns = -WARNING_INTERVAL_NS
         # lockstep
         self.lockstep_periods = 0
@@ -1115,15 +1126,27 @@ class RigEngine:
             self._health_mark = None
             return None
         lag_ns = now_ns - pacer.deadline_ns(index + 1)  # > 0: the next sample is overdue
-        mark, self._health_mark = self._health_mark, (now_ns, index, lag_ns)
+        cpu_ns = self._clock.process_time_ns()
+        mark, self._health_mark = self._health_mark, (now_ns, index, lag_ns, cpu_ns)
         if mark is None or lag_ns < BEHIND_LAG_NS or lag_ns <= mark[2]:
             return None
-        achieved = (index - mark[1]) / pacer.rate / max((now_ns - mark[0]) / NS_PER_S, 1e-9)
+        wall_s = max((now_ns - mark[0]) / NS_PER_S, 1e-9)
+        achieved = (index - mark[1]) / pacer.rate / wall_s
+        cpu_s = (cpu_ns - mark[3]) / NS_PER_S
         text = (
             f'falling behind real time: {achieved:.3g} x real time achieved of '
-            f'{pacer.real_time_factor:g}, {lag_ns / NS_PER_S:.3g} s behind and growing; lower '
-            f'model.modes (now {self._rig.config.rig.model.modes}) or real_time_factor'
+            f'{pacer.real_time_factor:g}, {lag_ns / NS_PER_S:.3g} s behind and growing; '
         )
+        if cpu_s < STARVED_CPU_SHARE * wall_s:  # the stepping thread alone would use more
+            text += (
+                f'the process used {cpu_s:.3g} s of CPU time in {wall_s:.3g} s: it was stopped '
+                '(SIGSTOP, a suspended machine) or starved by other processes, not slowed by '
+                'the model'
+            )
+        else:
+            text += (
+                f'lower model.modes (now {self._rig.config.rig.model.modes}) or real_time_factor'
+            )
         if now_ns - self._behind_warning_ns >= WARNING_INTERVAL_NS:
             self._behind_warning_ns = now_ns
             self._logger.error(text)

@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import os
 from pathlib import Path
-import tempfile
 
 from hoist_rig_sim._usage import OneLineParser
+from hoist_rig_sim.files import check_output_file, check_output_folder
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, load_parameter_file
 
@@ -122,38 +121,18 @@ def rig_values(params_files: Sequence[str], assignments: Sequence[str]) -> dict[
 def check_writable(path: str | Path, *, option: str, folder: bool = False) -> None:
     """Refuse an output that cannot be written, before any work is done.
 
-    The nearest existing folder must accept a new file: this is tried (a temporary file created
-    and removed), so that it holds for root and for read-only mounts alike.
-
-    Args:
-        path: the output file, or folder when `folder`.
-        option: the option that named it, e.g. '--csv', for the message.
-        folder: the output is a folder (created if missing).
+    The output rule of `hoist_rig_sim.files`: a file may be a regular file (or new), a symlink
+    (its target is replaced) or a stream (FIFO, character device, `-`); a folder is created if
+    missing. The place is tried (a temporary file created and removed), so that the check holds
+    for root and for read-only mounts alike.
 
     Raises:
-        ParameterError: named `option`; the path is of the wrong kind or cannot be written.
+        PathError: named `option`; the path is of the wrong kind or cannot be written.
     """
-    path = Path(path)
-    if path.is_dir() and not folder:
-        raise ParameterError(option, f'{option} {path}: is a folder, expected a file')
-    if path.exists() and folder and not path.is_dir():
-        raise ParameterError(option, f'{option} {path}: exists and is not a folder')
-    target = path if folder and path.is_dir() else path.parent
-    while not target.exists() and target != target.parent:
-        target = target.parent
-    if not target.is_dir():
-        raise ParameterError(option, f'{option} {path}: {target} is not a folder')
-    if path.exists() and not folder and not os.access(path, os.W_OK):
-        raise ParameterError(option, f'{option} {path}: the file is not writable')
-    try:
-        handle, probe = tempfile.mkstemp(dir=target, prefix='.write_check.')
-    except OSError as error:
-        reason = error.strerror or str(error)
-        raise ParameterError(
-            option, f'{option} {path}: cannot write in {target}: {reason}'
-        ) from None
-    os.close(handle)
-    os.unlink(probe)
+    if folder:
+        check_output_folder(path, option=option)
+    else:
+        check_output_file(path, option=option)
 
 
 def _one_line(error: BaseException) -> str:

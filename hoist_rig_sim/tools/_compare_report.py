@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoist_rig_sim.analysis.comparison import PHASES, SPECTROGRAM_SEGMENT_S, Comparison
+from hoist_rig_sim.files import write_output, write_text
 from hoist_rig_sim.tools._compare_run import Outcome
-from hoist_rig_sim.tools._files import write_atomically
 
 FloatArray = NDArray[np.float64]
 WIDTH_IN = 10.0  # every figure's width (inches)
@@ -281,7 +281,7 @@ def markdown(outcome: Outcome) -> str:
 
 
 def write_report(folder: Path, outcome: Outcome) -> None:
-    """report.md and the PNGs of PLOTS into `folder` (created), each written atomically."""
+    """report.md and the PNGs of PLOTS into `folder` (created), each by the output rule."""
     folder.mkdir(parents=True, exist_ok=True)
     comparison = outcome.comparison
     plotters: dict[str, Callable[[Comparison, Path], None]] = {
@@ -290,6 +290,10 @@ def write_report(folder: Path, outcome: Outcome) -> None:
         'energy.png': plot_energy,
     }
     for name, plot in plotters.items():
-        write_atomically(folder / name, lambda path, plot=plot: plot(comparison, path))  # type: ignore[misc]
+        write_output(
+            folder / name,
+            lambda path, plot=plot: plot(comparison, path),  # type: ignore[misc]
+            option='--report',
+        )
     text = markdown(outcome)
-    write_atomically(folder / 'report.md', lambda path: path.write_text(text, encoding='utf-8'))
+    write_text(folder / 'report.md', text, option='--report')

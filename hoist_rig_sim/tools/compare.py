@@ -64,7 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
         help='one rig parameter, e.g. -p initial_amplitude:=0.002 (repeatable)',
     )
     parser.add_argument('--report', type=Path, metavar='DIR', help='write report.md + PNG plots')
-    parser.add_argument('--json', type=Path, metavar='FILE', help='write the figures as JSON')
+    parser.add_argument(
+        '--json',
+        type=Path,
+        metavar='FILE',
+        help='write the figures as JSON (- for standard output)',
+    )
     parser.add_argument(
         '--tolerance',
         type=float,
@@ -85,13 +90,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def check_writable(path: Path, *, folder: bool) -> None:
-    """Refuse an output that cannot be written, before any work is done (ParameterError)."""
-    from hoist_rig_sim.tools import _arguments
-
-    _arguments.check_writable(path, option='--report' if folder else '--json', folder=folder)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim compare`."""
     parser = build_parser()
@@ -101,10 +99,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ):
         parser.error(f'--tolerance must be a finite number >= 0, got {options.tolerance!r}')
     try:
+        from hoist_rig_sim.files import check_input, check_output_file, check_output_folder
+
+        check_input(options.bag, option='BAG')
+        if options.against is not None:
+            check_input(options.against, option='--against')
         if options.report is not None:
-            check_writable(options.report, folder=True)
+            check_output_folder(options.report, option='--report')
+        json_file = None
         if options.json is not None:
-            check_writable(options.json, folder=False)
+            json_file = check_output_file(options.json, option='--json')
         from hoist_rig_sim.tools._arguments import rig_values
 
         values = rig_values(options.params_file, options.param)
@@ -121,16 +125,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     figures['within_tolerance'] = within
     figures['run_time_s'] = time.perf_counter() - started
     try:
-        from hoist_rig_sim.tools._files import write_atomically
+        from hoist_rig_sim.files import write_text
 
-        if options.json is not None:
-            text = json.dumps(figures, indent=2, allow_nan=True) + '\n'
-            write_atomically(options.json, lambda path: path.write_text(text, encoding='utf-8'))
+        if json_file is not None:
+            write_text(json_file, json.dumps(figures, indent=2, allow_nan=True) + '\n')
         if options.report is not None:
             from hoist_rig_sim.tools._compare_report import write_report
 
             write_report(options.report, outcome)
-    except OSError as error:
+    except (OSError, HoistRigSimError) as error:
         print(f'compare: ERROR: cannot write the output: {error}', file=sys.stderr)
         return EXIT_USAGE
     verdict = (
@@ -138,11 +141,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if options.tolerance is None
         else f' ({"within" if within else "OUTSIDE"} tolerance {options.tolerance:g})'
     )
+    console = sys.stderr if str(options.json) == '-' else sys.stdout  # keep a JSON stream clean
     print(
         f'compare: {figures["samples"]} samples, {figures["duration_s"]:.3f} s: rms_error '
         f'{figures["rms_error"]:.6g} m/s^2, normalised_rms_error '
-        f'{figures["normalised_rms_error"]:.6g}{verdict}'
+        f'{figures["normalised_rms_error"]:.6g}{verdict}',
+        file=console,
     )
+    for note in outcome.notes:  # the console says what the JSON's notes say (left-out data)
+        print(f'compare: note: {note}', file=console)
     return EXIT_WITHIN if within else EXIT_OUTSIDE
 
 

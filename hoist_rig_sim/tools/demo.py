@@ -39,6 +39,7 @@ from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
+from hoist_rig_sim.files import check_output_folder, shown
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import signal_generator, vfd_controller
 from hoist_rig_sim.nodes._cli import own_arguments
@@ -261,6 +262,11 @@ def resolve_scenario(context: Context, amplitude: float, *, lockstep: bool = Fal
     return scenario
 
 
+def logs_folder(bag: Path) -> Path:
+    """The folder of the nodes' logs beside the bag: `<bag>_logs`."""
+    return bag.with_name(bag.name + '_logs')
+
+
 def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> dict[str, Any]:
     """What the demonstration sets on node `name`, after (so over) the user's ROS arguments.
 
@@ -409,7 +415,7 @@ class Demonstration:
         self.nodes = LOCKSTEP_NODES if lockstep else START_ORDER
         self.wall_time_s: float | None = None  # from the rig's start to the plan's end
         self.rig_time_s: float | None = None  # rig time over that span
-        self.logs = bag.with_name(bag.name + '_logs')
+        self.logs = logs_folder(bag)
         self.processes: dict[str, NodeProcess] = {}
         self.results: dict[str, StopResult] = {}
 
@@ -671,8 +677,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HoistRigSimError as error:
         parser.error(str(error))
     bag = (options.bag or Path('bags') / datetime.now().strftime('demo_%Y%m%d-%H%M%S')).absolute()
-    if bag.exists():
-        parser.error(f'--bag {bag} exists already: the recorder writes a new bag')
+    try:  # the bag and its node logs are new: nothing earlier is overwritten
+        check_output_folder(bag, option='--bag', new=True)
+        check_output_folder(logs_folder(bag), option='--bag', new=True)
+    except HoistRigSimError as error:
+        parser.error(f'{error} (the demo writes a new bag and a new {logs_folder(bag).name}/)')
     user_ros_args = ros_arguments(args[1:])
     env = ros_environment()
     context = Context()
@@ -702,7 +711,7 @@ def run_demo(
     """Start, drive, stop, check and summarise; the exit code."""
     mode = 'lockstep, as fast as possible' if lockstep else 'real time'
     print(f'demo: {CYCLES} cycles, {scenario.duration:.1f} s of plan in {mode}, recording into '
-          f'{bag}, node logs in {bag.name}_logs/', flush=True)  # fmt: skip
+          f'{shown(bag)}, node logs in {shown(logs_folder(bag).name)}/', flush=True)  # fmt: skip
     run = Demonstration(scenario, bag, user_ros_args, lockstep=lockstep)
     observer = Observer(context)
     failure: str | None = None

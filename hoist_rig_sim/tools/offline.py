@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from pathlib import Path
 import sys
 
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS, check_below_nyquist
+from hoist_rig_sim.files import STDOUT, check_output_file, shown, write_output
 from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
 from hoist_rig_sim.model.limits import RUN_DURATION, SAMPLE_RATE
@@ -30,10 +30,8 @@ from hoist_rig_sim.model.simulate import CSV_COLUMNS, INITIAL_AMPLITUDE, Simulat
 from hoist_rig_sim.tools._arguments import (
     OneLineParser,
     add_parameter_arguments,
-    check_writable,
     parameters_from_arguments,
 )
-from hoist_rig_sim.tools._files import write_atomically
 
 REST_AFTER_MOTION_S = 1.0
 _GENERATOR = {schema.name: schema for schema in WAVEFORM_SCHEMAS}
@@ -121,8 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
         default='fixed',
         help='fixed: the real-time stepper; reference: DOP853 at rtol 1e-10',
     )
-    parser.add_argument('--csv', required=True, metavar='OUT.csv', help='CSV file to write')
-    parser.add_argument('--plot', metavar='OUT.png', help='also plot the run as a PNG')
+    parser.add_argument(
+        '--csv',
+        required=True,
+        metavar='OUT.csv',
+        help='CSV file to write (replaced whole; a FIFO, a device or - for standard output is '
+        'written into)',
+    )
+    parser.add_argument('--plot', metavar='OUT.png', help='also plot the run as a PNG (as --csv)')
     return parser
 
 
@@ -192,22 +196,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim offline`."""
     options = build_parser().parse_args(argv)
     try:
-        check_writable(options.csv, option='--csv')
-        if options.plot:
-            check_writable(options.plot, option='--plot')
+        csv = check_output_file(options.csv, option='--csv')
+        plot = check_output_file(options.plot, option='--plot') if options.plot else None
         result = run(options)
-        write_atomically(Path(options.csv), result.to_csv)
-        if options.plot:
+        write_output(csv, result.to_csv)
+        if plot is not None:
             from hoist_rig_sim.tools.plots import plot_run
 
-            write_atomically(Path(options.plot), lambda p: plot_run(result, p))
+            write_output(plot, lambda p: plot_run(result, p))
     except (HoistRigSimError, OSError) as error:
         print(f'ERROR: {error}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print('ERROR: interrupted: nothing written', file=sys.stderr)
         return 130
-    print(f'offline: {len(result.t)} samples, t = 0 .. {result.t[-1]:g} s -> {options.csv}')
+    # The summary goes to stderr when the CSV is standard output: the CSV stays clean.
+    summary = sys.stderr if STDOUT in (options.csv, options.plot) else sys.stdout
+    print(
+        f'offline: {len(result.t)} samples, t = 0 .. {result.t[-1]:g} s -> {shown(options.csv)}',
+        file=summary,
+    )
     return 0
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
+from hoist_rig_sim.files import shown, write_output
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
 from hoist_rig_sim.model.galerkin import RopeModel
@@ -32,7 +33,6 @@ from hoist_rig_sim.tools._arguments import (
     check_writable,
     parameters_from_arguments,
 )
-from hoist_rig_sim.tools._files import write_atomically
 
 PAPER_EXCITATION_AMPLITUDE = 5e-4  # m, Table 1
 
@@ -169,7 +169,7 @@ def write_figures(
     paths = []
     for name, figure in figures.items():
         path = out_dir / name
-        write_atomically(path, partial(figure.savefig, format='png', dpi=100))
+        write_output(path, partial(figure.savefig, format='png', dpi=100), option='--out-dir')
         paths.append(path)
     return paths
 
@@ -206,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print('ERROR: interrupted', file=sys.stderr)
         return 130
     for path in paths:
-        print(path)
+        print(shown(path))
     return 0
 
 

@@ -4,17 +4,20 @@
 
 Scans the bag's MCAP files in order, keeps every complete chunk (and the whole messages at the
 start of the chunk the cut went through), writes the index, summary and footer, rewrites
-metadata.yaml, and prints the messages recovered per topic. Exit 0: a readable bag was
-recovered; 1: nothing could be recovered; 2: usage errors.
+metadata.yaml (the old one kept as metadata.yaml.orig), and prints the messages recovered per
+topic. Named one .mcap file, it repairs the whole bag folder that file is of. Exit 0: a
+readable bag was recovered; 1: nothing could be recovered; 2: usage errors.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 import sys
 
 from hoist_rig_sim._usage import OneLineParser
+from hoist_rig_sim.files import PathError, check_input, check_output_folder, shown
 from hoist_rig_sim.recording import RecordingError
 from hoist_rig_sim.recording.repair import RepairReport, RepairUsageError, repair_bag
 
@@ -32,12 +35,17 @@ def build_parser() -> argparse.ArgumentParser:
         'recovered per topic. Exit 0 recovered, 1 nothing recoverable, 2 usage errors.',
         epilog='Example: repair_bag bags/rig_20260101-120000 --out bags/rig_repaired',
     )
-    parser.add_argument('bag', metavar='BAG', help='the bag folder (or one .mcap file)')
+    parser.add_argument(
+        'bag',
+        metavar='BAG',
+        help='the bag folder, or one .mcap file of it (every file of its folder is repaired)',
+    )
     parser.add_argument(
         '--out',
         metavar='DIR',
         help='write the repaired bag into this new folder; default: repair in place, keeping '
-        'each cut file beside the repaired one as <name>.cut',
+        'each cut file beside the repaired one as <name>.cut and metadata.yaml as '
+        'metadata.yaml.orig',
     )
     return parser
 
@@ -63,7 +71,7 @@ def summary_lines(report: RepairReport) -> list[str]:
         lines.append(text)
     counts = report.counts
     width = max((len(topic) for topic in counts), default=5)
-    lines.append(f'recovered {report.message_count} messages into {report.output}:')
+    lines.append(f'recovered {report.message_count} messages into {shown(report.output)}:')
     lines.extend(f'  {topic:<{width}}  {counts[topic]}' for topic in sorted(counts))
     return lines
 
@@ -76,6 +84,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as stop:
         return EXIT_RECOVERED if stop.code == 0 else EXIT_USAGE
     try:
+        check_input(arguments.bag, option='BAG')
+        if arguments.out is not None:
+            check_output_folder(arguments.out, option='--out', new=True)
+    except PathError as error:
+        print(f'repair_bag: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    if Path(arguments.bag).is_file():
+        print(f'repair_bag: {shown(arguments.bag)} is one file of a bag: repairing every file of '
+              f'its folder {shown(Path(arguments.bag).parent)}')  # fmt: skip
+    try:
         report = repair_bag(arguments.bag, arguments.out)
     except RecordingError as error:
         print(f'repair_bag: {error}', file=sys.stderr)
@@ -83,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for line in summary_lines(report):
         print(line)
     if report.message_count == 0:
-        print(f'repair_bag: {arguments.bag}: no complete message found', file=sys.stderr)
+        print(f'repair_bag: {shown(arguments.bag)}: no complete message found', file=sys.stderr)
         return EXIT_NOTHING
     return EXIT_RECOVERED
 
