@@ -232,7 +232,7 @@ def check_input(
     path = Path(path)
     found = _stat(path, option)
     if found is None:
-        raise _refuse(option, path, 'does not exist')
+        raise _refuse(option, path, 'does not exist (no such file or folder)')
     is_dir = stat.S_ISDIR(found.st_mode)
     if kind == 'file' and is_dir:
         raise _refuse(option, path, 'is a folder, expected a file')

@@ -679,9 +679,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag = (options.bag or Path('bags') / datetime.now().strftime('demo_%Y%m%d-%H%M%S')).absolute()
     try:  # the bag and its node logs are new: nothing earlier is overwritten
         check_output_folder(bag, option='--bag', new=True)
-        check_output_folder(logs_folder(bag), option='--bag', new=True)
+        check_output_folder(logs_folder(bag), option="--bag's node logs", new=True)
     except HoistRigSimError as error:
-        parser.error(f'{error} (the demo writes a new bag and a new {logs_folder(bag).name}/)')
+        parser.error(str(error))
     user_ros_args = ros_arguments(args[1:])
     env = ros_environment()
     context = Context()
