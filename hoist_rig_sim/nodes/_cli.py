@@ -34,6 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from hoist_rig_sim._usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
+from hoist_rig_sim.files import shown
 from hoist_rig_sim.model.errors import HoistRigSimError
 
 SPIN_PERIOD_S = 0.1  # the spin loop looks at the stop request at least this often
@@ -88,12 +89,27 @@ def own_arguments(parser: argparse.ArgumentParser, args: Sequence[str]) -> list[
     """The arguments after the program name that are not ROS arguments, for `parser`.
 
     Malformed ROS arguments (a params file that is missing or not valid YAML, a bad remap
-    rule, ...) end the process here with one line `ERROR: invalid ROS arguments: ...`, exit 2.
+    rule, ...) end the process here with one line `ERROR: invalid ROS arguments: ...`, exit 2;
+    so does an argument that is not UTF-8 (a path of other bytes), which rcl cannot take.
     """
+    for argument in args:
+        if not _is_utf8(argument):  # rcl takes UTF-8 only: a path of other bytes cannot pass
+            parser.exit(
+                EXIT_USAGE,
+                f'ERROR: {shown(argument)}: not UTF-8 text (ROS takes UTF-8 arguments only)\n',
+            )
     try:
         return remove_ros_args(list(args))[1:]
     except _ROS_ARGUMENT_ERRORS as error:
         parser.exit(EXIT_USAGE, f'ERROR: invalid ROS arguments: {rcl_message(error)}\n')
+
+
+def _is_utf8(text: str) -> bool:
+    try:
+        text.encode('utf-8')
+    except UnicodeEncodeError:  # bytes that are not UTF-8, decoded by Python as surrogates
+        return False
+    return True
 
 
 class _StopRequest:

@@ -409,7 +409,8 @@ class RigSimulator(SchemaCheckedNode):
 
         Raises:
             ParameterError: the start-up parameters do not make a valid rig.
-            RecordingError: record.bag_path names a bag that exists or cannot be created.
+            PathError, RecordingError: record.bag_path names a bag that exists or cannot be
+                created.
         """
         # Before Node.__init__: rclpy destroys a node whose construction failed, at shutdown.
         self._thread: threading.Thread | None = None
@@ -418,6 +419,8 @@ class RigSimulator(SchemaCheckedNode):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
         values = self._values()
+        if values['record.bag_path']:  # one line before any work (PathError)
+            check_output_folder(values['record.bag_path'], option='record.bag_path', new=True)
         self._graph = rig_guard(self)  # one rig per graph, right types on the commands
         rig = RigSimulation(rig_config(values))
         _warm_up(rig.config)
@@ -470,7 +473,6 @@ class RigSimulator(SchemaCheckedNode):
     def _open_bag(self, path: str, settings: EngineSettings) -> BagSink | None:
         if not path:
             return None
-        check_output_folder(path, option='record.bag_path', new=True)  # one line, before work
         recorded = [IMU_TOPIC, JOINT_STATES_TOPIC, ROPE_STATE_TOPIC, APPLIED_INPUTS_TOPIC]
         if settings.sim_time:
             recorded.append(CLOCK_TOPIC)
