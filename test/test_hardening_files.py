@@ -363,7 +363,7 @@ def test_the_recorders_disk_full_summary_does_not_say_nothing_was_lost(
             'mcap_recorder',
             ['--ros-args', '-p', f'bag_path:={folder}/bag'],
             ros_env,
-            size='200k',
+            size='48k',  # compressed, a few seconds of the rig's topics
         )
         code, output = stop(recorder, after_s=15.0)
     assert 'Traceback' not in output, output
