@@ -578,8 +578,8 @@ class RigSimulator(SchemaCheckedNode):
             self._bag.close()
             if self._bag.error is not None:
                 self.get_logger().error(
-                    f'record.bag_path: the bag is incomplete ({self._bag.written} messages handed to '
-                    f'the writer, {self._bag.lost} lost): {self._bag.error}'
+                    f'record.bag_path: the bag is incomplete ({self._bag.written} messages '
+                    f'handed to the writer, {self._bag.lost} lost): {self._bag.error}'
                 )
             elif self._bag.lost:
                 self.get_logger().error(
