@@ -24,7 +24,9 @@ from dataclasses import dataclass
 import errno
 import os
 from pathlib import Path
+import shutil
 import stat
+import sys
 import tempfile
 from typing import Any, Literal
 
@@ -70,7 +72,7 @@ class OutputFile:
     """Where one output goes, by the output rule.
 
     Attributes:
-        path: the file to write: a symlink's target, '/dev/stdout' for `-`.
+        path: the file to write: a symlink's target, or `-` for standard output.
         stream: written into directly (FIFO, character device, standard output).
     """
 
@@ -174,7 +176,7 @@ def check_output_file(path: str | Path, *, option: str) -> OutputFile:
             be written in; a stream or file that is not writable.
     """
     if os.fspath(path) == STDOUT:
-        return OutputFile(Path('/dev/stdout'), stream=True)
+        return OutputFile(Path(STDOUT), stream=True)
     path = Path(path)
     if _stat(path, option, follow=False) is None:
         _check_can_create_in(path, option)
@@ -260,6 +262,9 @@ def write_output(
         OSError: the writing failed (the disk, a closed pipe).
     """
     target = path if isinstance(path, OutputFile) else check_output_file(path, option=option)
+    if os.fspath(target.path) == STDOUT:
+        _write_to_stdout(write)
+        return
     if target.stream:
         write(target.path)
         return
@@ -285,6 +290,20 @@ def write_text(
     write_output(
         path, lambda file: file.write_text(text, encoding='utf-8'), option=option, fsync=fsync
     )
+
+
+def _write_to_stdout(write: Callable[[Path], object]) -> None:
+    """Write standard output through a temporary file, copied into it.
+
+    Reopening /dev/stdout would truncate a file that standard output appends to (`>> all.csv`).
+    """
+    with tempfile.TemporaryDirectory(prefix='hoist_rig_sim.') as folder:
+        temporary = Path(folder) / 'output'
+        write(temporary)
+        sys.stdout.flush()
+        with temporary.open('rb') as stream:
+            shutil.copyfileobj(stream, sys.stdout.buffer)
+        sys.stdout.buffer.flush()
 
 
 def _mode_of(path: Path) -> int:

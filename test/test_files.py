@@ -11,6 +11,8 @@ import os
 from pathlib import Path
 import socket
 import stat
+import subprocess
+import sys
 
 import pytest
 
@@ -82,9 +84,14 @@ def test_a_character_device_is_written_into_not_replaced() -> None:
     assert stat.S_ISCHR(after.st_mode) and after.st_ino == before.st_ino
 
 
-def test_dash_is_standard_output() -> None:
-    target = check_output_file('-', option='--csv')
-    assert target.stream and str(target.path) == '/dev/stdout'
+def test_dash_is_standard_output_and_appends_where_it_appends(tmp_path: Path) -> None:
+    assert check_output_file('-', option='--csv').stream
+    earlier = tmp_path / 'all.csv'
+    earlier.write_text('earlier\n')
+    script = 'from hoist_rig_sim.files import write_text; write_text("-", "new\\n")'
+    with earlier.open('a') as appended:  # as a shell's `>> all.csv`
+        subprocess.run([sys.executable, '-c', script], stdout=appended, check=True)
+    assert earlier.read_text() == 'earlier\nnew\n'
 
 
 @pytest.mark.parametrize('kind', ['socket', 'folder'])
