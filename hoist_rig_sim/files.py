@@ -182,6 +182,8 @@ def check_output_file(path: str | Path, *, option: str) -> OutputFile:
         _check_can_create_in(path, option)
         return OutputFile(path, stream=False)
     found = _stat(path, option)
+    if found is not None and _is_stdout(found):  # /dev/stdout, /dev/fd/1: as `-`
+        return OutputFile(Path(STDOUT), stream=True)
     target = Path(os.path.realpath(path))
     if found is None:  # a symlink to nothing yet: its target is created
         _check_name(target, option)
@@ -204,7 +206,15 @@ def check_output_file(path: str | Path, *, option: str) -> OutputFile:
     if stat.S_ISREG(mode):
         _check_can_create_in(target, option)
         return OutputFile(target, stream=False)
-    return OutputFile(target, stream=True)
+    return OutputFile(path, stream=True)  # opened by its own name: /proc links resolve to none
+
+
+def _is_stdout(found: os.stat_result) -> bool:
+    try:
+        out = os.fstat(1)
+    except OSError:
+        return False
+    return (found.st_dev, found.st_ino) == (out.st_dev, out.st_ino)
 
 
 def check_output_folder(path: str | Path, *, option: str, new: bool = False) -> Path:

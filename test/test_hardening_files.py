@@ -109,6 +109,25 @@ def test_offline_csv_dash_is_standard_output_and_the_summary_goes_to_stderr() ->
     assert 'offline: 51 samples' in result.stderr
 
 
+@pytest.mark.parametrize('name', ['-', '/dev/stdout'])
+def test_offline_appends_to_a_file_that_standard_output_appends_to(
+    tmp_path: Path, name: str
+) -> None:
+    earlier = tmp_path / 'all.csv'
+    earlier.write_text('earlier\n')
+    with earlier.open('a') as appended:  # a shell's `offline --csv - >> all.csv`
+        result = subprocess.run(
+            [str(installed_executable('offline')), *OFFLINE, '--csv', name],
+            stdout=appended,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
+    assert result.returncode == 0, result.stderr
+    text = earlier.read_text()
+    assert text.startswith('earlier\nt,l,v,a,e,') and text.count('\n') == 53
+
+
 def test_offline_refuses_a_socket_before_any_work(tmp_path: Path) -> None:
     path = tmp_path / 'sock'
     with socket.socket(socket.AF_UNIX) as sock:

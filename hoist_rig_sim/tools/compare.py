@@ -141,7 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if options.tolerance is None
         else f' ({"within" if within else "OUTSIDE"} tolerance {options.tolerance:g})'
     )
-    console = sys.stderr if str(options.json) == '-' else sys.stdout  # keep a JSON stream clean
+    to_stdout = json_file is not None and str(json_file.path) == '-'
+    console = sys.stderr if to_stdout else sys.stdout  # keep a JSON stream clean
     print(
         f'compare: {figures["samples"]} samples, {figures["duration_s"]:.3f} s: rms_error '
         f'{figures["rms_error"]:.6g} m/s^2, normalised_rms_error '

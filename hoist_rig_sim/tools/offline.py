@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import os
 import sys
 
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS, check_below_nyquist
@@ -204,6 +205,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hoist_rig_sim.tools.plots import plot_run
 
             write_output(plot, lambda p: plot_run(result, p))
+    except BrokenPipeError:  # `--csv - | head`: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        print('ERROR: --csv: the reader closed the pipe before the end', file=sys.stderr)
+        return 1
     except (HoistRigSimError, OSError) as error:
         print(f'ERROR: {error}', file=sys.stderr)
         return 1
@@ -211,7 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print('ERROR: interrupted: nothing written', file=sys.stderr)
         return 130
     # The summary goes to stderr when the CSV is standard output: the CSV stays clean.
-    summary = sys.stderr if STDOUT in (options.csv, options.plot) else sys.stdout
+    to_stdout = any(t is not None and str(t.path) == STDOUT for t in (csv, plot))
+    summary = sys.stderr if to_stdout else sys.stdout
     print(
         f'offline: {len(result.t)} samples, t = 0 .. {result.t[-1]:g} s -> {shown(options.csv)}',
         file=summary,
