@@ -36,6 +36,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.files import check_output_folder
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -244,10 +245,13 @@ class McapRecorder(Node):
     """Subscribes to the wanted topics as they appear and writes everything to one bag."""
 
     def __init__(self, **node_options: Any) -> None:
+        # Before Node.__init__: rclpy destroys a node whose construction failed, at shutdown.
+        self._recording = False
         super().__init__(NODE_NAME, **node_options)
         declare_parameters(self, PARAMETERS)
         value = self._value
         path = value('bag_path') or str(default_bag_path())
+        check_output_folder(path, option='bag_path', new=True)  # one line, before any work
         self._wanted = [self._full_name(topic) for topic in value('topics')]
         self._imu_topic = self._full_name(topics.relative(IMU_TOPIC))
         self._imu_rate = float(value('imu.rate'))
@@ -290,6 +294,7 @@ class McapRecorder(Node):
         self.create_timer(diag.DIAGNOSTICS_PERIOD_S, self._on_diagnostics)
         self._thread = threading.Thread(target=self._take_loop, name='take', daemon=True)
         self._thread.start()
+        self._recording = True
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
     def _value(self, name: str) -> Any:
@@ -611,6 +616,9 @@ class McapRecorder(Node):
 
     def destroy_node(self) -> None:
         """Take what is still queued, finish the bag, print the summary, tear the node down."""
+        if not self._recording:  # refused at start-up (the reason is printed): no bag to finish
+            super().destroy_node()
+            return
         self._stop.set()
         self._thread.join(timeout=10.0)
         if self._failure is None:
@@ -634,7 +642,13 @@ class McapRecorder(Node):
         with self._lock:
             recorded = list(self._recorded.values())
         for topic in recorded:
-            logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+            if self._failure is None:
+                logger.info(f'{topic.name}: {topic.received} messages recorded, {topic.lost} lost')
+            else:  # what came after the failure was never taken: how much is not known
+                logger.info(
+                    f'{topic.name}: {topic.received} messages taken before the recording '
+                    'failed, the later ones not recorded'
+                )
             if topic.ledger.gaps:
                 logger.info(self._gap_text(topic))
         total = int(report['loss.total'])  # type: ignore[call-overload]

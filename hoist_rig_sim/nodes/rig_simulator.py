@@ -40,6 +40,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.files import check_output_folder
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
@@ -490,7 +491,8 @@ class RigSimulator(SchemaCheckedNode):
 
         Raises:
             ParameterError: the start-up parameters do not make a valid rig.
-            RecordingError: record.bag_path names a bag that exists or cannot be created.
+            PathError, RecordingError: record.bag_path names a bag that exists or cannot be
+                created.
         """
         # Before Node.__init__: rclpy destroys a node whose construction failed, at shutdown.
         self._thread: threading.Thread | None = None
@@ -499,6 +501,8 @@ class RigSimulator(SchemaCheckedNode):
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
         values = self._values()
+        if values['record.bag_path']:  # one line before any work (PathError)
+            check_output_folder(values['record.bag_path'], option='record.bag_path', new=True)
         self._graph = rig_guard(self)  # one rig per namespace, right types on the commands
         rig = RigSimulation(rig_config(values))
         _warm_up(rig.config)
@@ -673,7 +677,12 @@ class RigSimulator(SchemaCheckedNode):
             self._thread.join(timeout=2.0)
         if self._bag is not None:
             self._bag.close()
-            if self._bag.lost:
+            if self._bag.error is not None:
+                self.get_logger().error(
+                    f'record.bag_path: the bag is incomplete ({self._bag.written} messages '
+                    f'handed to the writer, {self._bag.lost} lost): {self._bag.error}'
+                )
+            elif self._bag.lost:
                 self.get_logger().error(
                     f'record.bag_path: {self._bag.lost} message(s) lost (the writer could not '
                     f'keep up): {self._bag.path} is incomplete'
@@ -684,7 +693,8 @@ class RigSimulator(SchemaCheckedNode):
     def exit_code(self) -> int:
         """1 when stepping stopped on an error or the bag lost messages, else 0."""
         engine_code = self.engine.exit_code if self.engine is not None else 0
-        return 1 if engine_code or (self._bag is not None and self._bag.lost) else 0
+        bag = self._bag
+        return 1 if engine_code or (bag is not None and (bag.lost or bag.error)) else 0
 
     # -- parameters --------------------------------------------------------------------------
 
