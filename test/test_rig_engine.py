@@ -21,6 +21,7 @@ from hoist_rig_sim.realtime import REAL_TIME_SWITCH_INTERVAL_S
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.engine import (
     AFAP_BLOCK,
+    FAULT_CODES,
     CommandGate,
     EngineSettings,
     LockstepSettings,
@@ -60,22 +61,37 @@ class Recorder:
         self._clock = clock
         self._cost_ns = cost_ns  # wall time each IMU sample takes (a slow machine)
         self.rope_wanted = True  # a rope-state subscriber or a bag
+        self.unrecorded: list[tuple[str, int]] = []  # published, not recorded: repeated stamps
+        self.recorded_joints: list[tuple[str, int]] = []
 
     def imu(self, stamp_ns: int, measured: tuple[float, float, float]) -> None:
         self._clock.now_ns += self._cost_ns
         self.events.append(('imu', stamp_ns, measured))
 
-    def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
+    def joint_state(
+        self,
+        stamp_ns: int,
+        position: float,
+        velocity: float,
+        effort: float,
+        *,
+        record: bool = True,
+    ) -> None:
         self.events.append(('joint', stamp_ns, (position, velocity, effort)))
+        (self.recorded_joints if record else self.unrecorded).append(('joint', stamp_ns))
 
-    def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
-        self.events.append(('rope', stamp_ns, (sample.length, rope.energy, *rope.q)))
+    def rope_state(
+        self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot, fault: tuple[int, float]
+    ) -> None:
+        self.events.append(('rope', stamp_ns, (sample.length, rope.energy, *rope.q, *fault)))
 
     def rope_state_wanted(self) -> bool:
         return self.rope_wanted
 
-    def clock(self, stamp_ns: int) -> None:
+    def clock(self, stamp_ns: int, *, record: bool = True) -> None:
         self.events.append(('clock', stamp_ns, ()))
+        if not record:
+            self.unrecorded.append(('clock', stamp_ns))
 
     def applied_inputs(
         self, stamp_ns: int, motor_setpoint: float, exciter_command: float, command_age: float
@@ -543,11 +559,100 @@ def test_a_stalled_participant_stops_the_engine_with_exit_code_1_when_asked() ->
 
 def test_extra_messages_on_a_lockstep_topic_are_counted_and_the_latest_applied() -> None:
     bench = lockstep_bench(topics=[SPEED])
-    bench.engine.run_once()  # t = 0 joint state
-    bench.speed.items.extend([1.0, 2.0])
-    bench.engine.run_once()
+    speed = Participant(bench, bench.speed, lambda t, p: 0.0)
+    bench.run_until(lambda: bench.engine.lockstep_periods == 1 or bool(speed()))
+    bench.speed.items.extend([1.0, 2.0])  # two messages for the joint state of t = P
+    bench.run_until(lambda: bench.engine.lockstep_periods == 2)
     assert bench.engine.lockstep_extra_messages == 1
-    assert bench.outputs.of('applied')[0][1][0] == 2.0
+    assert bench.outputs.of('applied')[10][1][0] == 2.0
+
+
+class EagerParticipant:
+    """A participant written the obvious way: every joint state answered, a repeat too.
+
+    Its first `lost` answers never arrive (published before its publisher matched).
+    """
+
+    def __init__(self, bench: Bench, queue: Queue, law: Callable[[int], float], lost: int):
+        self.bench, self.queue, self.law, self.lost = bench, queue, law, lost
+        self.seen = 0
+
+    def __call__(self) -> None:
+        joints = self.bench.outputs.of('joint')
+        for stamp, _ in joints[self.seen :]:
+            if self.lost:
+                self.lost -= 1
+            else:
+                self.queue.items.append(self.law(stamp))
+        self.seen = len(joints)
+
+
+def run_eager(lost: tuple[int, int], periods: int = 20) -> Bench:
+    bench = lockstep_bench()
+    speed = EagerParticipant(bench, bench.speed, lambda t: 30.0 + 1e-7 * t, lost[0])
+    exciter = EagerParticipant(bench, bench.exciter, lambda t: 1e-4, lost[1])
+    bench.run_until(lambda: (speed(), exciter(), bench.engine.lockstep_periods >= periods)[-1])
+    return bench
+
+
+def test_answers_lost_at_the_start_are_asked_again_and_the_run_is_the_same() -> None:
+    # Each participant answers at once; the first answers of each are lost, a different number.
+    runs = [run_eager((0, 0)), run_eager((1, 0)), run_eager((2, 3))]
+    for bench in runs:
+        engine = bench.engine
+        assert engine.lockstep_timeouts == 0, 'no wait for lockstep.timeout'
+        assert engine.lockstep_extra_messages == 0, 'answers to re-sent t = 0: not extra'
+        recorded = [stamp for _, stamp in bench.outputs.recorded_joints]
+        assert recorded == [k * 10 * PERIOD_NS for k in range(len(recorded))], 't = 0 once'
+    assert runs[2].engine.lockstep_probes == 4  # t = 0 sent until both had answered once
+    assert runs[2].outputs.unrecorded[:6] == [('joint', 0), ('clock', 0)] * 3
+    for kind in ('imu', 'applied', 'rope'):
+        assert runs[0].outputs.of(kind) == runs[1].outputs.of(kind) == runs[2].outputs.of(kind)
+
+
+def test_the_run_ends_at_lockstep_duration_and_stops_stepping_for_good() -> None:
+    bench = lockstep_bench(duration_s=0.095)  # not a whole number of periods
+    finished: list[int] = []
+    bench.engine._on_finish = lambda: finished.append(bench.engine.stamp_index)
+    speed = Participant(bench, bench.speed, lambda t, p: 20.0)
+    exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
+    bench.run_until(lambda: (speed(), exciter(), bench.engine.finished)[-1])
+    for _ in range(200):
+        bench.engine.run_once()
+        speed()
+        exciter()
+    assert finished == [95] and bench.engine.stamp_index == 95
+    assert bench.imu_stamps()[-1] == 95 * PERIOD_NS
+    assert bench.outputs.of('rope')[-1][0] == 95 * PERIOD_NS  # the end's rope state
+    assert bench.outputs.of('joint')[-1][0] == 95 * PERIOD_NS
+    assert bench.engine.health() == ('ok', 'finished: lockstep.duration reached at t = 0.095000 s')
+
+
+def test_a_lockstep_duration_the_run_has_passed_is_refused() -> None:
+    bench = lockstep_bench()
+    speed = Participant(bench, bench.speed, lambda t, p: 20.0)
+    exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
+    bench.run_until(lambda: (speed(), exciter(), bench.engine.lockstep_periods >= 5)[-1])
+    values = {
+        'period_s': 0.01,
+        'rate': 1000.0,
+        'topics': [SPEED, EXCITER],
+        'known_topics': [SPEED, EXCITER],
+        'timeout_s': 0.5,
+        'on_timeout': 'wait',
+    }
+    step = bench.engine.settings
+    early = EngineSettings(
+        **{**step.__dict__, 'lockstep': LockstepSettings.create(**values, duration_s=0.02)}
+    )
+    successful, reason = bench.call(lambda: bench.engine.apply(early, None, ()))
+    assert not successful and 'lockstep.duration (0.02 s) is before the rig time' in reason
+    later = EngineSettings(
+        **{**step.__dict__, 'lockstep': LockstepSettings.create(**values, duration_s=0.2)}
+    )
+    assert bench.call(lambda: bench.engine.apply(later, None, ()))[0]
+    bench.run_until(lambda: (speed(), exciter(), bench.engine.finished)[-1])
+    assert bench.engine.stamp_index == 200
 
 
 def test_lockstep_refuses_a_period_that_is_not_a_whole_number_of_samples() -> None:
@@ -569,3 +674,21 @@ def test_lockstep_refuses_a_period_that_is_not_a_whole_number_of_samples() -> No
             timeout_s=1.0,
             on_timeout='wait',
         )
+
+
+def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched_at() -> None:
+    step = lockstep_bench(topics=[SPEED]).engine.settings
+    bench = Bench(step, {**QUIET, 'initial_length': 0.82})
+    speed = Participant(bench, bench.speed, lambda t, p: -100.0)  # up, into the switch
+    bench.run_until(lambda: bool(speed()) or bench.engine.fault is not None)
+    code, stamp_s = bench.outputs.of('rope')[-1][1][-2:]
+    assert code == FAULT_CODES['upper limit switch']
+    rope_stamp = bench.outputs.of('rope')[-1][0]
+    assert rope_stamp == bench.engine.stamp_index * PERIOD_NS  # published at once, off-grid too
+    # the first sample whose drive state is the latched switch, within the block just done
+    assert rope_stamp - 10 * PERIOD_NS < round(stamp_s * NS_PER_S) <= rope_stamp
+    assert bench.call(bench.engine.reset)[0]
+    bench.run_until(lambda: bool(speed()) or bench.outputs.of('rope')[-1][0] > rope_stamp)
+    assert bench.outputs.of('rope')[-1][1][-2] == 0 and math.isnan(
+        bench.outputs.of('rope')[-1][1][-1]
+    )

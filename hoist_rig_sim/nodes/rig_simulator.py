@@ -31,7 +31,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
@@ -79,8 +79,10 @@ ROPE_STATE_TOPIC = topics.ROPE_STATE
 CLOCK_TOPIC = topics.CLOCK
 APPLIED_INPUTS_TOPIC = topics.APPLIED_INPUTS
 
-# The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
+# The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n,
+# then the fault (rig.engine FAULT_CODES) and the stamp (s) of the sample it latched at.
 ROPE_STATE_HEAD = topics.ROPE_STATE_HEAD
+ROPE_STATE_TAIL = ('fault', 'fault_stamp')
 
 # A noise-free sensor has variance 0, which sensor_msgs/Imu reads as "covariance unknown":
 # the published diagonal is never below this ((m/s^2)^2, a standard deviation of 1 um/s^2).
@@ -173,6 +175,7 @@ def rope_state_labels(modes: int) -> tuple[str, ...]:
         *(f'q_{i}' for i in index),
         *(f'q_dot_{i}' for i in index),
         *(f'f_{i}' for i in index),
+        *ROPE_STATE_TAIL,
     )
 
 
@@ -292,8 +295,16 @@ class RosOutputs:
             data = serialize_message(imu)
         self._send(self._imu_handle, IMU_TOPIC, stamp_ns, data)
 
-    def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
-        """The sheave joint."""
+    def joint_state(
+        self,
+        stamp_ns: int,
+        position: float,
+        velocity: float,
+        effort: float,
+        *,
+        record: bool = True,
+    ) -> None:
+        """The sheave joint (`record` False: published only, a repeated stamp)."""
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         if self._joint_bytes is not None:
             data = self._joint_bytes.render((sec, nanosec, position, velocity, effort))
@@ -304,10 +315,12 @@ class RosOutputs:
             joint.velocity = [velocity]
             joint.effort = [effort]
             data = serialize_message(joint)
-        self._send(self._joint_handle, JOINT_STATES_TOPIC, stamp_ns, data)
+        self._send(self._joint_handle, JOINT_STATES_TOPIC, stamp_ns, data, record=record)
 
-    def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
-        """The rope-state array (layout in msg_docs)."""
+    def rope_state(
+        self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot, fault: tuple[int, float]
+    ) -> None:
+        """The rope-state array (layout in msg_docs), the fault (code, stamp s) last."""
         head = (
             stamp_ns / NS_PER_S,
             sample.time,
@@ -325,15 +338,16 @@ class RosOutputs:
             rope.top_tension_change,
             rope.energy,
         )
-        data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
+        tail = (*rope.q, *rope.q_dot, *rope.natural_frequencies, *fault)
+        data = self._rope.render((*head, *tail))
         self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
 
     def rope_state_wanted(self) -> bool:
         """A rope-state reader is matched, or the bag records it (else it is not computed)."""
         return self._bag is not None or self._rope_publisher.get_subscription_count() > 0
 
-    def clock(self, stamp_ns: int) -> None:
-        """/clock (only created on simulated time)."""
+    def clock(self, stamp_ns: int, *, record: bool = True) -> None:
+        """/clock (only created on simulated time); `record` as for joint_state."""
         if self._clock_handle is None:
             return
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
@@ -342,7 +356,7 @@ class RosOutputs:
         else:
             self._clock_message.clock.sec, self._clock_message.clock.nanosec = sec, nanosec
             data = serialize_message(self._clock_message)
-        self._send(self._clock_handle, CLOCK_TOPIC, stamp_ns, data)
+        self._send(self._clock_handle, CLOCK_TOPIC, stamp_ns, data, record=record)
 
     def applied_inputs(
         self, stamp_ns: int, motor_setpoint: float, exciter_command: float, command_age: float
@@ -354,9 +368,11 @@ class RosOutputs:
             )
             self._bag.put(APPLIED_INPUTS_TOPIC, stamp_ns, data)
 
-    def _send(self, handle: Any, topic: str, stamp_ns: int, data: bytes) -> None:
+    def _send(
+        self, handle: Any, topic: str, stamp_ns: int, data: bytes, *, record: bool = True
+    ) -> None:
         """Record and publish serialized bytes (`Publisher.publish` without its type checks)."""
-        if self._bag is not None:
+        if self._bag is not None and record:
             self._bag.put(topic, stamp_ns, data)
         try:
             with handle:
@@ -454,6 +470,7 @@ class RigSimulator(SchemaCheckedNode):
             lockstep_ready=self._lockstep_matched,
             wait_for_answers=self._wait_set_for(settings),
             on_stop=self._stop_node,
+            on_finish=self._finish_recording,
         )
         self._stopped_guard = self.create_guard_condition(self._on_engine_stopped)
         self._create_services()
@@ -520,15 +537,43 @@ class RigSimulator(SchemaCheckedNode):
         return self.engine
 
     def _lockstep_matched(self) -> bool:
-        """Lockstep start handshake: each lockstep topic has a publisher, joint states a reader."""
+        """Lockstep start handshake: every participant matched, both ways, as far as seen here.
+
+        Each lockstep topic has a publisher and every reliable publisher of it in the graph is
+        matched, and every volatile reader of the joint states in the graph is matched (with two
+        participants, not just the first to appear). Endpoints whose QoS cannot match are not
+        waited for.
+        """
         lockstep = self._engine().settings.lockstep
         if lockstep is None:
             return True
-        publishers = all(
-            self._subscriptions_by_topic[topic].get_publisher_count() > 0
-            for topic in lockstep.topics
-        )
-        return publishers and self._outputs.joint_publisher.get_subscription_count() > 0
+        for topic in lockstep.topics:
+            matched = self._subscriptions_by_topic[topic].get_publisher_count()
+            reliable = [
+                info
+                for info in self.get_publishers_info_by_topic(topic)
+                if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            ]
+            if matched == 0 or matched < len(reliable):
+                return False
+        readers = [
+            info
+            for info in self.get_subscriptions_info_by_topic(JOINT_STATES_TOPIC)
+            if info.qos_profile.durability == DurabilityPolicy.VOLATILE
+        ]
+        matched = self._outputs.joint_publisher.get_subscription_count()
+        return matched > 0 and matched >= len(readers)
+
+    def _finish_recording(self) -> None:
+        """Stepping thread, lockstep.duration reached: complete the bag and say what it holds."""
+        if self._bag is None:
+            return
+        self._bag.close()
+        text = f'recording finished: {self._bag.written} messages in {self._bag.path}'
+        if self._bag.lost:
+            self.get_logger().error(f'{text}; {self._bag.lost} message(s) lost')
+        else:
+            self.get_logger().info(text)
 
     def _wait_set_for(self, settings: EngineSettings) -> Callable[[int], None] | None:
         """Lockstep: a wait on the lockstep subscriptions, so an answer wakes the engine."""
@@ -705,6 +750,8 @@ class RigSimulator(SchemaCheckedNode):
                 'lockstep_waiting_for': ','.join(engine.stalled_topics) or 'none',
                 'lockstep_timeouts': engine.lockstep_timeouts,
                 'lockstep_extra_messages': engine.lockstep_extra_messages,
+                'lockstep_start_joint_states': engine.lockstep_probes,
+                'lockstep_finished': engine.finished,
             }
         if self._bag is not None:
             values |= {

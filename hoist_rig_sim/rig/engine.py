@@ -44,13 +44,14 @@ from typing import Any, Literal, Protocol
 from hoist_rig_sim import topics as rig_topics
 from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
-from hoist_rig_sim.plant import AccelerometerParameters, DriveState
+from hoist_rig_sim.plant import DRIVE_STATES, AccelerometerParameters, DriveState
 from hoist_rig_sim.realtime import name_os_thread, share_gil_promptly
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
 from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation, RopeSnapshot
 
 __all__ = [
     'ENGINE_SCHEMAS',
+    'FAULT_CODES',
     'LOCKSTEP_SCHEMAS',
     'CommandGate',
     'EngineClock',
@@ -76,6 +77,14 @@ LOCKSTEP_POLL_NS = 50_000  # lockstep: the answers are looked for this often ...
 LOCKSTEP_FAST_WAIT_NS = 5_000_000  # ... during the first 5 ms of a wait, then
 LOCKSTEP_SLOW_POLL_NS = 500_000  # this often
 LOCKSTEP_WAIT_NS = 2_000_000  # with a wait set: longest wait before requests are served
+# The start: the t = 0 joint state is re-sent this often until every lockstep topic has answered
+# it (an answer published before its publisher matched the simulator's reader is lost), ...
+LOCKSTEP_PROBE_NS = 100_000_000
+# ... then period 0 starts once no answer has come for this long: the answers to the t = 0
+# joint states still under way are taken, so none is taken for an answer to a later period.
+LOCKSTEP_SETTLE_NS = 500_000_000
+# The fault codes of the rope state's `fault` entry (msg_docs/rig_simulator.md).
+FAULT_CODES = {None: 0, 'upper limit switch': 1, 'lower limit switch': 2, 'diverged': 3}
 _SAMPLE_RATE = next(
     schema
     for schema in field_schemas(AccelerometerParameters, 'accelerometer')
@@ -190,6 +199,15 @@ LOCKSTEP_SCHEMAS: tuple[ParameterSchema, ...] = (
         'after a lockstep timeout: wait (republish the joint state, wait on) or stop (exit 1)',
         choices=('wait', 'stop'),
     ),
+    ParameterSchema(
+        'lockstep.duration',
+        0.0,
+        'simulated time at which the run ends: stepping stops at the first sample at or after '
+        'it and the recording (record.bag_path) is finished; 0 = unlimited',
+        0.0,
+        1e6,
+        unit='s',
+    ),
 )
 _SCHEMAS = {schema.name: schema for schema in ENGINE_SCHEMAS + LOCKSTEP_SCHEMAS}
 
@@ -280,12 +298,22 @@ class Outputs(Protocol):
         """One accelerometer sample (a_x, a_y, a_z) (m/s^2)."""
         ...
 
-    def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
-        """The sheave: angle (rad), angular velocity (rad/s), torque (N m)."""
+    def joint_state(
+        self, stamp_ns: int, position: float, velocity: float, effort: float, *, record: bool
+    ) -> None:
+        """The sheave: angle (rad), angular velocity (rad/s), torque (N m).
+
+        `record` False: a repeat of a stamp already published (lockstep), not recorded again.
+        """
         ...
 
-    def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
-        """The rope's state after `sample`."""
+    def rope_state(
+        self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot, fault: tuple[int, float]
+    ) -> None:
+        """The rope's state after `sample`, with the fault (code, stamp (s) it latched at).
+
+        The code is FAULT_CODES' (0 = none); the stamp is NaN while there is none.
+        """
         ...
 
     def rope_state_wanted(self) -> bool:
@@ -296,8 +324,8 @@ class Outputs(Protocol):
         """
         ...
 
-    def clock(self, stamp_ns: int) -> None:
-        """Simulated time (only when the engine runs on simulated time)."""
+    def clock(self, stamp_ns: int, *, record: bool) -> None:
+        """Simulated time (only when the engine runs on simulated time); `record` as above."""
         ...
 
     def applied_inputs(
@@ -316,12 +344,14 @@ class LockstepSettings:
         topics: the command topics whose answers every period waits for.
         timeout_s: steady-clock wait before a missing answer is reported (s).
         on_timeout: 'wait' (report, republish the joint state, wait on) or 'stop'.
+        end_samples: the run ends after this many samples (lockstep.duration), 0 = never.
     """
 
     period_samples: int
     topics: tuple[str, ...]
     timeout_s: float
     on_timeout: Literal['wait', 'stop']
+    end_samples: int = 0
 
     @classmethod
     def create(
@@ -333,6 +363,7 @@ class LockstepSettings:
         known_topics: Sequence[str],
         timeout_s: float,
         on_timeout: str,
+        duration_s: float = 0.0,
     ) -> LockstepSettings:
         """Checked settings (LOCKSTEP_SCHEMAS, then a whole number of samples and topics).
 
@@ -344,6 +375,8 @@ class LockstepSettings:
         topics = _checked('lockstep.topics', list(topics))
         timeout_s = _checked('lockstep.timeout', timeout_s)
         on_timeout = _checked('lockstep.on_timeout', on_timeout)
+        duration_s = _checked('lockstep.duration', duration_s)
+        end_samples = math.ceil(duration_s * rate - 1e-9) if duration_s > 0.0 else 0
         samples = period_s * rate
         count = round(samples)
         if count < 1 or abs(samples - count) > 1e-9 * max(1.0, samples):
@@ -361,7 +394,13 @@ class LockstepSettings:
                 f'lockstep.topics: {", ".join(unknown)} is not a command topic of the rig '
                 f'({", ".join(known_topics)})',
             )
-        return cls(count, tuple(dict.fromkeys(topics)), float(timeout_s), on_timeout)  # type: ignore[arg-type]
+        return cls(
+            count,
+            tuple(dict.fromkeys(topics)),
+            float(timeout_s),
+            on_timeout,  # type: ignore[arg-type]
+            max(end_samples, 0),
+        )
 
 
 @dataclass(frozen=True)
@@ -422,6 +461,7 @@ class EngineSettings:
                 known_topics=known_topics,
                 timeout_s=values['lockstep.timeout'],
                 on_timeout=values['lockstep.on_timeout'],
+                duration_s=values['lockstep.duration'],
             )
         factor = _checked('real_time_factor', values['real_time_factor'])
         rates = {
@@ -509,6 +549,7 @@ class RigEngine:
         lockstep_ready: Callable[[], bool] = lambda: True,
         wait_for_answers: Callable[[int], None] | None = None,
         on_stop: Callable[[], None] = lambda: None,
+        on_finish: Callable[[], None] = lambda: None,
     ) -> None:
         """Set up the engine; `run` (on the stepping thread) or `run_once` advances it.
 
@@ -528,6 +569,8 @@ class RigEngine:
             wait_for_answers: lockstep: block until a message is queued on a lockstep topic or
                 the timeout (ns) passes (a middleware wait set); None: poll with short sleeps.
             on_stop: called when the engine stops by itself (lockstep timeout with 'stop').
+            on_finish: lockstep: called (stepping thread) once the run reached lockstep.duration
+                and stepping stopped, after its last outputs.
         """
         self._rig = rig
         self._settings = settings
@@ -544,6 +587,7 @@ class RigEngine:
         self._lockstep_ready = lockstep_ready
         self._wait_for_answers_hook = wait_for_answers
         self._on_stop = on_stop
+        self._on_finish = on_finish
         rate = rig.config.accelerometer.rate
         self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
         self.stamp_index = 0  # samples since start, across resets: the stamp's count
@@ -563,7 +607,14 @@ class RigEngine:
         self.lockstep_periods = 0
         self.lockstep_extra_messages = 0
         self.lockstep_timeouts = 0
-        self._lockstep_started = False
+        self.lockstep_probes = 0  # t = 0 joint states published before period 0
+        self.finished = False  # lockstep.duration reached: stepping has stopped for good
+        self._start_phase: Literal['matching', 'probing', 'settling', 'running'] = 'matching'
+        self._probe_ns = 0
+        self._last_answer_ns = 0
+        self._recorded_joint_ns = -1  # the last joint-state stamp recorded (no repeat recorded)
+        self._fault_code = 0
+        self._fault_stamp_s = math.nan
         self._period_end: int | None = None  # the end index of a period whose answers are in
         self._waiting_since_ns = 0
         self._stalled: tuple[str, ...] = ()
@@ -642,7 +693,7 @@ class RigEngine:
         self._serve_requests()
         if self._stopping.is_set():
             return
-        if self._paused or self._rig.fault is not None:
+        if self._paused or self._rig.fault is not None or self.finished:
             self._poll_commands()  # still counted and held while idle
             self._clock.sleep(IDLE_POLL_NS, self._wake)
             return
@@ -777,16 +828,14 @@ class RigEngine:
                 outputs.applied_inputs(stamp_ns, motor_setpoint, exciter_command, age)
                 if joint_every and index % joint_every == 0:
                     angle, speed, torque = block.joints()
-                    outputs.joint_state(stamp_ns, angle[offset], speed[offset], torque[offset])
+                    outputs.joint_state(
+                        stamp_ns, angle[offset], speed[offset], torque[offset], record=True
+                    )
                 self.stamp_index = index
             done += block.done
-            if (
-                block.done
-                and self.stamp_index % rope_every == 0
-                and outputs.rope_state_wanted()
-                and (sample := rig.last_sample) is not None
-            ):
-                outputs.rope_state(pacer.stamp_ns(self.stamp_index), sample, rig.rope_snapshot())
+            faulted = self._note_fault(block, first)
+            if block.done and (self.stamp_index % rope_every == 0 or faulted):
+                self._publish_rope_state()
             if block.fault is not None:
                 self._logger.error(f'FAULT, the rig stopped: {block.fault}; call ~/reset')
                 break
@@ -802,34 +851,62 @@ class RigEngine:
                     self.lag.add(now_ns - deadline_ns, pacer.wall_period_ns)
         return done
 
+    def _publish_rope_state(self) -> None:
+        """The rope state of the current sample, if anyone receives it."""
+        rig = self._rig
+        sample = rig.last_sample
+        if sample is None or not self._outputs.rope_state_wanted():
+            return
+        fault = (self._fault_code, self._fault_stamp_s)
+        stamp_ns = self._pacer.stamp_ns(self.stamp_index)
+        self._outputs.rope_state(stamp_ns, sample, rig.rope_snapshot(), fault)
+
+    def _fault_code_now(self) -> int:
+        if self._rig.fault is not None:
+            return FAULT_CODES['diverged']
+        return FAULT_CODES[self._limit_switch()]
+
+    def _note_fault(self, block: _Block, first: int) -> bool:
+        """True when a fault latched in `block` (samples from index `first`): its stamp noted."""
+        code = self._fault_code_now()
+        if code == self._fault_code:
+            return False
+        self._fault_code = code
+        if not code:
+            self._fault_stamp_s = math.nan
+            return False
+        offset = block.first_fault() if code != FAULT_CODES['diverged'] else block.done
+        self._fault_stamp_s = self._pacer.stamp_ns(first + offset) / NS_PER_S
+        return True
+
     def _publish_clock(self, stamp_ns: int) -> None:
         if self._settings.sim_time and stamp_ns > self._last_clock_ns:
-            self._outputs.clock(stamp_ns)
+            self._outputs.clock(stamp_ns, record=True)
             self._last_clock_ns = stamp_ns
 
     def _publish_joint_now(self) -> None:
-        """The sheave as it is now, stamped with the current sample count (lockstep)."""
+        """The sheave as it is now, stamped with the current sample count (lockstep).
+
+        A stamp published before (the t = 0 joint state re-sent at the start, a republication
+        after a timeout) is published again but not recorded again.
+        """
         stamp_ns = self._pacer.stamp_ns(self.stamp_index)
         sample = self._rig.last_sample
         if sample is not None:
             joint = (sample.sheave_angle, sample.sheave_speed, sample.sheave_torque)
         else:  # at rest in the initial state: no sample since the start or the last reset
             joint = _joint_at_rest(self._rig)
-        self._outputs.joint_state(stamp_ns, *joint)
-        self._outputs.clock(stamp_ns)
+        record = stamp_ns > self._recorded_joint_ns
+        self._recorded_joint_ns = max(self._recorded_joint_ns, stamp_ns)
+        self._outputs.joint_state(stamp_ns, *joint, record=record)
+        self._outputs.clock(stamp_ns, record=record)
         self._last_clock_ns = max(self._last_clock_ns, stamp_ns)
 
     # -- lockstep -----------------------------------------------------------------------------
 
     def _lockstep_once(self, lockstep: LockstepSettings) -> None:
-        if not self._lockstep_started:  # the start handshake
-            if not self._lockstep_ready():
-                self._poll_commands(lockstep_answers=False)
-                self._clock.sleep(IDLE_POLL_NS, self._wake)
-                return
-            self._lockstep_started = True
-            self._publish_joint_now()  # the t = 0 joint state
-            self._waiting_since_ns = self._clock.monotonic_ns()
+        if self._start_phase != 'running':
+            self._lockstep_start(lockstep)
             return
         if self._period_end is None:
             self._poll_commands()
@@ -850,15 +927,98 @@ class RigEngine:
                     )
                 gate.answers = 0
             self._period_end = self.stamp_index + lockstep.period_samples
+            if lockstep.end_samples:  # the last period ends at lockstep.duration
+                self._period_end = min(self._period_end, max(lockstep.end_samples, 1))
         remaining = self._period_end - self.stamp_index
-        if self._advance(remaining, paced=False) < remaining:
+        if remaining > 0 and self._advance(remaining, paced=False) < remaining:
             return  # FAULT: the period is finished after ~/reset
         self._period_end = None
         self.lockstep_periods += 1
         self._publish_joint_now()  # last: the participants answer it
         self._waiting_since_ns = self._clock.monotonic_ns()
+        if lockstep.end_samples and self.stamp_index >= lockstep.end_samples:
+            self._finish()
 
-    def _wait_for_answers(self, lockstep: LockstepSettings, missing: tuple[str, ...]) -> None:
+    def _lockstep_start(self, lockstep: LockstepSettings) -> None:
+        """Before period 0: match, then the t = 0 joint state until each topic has answered.
+
+        A participant that answers the joint state at once may publish before its publisher
+        has matched the simulator's reader, and that answer is lost: so the t = 0 joint state
+        is re-sent (published, never recorded twice) every LOCKSTEP_PROBE_NS until every
+        lockstep topic has answered one taken after the first was sent. Then the answers to
+        the copies still under way are taken until none has come for LOCKSTEP_SETTLE_NS, and
+        period 0 starts with the latest answer of each topic (a participant answers the same
+        joint state with the same value). No sample is advanced before.
+        """
+        now_ns = self._clock.monotonic_ns()
+        gates = [gate for gate in self.gates if gate.topic in lockstep.topics]
+        if self._start_phase == 'matching':
+            if not self._lockstep_ready():
+                self._poll_commands(lockstep_answers=False)
+                self._clock.sleep(IDLE_POLL_NS, self._wake)
+                return
+            self._poll_commands()  # what came before the t = 0 joint state answers nothing
+            for gate in gates:
+                if gate.answers:
+                    self._logger.warning(
+                        f'lockstep: {gate.answers} message(s) on {gate.topic} before the t = 0 '
+                        'joint state: not answers (a participant answers joint states only)'
+                    )
+                    gate.answers = 0
+            self._start_phase = 'probing'
+            self._send_probe(now_ns)
+            self._waiting_since_ns = now_ns
+            return
+        self._poll_commands()
+        if any(gate.answers for gate in gates) and self._start_phase == 'settling':
+            self._last_answer_ns = now_ns
+        if self._start_phase == 'probing':
+            missing = tuple(gate.topic for gate in gates if gate.answers == 0)
+            if missing:
+                if now_ns - self._probe_ns >= LOCKSTEP_PROBE_NS:
+                    self._send_probe(now_ns)
+                self._wait_for_answers(lockstep, missing, republish=False)
+                return
+            self._stalled = ()
+            self._start_phase = 'settling'
+            self._last_answer_ns = now_ns
+        for gate in gates:
+            gate.answers = 0
+        if now_ns - max(self._last_answer_ns, self._probe_ns) < LOCKSTEP_SETTLE_NS:
+            if self._wait_for_answers_hook is not None:
+                self._wait_for_answers_hook(LOCKSTEP_WAIT_NS)  # wakes on an answer
+            else:
+                self._clock.sleep(LOCKSTEP_SLOW_POLL_NS, self._wake)
+            return
+        for gate in gates:
+            gate.answers = 1  # the answer to t = 0: period 0 starts at the next pass
+        self._start_phase = 'running'
+        self._logger.info(
+            f'lockstep: every participant answered t = 0 ({self.lockstep_probes} t = 0 joint '
+            'state(s) published); running'
+        )
+
+    def _send_probe(self, now_ns: int) -> None:
+        self.lockstep_probes += 1
+        self._probe_ns = now_ns
+        self._publish_joint_now()
+
+    def _finish(self) -> None:
+        """lockstep.duration reached: the last rope state, then stepping stops for good."""
+        rope_every = self._settings.rope_state_every
+        if self.stamp_index % rope_every:  # the end is not on the rope state's own grid
+            self._publish_rope_state()
+        self.finished = True
+        stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
+        self._logger.info(
+            f'lockstep.duration reached: stopped stepping at t = {stamp_s:.6f} s '
+            f'({self.lockstep_periods} periods)'
+        )
+        self._on_finish()
+
+    def _wait_for_answers(
+        self, lockstep: LockstepSettings, missing: tuple[str, ...], *, republish: bool = True
+    ) -> None:
         now_ns = self._clock.monotonic_ns()
         waited_s = (now_ns - self._waiting_since_ns) / NS_PER_S
         if waited_s < lockstep.timeout_s:
@@ -885,7 +1045,8 @@ class RigEngine:
             self._on_stop()
             return
         self._logger.error(f'{text}; republishing it and waiting (lockstep.on_timeout wait)')
-        self._publish_joint_now()
+        if republish:
+            self._publish_joint_now()
         self._waiting_since_ns = now_ns
 
     # -- commands -----------------------------------------------------------------------------
@@ -981,12 +1142,14 @@ class RigEngine:
         self._poll_commands()  # commands sent before the reset are taken now, then forgotten
         self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
         self.speed.forget()
+        self._fault_code, self._fault_stamp_s = 0, math.nan
         if faulted and not self._paused and self._settings.lockstep is None:
             self._anchor()  # the time in FAULT is not caught up, as after a pause
         length = self._rig.config.start_length
+        stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
         return True, (
             f'reset: drive at rest at l = {length:g} m, faults cleared; the drive waits for a '
-            'new speed command'
+            f'new speed command (reset at stamp {stamp_s:.9f} s)'
         )
 
     def pause(self) -> tuple[bool, str]:
@@ -1031,6 +1194,9 @@ class RigEngine:
             self._settings.lockstep is None
         ):
             return False, 'the time base (real time, simulated time, lockstep) is fixed at start'
+        refused = self._refused_end(settings.lockstep)
+        if refused:
+            return False, refused
         if new_rig is not None:
             if not self._paused:
                 return False, (
@@ -1054,6 +1220,19 @@ class RigEngine:
                 self._anchor()
             self.apply_scheduling()
         return True, ''
+
+    def _refused_end(self, lockstep: LockstepSettings | None) -> str:
+        """Why a new lockstep.duration cannot apply ('' when it can): the run has passed it."""
+        old = self._settings.lockstep
+        if lockstep is None or old is None or lockstep.end_samples == old.end_samples:
+            return ''
+        now_s = self.stamp_index / self._pacer.rate
+        if self.finished:
+            return f'lockstep.duration: the run has ended (at t = {now_s:.6f} s)'
+        if lockstep.end_samples and lockstep.end_samples < self.stamp_index:
+            end_s = lockstep.end_samples / self._pacer.rate
+            return f'lockstep.duration ({end_s:g} s) is before the rig time t = {now_s:.6f} s'
+        return ''
 
     # -- health -------------------------------------------------------------------------------
 
@@ -1101,6 +1280,9 @@ class RigEngine:
             )
         if behind is not None:
             return 'error', behind
+        if self.finished:
+            end_s = self.stamp_index / self._pacer.rate
+            return 'ok', f'finished: lockstep.duration reached at t = {end_s:.6f} s'
         running = 'paused' if self._paused else 'running'
         if state is DriveState.STOPPING_NO_REFERENCE:
             return 'warn', f'{running}: no speed command, drive stopping'
@@ -1168,6 +1350,14 @@ class _Block:
         except ModelDivergenceError as error:
             return cls(None, None, str(error))
         return cls(None, sample, None)
+
+    def first_fault(self) -> int:
+        """The offset of the first sample with a latched limit switch (0 if none is)."""
+        if self._block is not None:
+            for offset, code in enumerate(self._block.drive_state.tolist()):
+                if DRIVE_STATES[code].is_fault:
+                    return offset
+        return 0
 
     def joints(self) -> tuple[list[float], list[float], list[float]]:
         """Sheave angles (rad), speeds (rad/s), torques (N m) of the samples."""
