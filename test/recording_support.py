@@ -114,3 +114,29 @@ def _chunk_messages(body: bytes) -> Iterator[int]:
         if op == Op.MESSAGE:
             yield offset
         offset += 9 + length
+
+
+def every_message(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """Every message of a bag by topic, as (log time ns, CDR bytes), read with rosbags."""
+    from rosbags.rosbag2 import Reader
+
+    messages: dict[str, list[tuple[int, bytes]]] = {}
+    with Reader(bag) as reader:
+        for connection, timestamp, data in reader.messages():
+            messages.setdefault(connection.topic, []).append((timestamp, bytes(data)))
+    return messages
+
+
+def first_difference(a: Path, b: Path) -> str:
+    """'' when two bags hold the same messages, in order, on every topic; else the first one."""
+    first, second = every_message(a), every_message(b)
+    if first.keys() != second.keys():
+        return f'topics differ: {sorted(first)} vs {sorted(second)}'
+    for topic in sorted(first):
+        x, y = first[topic], second[topic]
+        for k, (one, other) in enumerate(zip(x, y, strict=False)):
+            if one != other:
+                return f'{topic}: message {k} differs (log times {one[0]} and {other[0]} ns)'
+        if len(x) != len(y):
+            return f'{topic}: {len(x)} vs {len(y)} messages'
+    return ''

@@ -171,7 +171,8 @@ def test_real_time_imu_stamps_joint_states_bad_input_and_watchdog(ros_env: dict[
         assert last.name == ['sheave_joint']
         assert abs(last.velocity[0] - 4.0) < 1e-6
         labels = probe.rope[-1].layout.dim[0].label.split(',')
-        assert labels[:3] == ['stamp', 't', 'l'] and len(labels) == 15 + 3 * 4
+        assert labels[:3] == ['stamp', 't', 'l'] and len(labels) == 17 + 3 * 4
+        assert labels[-2:] == ['fault', 'fault_stamp']
         rope_by_stamp = {round(m.data[0] * 1e9 / PERIOD_NS): m.data for m in probe.rope}
         matched = 0
         for joint in probe.joints:

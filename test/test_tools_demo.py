@@ -11,8 +11,10 @@ import time
 
 import numpy as np
 import pytest
+from recording_support import every_message, first_difference
 from ros_support import Command, Runs, installed_executable, run_in_parallel
 
+from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
 from hoist_rig_sim.model.parameters import TravelParameters
@@ -162,37 +164,16 @@ def test_the_lockstep_demo_passes_the_same_checks_with_the_same_summary(
 
 
 @pytest.mark.slow
-def test_two_lockstep_demos_give_bit_identical_imu_joint_and_rope_data(
+def test_two_lockstep_demos_give_the_same_bag_message_for_message(
     lockstep_runs: list[tuple[str, Path]],
 ) -> None:
-    first, second = (read_recording(bag) for _, bag in lockstep_runs)
-    # The runs end when SIGINT arrives, a few periods apart: compare the span both hold.
-    end_ns = min(first.joint_stamp_ns[-1], second.joint_stamp_ns[-1])
-    assert end_ns > 42 * 10**9, 'both cover the plan and its margin'
-
-    def until_end(stamps: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
-        keep = stamps <= end_ns
-        return [stamps[keep], *(array[keep] for array in arrays)]
-
-    for a, b in zip(
-        until_end(first.imu_stamp_ns, first.imu),
-        until_end(second.imu_stamp_ns, second.imu),
-        strict=True,
-    ):
-        assert np.array_equal(a, b), 'IMU stamps and samples'
-    joint_a = until_end(
-        first.joint_stamp_ns, first.sheave_angle, first.sheave_speed, first.sheave_torque
-    )
-    joint_b = until_end(
-        second.joint_stamp_ns, second.sheave_angle, second.sheave_speed, second.sheave_torque
-    )
-    for a, b in zip(joint_a, joint_b, strict=True):
-        assert np.array_equal(a, b), 'joint states'
-    assert first.rope.keys() == second.rope.keys()
-    keep_a = first.rope['stamp'] <= end_ns / 1e9
-    keep_b = second.rope['stamp'] <= end_ns / 1e9
-    for label in first.rope:
-        assert np.array_equal(first.rope[label][keep_a], second.rope[label][keep_b]), label
+    (_, first), (_, second) = lockstep_runs
+    # The rig stops at lockstep.duration (the plan and its margin), wherever SIGINT lands.
+    assert first_difference(first, second) == ''
+    messages = every_message(first)
+    assert len(messages[topics.IMU]) >= 42_000, 'the plan and its margin'
+    joints = [stamp for stamp, _ in messages[topics.JOINT_STATES]]
+    assert joints == sorted(set(joints)), 'one joint state per stamp: no repeat recorded'
 
 
 def children(pid: int) -> dict[str, int]:

@@ -312,7 +312,8 @@ class Outputs(Protocol):
     ) -> None:
         """The rope's state after `sample`, with the fault (code, stamp (s) it latched at).
 
-        The code is FAULT_CODES' (0 = none); the stamp is NaN while there is none.
+        The code is FAULT_CODES' (0 = none); the stamp is 0 while there is none (a sample's
+        stamp is never 0: the first is 1 / rate).
         """
         ...
 
@@ -614,7 +615,7 @@ class RigEngine:
         self._last_answer_ns = 0
         self._recorded_joint_ns = -1  # the last joint-state stamp recorded (no repeat recorded)
         self._fault_code = 0
-        self._fault_stamp_s = math.nan
+        self._fault_stamp_s = 0.0
         self._period_end: int | None = None  # the end index of a period whose answers are in
         self._waiting_since_ns = 0
         self._stalled: tuple[str, ...] = ()
@@ -873,7 +874,7 @@ class RigEngine:
             return False
         self._fault_code = code
         if not code:
-            self._fault_stamp_s = math.nan
+            self._fault_stamp_s = 0.0
             return False
         offset = block.first_fault() if code != FAULT_CODES['diverged'] else block.done
         self._fault_stamp_s = self._pacer.stamp_ns(first + offset) / NS_PER_S
@@ -1142,7 +1143,7 @@ class RigEngine:
         self._poll_commands()  # commands sent before the reset are taken now, then forgotten
         self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
         self.speed.forget()
-        self._fault_code, self._fault_stamp_s = 0, math.nan
+        self._fault_code, self._fault_stamp_s = 0, 0.0
         if faulted and not self._paused and self._settings.lockstep is None:
             self._anchor()  # the time in FAULT is not caught up, as after a pause
         length = self._rig.config.start_length

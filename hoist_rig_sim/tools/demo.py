@@ -272,10 +272,11 @@ def node_arguments(name: str, scenario: Scenario, bag: Path, lockstep: bool) -> 
     if name == 'mcap_recorder':
         return {'bag_path': str(bag), 'imu.rate': scenario.imu_rate, 'scenario': DEMO_SCENARIO}
     if name == 'rig_simulator':
-        if lockstep:
+        if lockstep:  # ends at the plan's end + margin: two runs give the same bag
             return {
                 'lockstep': True,
                 'lockstep.topics': list(LOCKSTEP_TOPICS),
+                'lockstep.duration': scenario.duration + END_MARGIN_S,
                 'record.bag_path': str(bag),
             }
         return {'start_paused': True}
@@ -479,7 +480,8 @@ class Demonstration:
         self, observer: Observer, switches: list[tuple[float, dict[str, Any]]]
     ) -> None:
         """Until the plan's end (+ margin) in rig time, switching the generator on the way."""
-        end = self.scenario.duration + END_MARGIN_S
+        # within half a sample: in lockstep the rig stops at the first sample at or after it
+        end = self.scenario.duration + END_MARGIN_S - 0.5 / self.scenario.imu_rate
         started = time.monotonic()
         observer.last_arrival = time.monotonic()
         while True:
