@@ -175,7 +175,8 @@ def test_signal_generator_drives_the_exciter_at_its_frequency_and_amplitude(rig:
 
     command = data.applied['exciter_command']
     t = data.applied['time']
-    assert t[0] == pytest.approx(data.imu_time[0]), 'one time base: rig time'
+    # one time base: rig time (the applied stamps are float64 epoch s in real time: 0.2 us)
+    assert t[0] == pytest.approx(data.imu_time[0], abs=1e-6)
     assert data.rope['time'][0] == pytest.approx(data.rope['t'][0]), 'no reset: t is rig time'
 
     running = np.flatnonzero(command != 0.0)
@@ -350,7 +351,16 @@ FAILING_TEST = textwrap.dedent("""
 def test_a_failing_test_reports_the_bag_the_log_tails_and_a_plot(tmp_path: Path) -> None:
     (tmp_path / 'test_mine.py').write_text(FAILING_TEST)
     result = subprocess.run(
-        [sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', str(tmp_path)],
+        [
+            sys.executable,
+            '-m',
+            'pytest',
+            '-q',
+            '-p',
+            'no:cacheprovider',
+            f'--basetemp={tmp_path / "inner"}',
+            str(tmp_path / 'test_mine.py'),
+        ],
         cwd=tmp_path,
         capture_output=True,
         text=True,
@@ -359,7 +369,7 @@ def test_a_failing_test_reports_the_bag_the_log_tails_and_a_plot(tmp_path: Path)
     output = result.stdout + result.stderr
     assert result.returncode == 1, output
     assert 'the car never went down' in output
-    bag = next(tmp_path.glob('**/rig1/bag'), None)
+    bag = next((tmp_path / 'inner').glob('**/rig1/bag'), None)
     assert bag is not None and f'{bag}' in output, output
     assert 'rig rig1: rig_simulator log' in output and 'rig rig1: mine log' in output
     assert 'hello from my node' in output

@@ -7,18 +7,23 @@ acceleration) at their byte offsets in the CDR buffer; rclpy publishes bytes as 
 (`Publisher.publish(bytes)`). The offsets are found by serializing sentinel values, so they
 follow the message definition and the frame_id; a buffer whose CDR encapsulation is not
 little-endian is refused at construction (the caller then publishes messages as usual).
+
+The middleware's serializer leaves CDR's alignment padding as whatever the buffer held, so two
+runs would publish (and record) the same message as different bytes: `zero_padding` writes it
+again with rosbags' serializer, which zeroes the padding, so a bag is the same byte for byte.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 import copy
+import functools
 import struct
 from typing import Any
 
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
-__all__ = ['SerializedTemplate']
+__all__ = ['SerializedTemplate', 'zero_padding']
 
 _CDR_LITTLE_ENDIAN = (b'\x00\x01', b'\x00\x03')  # CDR_LE, PL_CDR_LE (XCDR1)
 _SENTINELS = {
@@ -60,7 +65,7 @@ class SerializedTemplate:
             self._locate(message, index, path, code)
             for index, (path, code) in enumerate(self._fields)
         ]
-        self._buffer = bytearray(serialize_message(message))
+        self._buffer = bytearray(zero_padding(serialize_message(message), message))
         if bytes(self._buffer[:2]) not in _CDR_LITTLE_ENDIAN:
             raise ValueError(f'not little-endian CDR: {bytes(self._buffer[:4])!r}')
         self._packers = _merged_packers([code for _, code in self._fields], offsets)
@@ -92,6 +97,33 @@ class SerializedTemplate:
         for pack_into, offset, start, stop in self._packers:
             pack_into(buffer, offset, *values[start:stop])
         return bytes(buffer)
+
+
+def zero_padding(data: bytes, message: Any) -> bytes:
+    """`data` (the CDR of `message`) with its alignment padding zeroed; as is if not CDR LE.
+
+    Re-serialized by rosbags (its buffers start zeroed); kept only if it is as long and rclpy
+    reads back the same message, else `data` is returned unchanged.
+    """
+    if bytes(data[:2]) not in _CDR_LITTLE_ENDIAN:
+        return data
+    cls = type(message)
+    type_name = f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+    store = _typestore()
+    try:
+        clean = bytes(store.serialize_cdr(store.deserialize_cdr(data, type_name), type_name))
+    except Exception:  # a type rosbags does not know: the bytes as the middleware wrote them
+        return data
+    if len(clean) != len(data) or deserialize_message(clean, cls) != message:
+        return data
+    return clean
+
+
+@functools.cache
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 def _merged_packers(

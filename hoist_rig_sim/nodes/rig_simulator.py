@@ -52,7 +52,7 @@ from hoist_rig_sim.nodes._params import (
 from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
-from hoist_rig_sim.nodes._serialized import SerializedTemplate
+from hoist_rig_sim.nodes._serialized import SerializedTemplate, zero_padding
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
 from hoist_rig_sim.rig.engine import (
@@ -401,7 +401,7 @@ class _Float64ArrayTemplate:
         message.layout.dim = [
             MultiArrayDimension(label=','.join(layout), size=len(layout), stride=len(layout))
         ]
-        self._buffer = bytearray(serialize_message(message))
+        self._buffer = bytearray(zero_padding(serialize_message(message), message))
         self._offset = len(self._buffer) - 8 * len(layout)
         little = bytes(self._buffer[:2]) == b'\x00\x01'
         self._pack = struct.Struct(('<' if little else '>') + 'd' * len(layout)).pack_into
