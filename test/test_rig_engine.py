@@ -557,10 +557,25 @@ def test_a_stalled_participant_stops_the_engine_with_exit_code_1_when_asked() ->
     assert bench.engine.stamp_index == 0
 
 
+def answer_until(
+    bench: Bench, participants: list[Callable[[], None]], condition: Callable[[], bool]
+) -> None:
+    """Run the engine, the participants answering after each pass, until `condition()`."""
+
+    def answered() -> bool:
+        if condition():
+            return True
+        for participant in participants:
+            participant()
+        return False
+
+    bench.run_until(answered)
+
+
 def test_extra_messages_on_a_lockstep_topic_are_counted_and_the_latest_applied() -> None:
     bench = lockstep_bench(topics=[SPEED])
     speed = Participant(bench, bench.speed, lambda t, p: 0.0)
-    bench.run_until(lambda: bench.engine.lockstep_periods == 1 or bool(speed()))
+    answer_until(bench, [speed], lambda: bench.engine.lockstep_periods == 1)
     bench.speed.items.extend([1.0, 2.0])  # two messages for the joint state of t = P
     bench.run_until(lambda: bench.engine.lockstep_periods == 2)
     assert bench.engine.lockstep_extra_messages == 1
@@ -591,7 +606,7 @@ def run_eager(lost: tuple[int, int], periods: int = 20) -> Bench:
     bench = lockstep_bench()
     speed = EagerParticipant(bench, bench.speed, lambda t: 30.0 + 1e-7 * t, lost[0])
     exciter = EagerParticipant(bench, bench.exciter, lambda t: 1e-4, lost[1])
-    bench.run_until(lambda: (speed(), exciter(), bench.engine.lockstep_periods >= periods)[-1])
+    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep_periods >= periods)
     return bench
 
 
@@ -616,7 +631,7 @@ def test_the_run_ends_at_lockstep_duration_and_stops_stepping_for_good() -> None
     bench.engine._on_finish = lambda: finished.append(bench.engine.stamp_index)
     speed = Participant(bench, bench.speed, lambda t, p: 20.0)
     exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
-    bench.run_until(lambda: (speed(), exciter(), bench.engine.finished)[-1])
+    answer_until(bench, [speed, exciter], lambda: bench.engine.finished)
     for _ in range(200):
         bench.engine.run_once()
         speed()
@@ -632,8 +647,8 @@ def test_a_lockstep_duration_the_run_has_passed_is_refused() -> None:
     bench = lockstep_bench()
     speed = Participant(bench, bench.speed, lambda t, p: 20.0)
     exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
-    bench.run_until(lambda: (speed(), exciter(), bench.engine.lockstep_periods >= 5)[-1])
-    values = {
+    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep_periods >= 5)
+    values: dict[str, Any] = {
         'period_s': 0.01,
         'rate': 1000.0,
         'topics': [SPEED, EXCITER],
@@ -651,7 +666,7 @@ def test_a_lockstep_duration_the_run_has_passed_is_refused() -> None:
         **{**step.__dict__, 'lockstep': LockstepSettings.create(**values, duration_s=0.2)}
     )
     assert bench.call(lambda: bench.engine.apply(later, None, ()))[0]
-    bench.run_until(lambda: (speed(), exciter(), bench.engine.finished)[-1])
+    answer_until(bench, [speed, exciter], lambda: bench.engine.finished)
     assert bench.engine.stamp_index == 200
 
 
@@ -680,7 +695,7 @@ def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched
     step = lockstep_bench(topics=[SPEED]).engine.settings
     bench = Bench(step, {**QUIET, 'initial_length': 0.82})
     speed = Participant(bench, bench.speed, lambda t, p: -100.0)  # up, into the switch
-    bench.run_until(lambda: bool(speed()) or bench.engine.fault is not None)
+    answer_until(bench, [speed], lambda: bench.engine.fault is not None)
     code, stamp_s = bench.outputs.of('rope')[-1][1][-2:]
     assert code == FAULT_CODES['upper limit switch']
     rope_stamp = bench.outputs.of('rope')[-1][0]
@@ -688,7 +703,7 @@ def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched
     # the first sample whose drive state is the latched switch, within the block just done
     assert rope_stamp - 10 * PERIOD_NS < round(stamp_s * NS_PER_S) <= rope_stamp
     assert bench.call(bench.engine.reset)[0]
-    bench.run_until(lambda: bool(speed()) or bench.outputs.of('rope')[-1][0] > rope_stamp)
+    answer_until(bench, [speed], lambda: bench.outputs.of('rope')[-1][0] > rope_stamp)
     assert bench.outputs.of('rope')[-1][1][-2] == 0 and math.isnan(
         bench.outputs.of('rope')[-1][1][-1]
     )
