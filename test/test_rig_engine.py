@@ -704,6 +704,5 @@ def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched
     assert rope_stamp - 10 * PERIOD_NS < round(stamp_s * NS_PER_S) <= rope_stamp
     assert bench.call(bench.engine.reset)[0]
     answer_until(bench, [speed], lambda: bench.outputs.of('rope')[-1][0] > rope_stamp)
-    assert bench.outputs.of('rope')[-1][1][-2] == 0 and math.isnan(
-        bench.outputs.of('rope')[-1][1][-1]
-    )
+    code, stamp_s = bench.outputs.of('rope')[-1][1][-2:]
+    assert code == 0 and stamp_s == 0.0  # cleared by the reset
