@@ -739,10 +739,14 @@ class _Observer:
     def current_fault(self) -> str | None:
         """The rope state's fault; the diagnostics' before the first one or if stepping died."""
         state = self.state()
-        if state is not None and 'fault' in state.values:
-            stopped = self.diagnostics_fault or ''
-            return state.fault or (stopped if stopped.startswith('stepping stopped') else None)
-        return self.diagnostics_fault
+        if state is None or 'fault' not in state.values:
+            return self.diagnostics_fault
+        if state.fault is not None:
+            return state.fault
+        # a divergence in the first sample of a block, or a stepping thread that died, has no
+        # rope state of its own; a limit switch always has one (so no stale one after a reset)
+        diagnosed = self.diagnostics_fault
+        return None if diagnosed is None or 'limit switch' in diagnosed else diagnosed
 
     def state(self) -> RigState | None:
         if self._rope is None or self._origin is None:

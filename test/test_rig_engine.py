@@ -706,3 +706,15 @@ def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched
     answer_until(bench, [speed], lambda: bench.outputs.of('rope')[-1][0] > rope_stamp)
     code, stamp_s = bench.outputs.of('rope')[-1][1][-2:]
     assert code == 0 and stamp_s == 0.0  # cleared by the reset
+
+
+def test_a_divergence_is_in_a_finite_rope_state_stamped_at_the_last_good_sample() -> None:
+    flat = {**QUIET, 'exciter.ideal': True, 'exciter.stroke_limit': 1.0}
+    bench = Bench(settings(real_time_factor=0.0), flat)
+    bench.speed.items.append(0.0)
+    bench.run_until(lambda: bench.engine.stamp_index >= 100)
+    bench.exciter.items.append(0.95)  # larger than the rope is long: the model diverges
+    bench.run_until(lambda: bench.rig.fault is not None, limit=10_000)
+    stamp, values = bench.outputs.of('rope')[-1]
+    assert values[-2:] == (FAULT_CODES['diverged'], stamp / NS_PER_S)
+    assert all(math.isfinite(v) for v in values)

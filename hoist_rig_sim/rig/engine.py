@@ -835,8 +835,8 @@ class RigEngine:
                 self.stamp_index = index
             done += block.done
             faulted = self._note_fault(block, first)
-            if block.done and (self.stamp_index % rope_every == 0 or faulted):
-                self._publish_rope_state()
+            if faulted or (block.done and self.stamp_index % rope_every == 0):
+                self._publish_rope_state()  # a fault at once (again at a stamp, if none done)
             if block.fault is not None:
                 self._logger.error(f'FAULT, the rig stopped: {block.fault}; call ~/reset')
                 break
@@ -876,8 +876,10 @@ class RigEngine:
         if not code:
             self._fault_stamp_s = 0.0
             return False
-        offset = block.first_fault() if code != FAULT_CODES['diverged'] else block.done
-        self._fault_stamp_s = self._pacer.stamp_ns(first + offset) / NS_PER_S
+        if code == FAULT_CODES['diverged']:  # the samples before it are kept: the last one
+            self._fault_stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
+            return True
+        self._fault_stamp_s = self._pacer.stamp_ns(first + block.first_fault()) / NS_PER_S
         return True
 
     def _publish_clock(self, stamp_ns: int) -> None:
