@@ -293,15 +293,16 @@ def test_a_limit_switch_in_lockstep_is_seen_by_rig_fault_at_its_sample(
 ) -> None:
     run_participant(rig, guide_participant(tmp_path), 1.5, 'my_controller')  # past 1.05 m
     assert rig.wait_for_fault() == 'lower limit switch'
-    state = rig.state
+    state = rig.state  # the participant goes on answering: maybe a later state already
     assert state is not None and state.fault_time is not None
-    assert 0.0 <= state.time - state.fault_time < PERIOD_S, 'reported within its period'
     data = rig.stop()
 
     fault = data.rope['fault']
     first = int(np.flatnonzero(fault == 2)[0])
     assert np.all(fault[:first] == 0), 'no fault before it'
     assert data.rope['fault_stamp'][first] - data.origin == pytest.approx(state.fault_time)
+    reported = data.rope['time'][first] - state.fault_time
+    assert 0.0 <= reported < PERIOD_S, 'a rope state within the period it latched in'
     at = np.searchsorted(data.imu_time, state.fault_time)
     lengths = np.interp(data.imu_time[at - 1 : at + 1], data.rope['time'], data.rope['l'])
     assert lengths[-1] == pytest.approx(1.05, abs=2e-3), 'the switch at max_length + 0.05 m'
