@@ -31,7 +31,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
@@ -54,7 +54,7 @@ from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes._rope_markers import RopeMarkers
-from hoist_rig_sim.nodes._serialized import SerializedTemplate
+from hoist_rig_sim.nodes._serialized import SerializedTemplate, zero_padding
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
 from hoist_rig_sim.rig.engine import (
@@ -82,8 +82,10 @@ ROPE_STATE_TOPIC = topics.ROPE_STATE
 CLOCK_TOPIC = topics.CLOCK
 APPLIED_INPUTS_TOPIC = topics.APPLIED_INPUTS
 
-# The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n.
+# The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n,
+# then the fault (rig.engine FAULT_CODES) and the stamp (s) of the sample it latched at.
 ROPE_STATE_HEAD = topics.ROPE_STATE_HEAD
+ROPE_STATE_TAIL = ('fault', 'fault_stamp')
 
 # A noise-free sensor has variance 0, which sensor_msgs/Imu reads as "covariance unknown":
 # the published diagonal is never below this ((m/s^2)^2, a standard deviation of 1 um/s^2).
@@ -202,6 +204,7 @@ def rope_state_labels(modes: int) -> tuple[str, ...]:
         *(f'q_{i}' for i in index),
         *(f'q_dot_{i}' for i in index),
         *(f'f_{i}' for i in index),
+        *ROPE_STATE_TAIL,
     )
 
 
@@ -359,8 +362,16 @@ class RosOutputs:
             data = serialize_message(imu)
         self._send(self._imu_handle, IMU_TOPIC, stamp_ns, data)
 
-    def joint_state(self, stamp_ns: int, position: float, velocity: float, effort: float) -> None:
-        """The sheave joint."""
+    def joint_state(
+        self,
+        stamp_ns: int,
+        position: float,
+        velocity: float,
+        effort: float,
+        *,
+        record: bool = True,
+    ) -> None:
+        """The sheave joint (`record` False: published only, a repeated stamp)."""
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         if self._joint_bytes is not None:
             data = self._joint_bytes.render((sec, nanosec, position, velocity, effort))
@@ -371,10 +382,12 @@ class RosOutputs:
             joint.velocity = [velocity]
             joint.effort = [effort]
             data = serialize_message(joint)
-        self._send(self._joint_handle, JOINT_STATES_TOPIC, stamp_ns, data)
+        self._send(self._joint_handle, JOINT_STATES_TOPIC, stamp_ns, data, record=record)
 
-    def rope_state(self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot) -> None:
-        """The rope-state array (layout in msg_docs)."""
+    def rope_state(
+        self, stamp_ns: int, sample: RigSample, rope: RopeSnapshot, fault: tuple[int, float]
+    ) -> None:
+        """The rope-state array (layout in msg_docs), the fault (code, stamp s) last."""
         head = (
             stamp_ns / NS_PER_S,
             sample.time,
@@ -392,7 +405,8 @@ class RosOutputs:
             rope.top_tension_change,
             rope.energy,
         )
-        data = self._rope.render((*head, *rope.q, *rope.q_dot, *rope.natural_frequencies))
+        tail = (*rope.q, *rope.q_dot, *rope.natural_frequencies, *fault)
+        data = self._rope.render((*head, *tail))
         self._send(self._rope_handle, ROPE_STATE_TOPIC, stamp_ns, data)
         self.rope_view = RopeView(
             stamp_ns,
@@ -414,8 +428,8 @@ class RosOutputs:
             or self.rope_view_wanted()
         )
 
-    def clock(self, stamp_ns: int) -> None:
-        """/clock (only created on simulated time)."""
+    def clock(self, stamp_ns: int, *, record: bool = True) -> None:
+        """/clock (only created on simulated time); `record` as for joint_state."""
         if self._clock_handle is None:
             return
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
@@ -424,7 +438,7 @@ class RosOutputs:
         else:
             self._clock_message.clock.sec, self._clock_message.clock.nanosec = sec, nanosec
             data = serialize_message(self._clock_message)
-        self._send(self._clock_handle, CLOCK_TOPIC, stamp_ns, data)
+        self._send(self._clock_handle, CLOCK_TOPIC, stamp_ns, data, record=record)
 
     def applied_inputs(
         self, stamp_ns: int, motor_setpoint: float, exciter_command: float, command_age: float
@@ -436,9 +450,11 @@ class RosOutputs:
             )
             self._bag.put(self._full_names[APPLIED_INPUTS_TOPIC], stamp_ns, data)
 
-    def _send(self, handle: Any, topic: str, stamp_ns: int, data: bytes) -> None:
+    def _send(
+        self, handle: Any, topic: str, stamp_ns: int, data: bytes, *, record: bool = True
+    ) -> None:
         """Record and publish serialized bytes (`Publisher.publish` without its type checks)."""
-        if self._bag is not None:
+        if self._bag is not None and record:
             self._bag.put(self._full_names[topic], stamp_ns, data)
         try:
             with handle:
@@ -468,7 +484,7 @@ class _Float64ArrayTemplate:
         message.layout.dim = [
             MultiArrayDimension(label=','.join(layout), size=len(layout), stride=len(layout))
         ]
-        self._buffer = bytearray(serialize_message(message))
+        self._buffer = bytearray(zero_padding(serialize_message(message), message))
         self._offset = len(self._buffer) - 8 * len(layout)
         little = bytes(self._buffer[:2]) == b'\x00\x01'
         self._pack = struct.Struct(('<' if little else '>') + 'd' * len(layout)).pack_into
@@ -543,6 +559,7 @@ class RigSimulator(SchemaCheckedNode):
             lockstep_ready=self._lockstep_matched,
             wait_for_answers=self._wait_set_for(settings),
             on_stop=self._stop_node,
+            on_finish=self._finish_recording,
         )
         self._stopped_guard = self.create_guard_condition(self._on_engine_stopped)
         self._create_services()
@@ -625,15 +642,45 @@ class RigSimulator(SchemaCheckedNode):
         return self.engine
 
     def _lockstep_matched(self) -> bool:
-        """Lockstep start handshake: each lockstep topic has a publisher, joint states a reader."""
+        """Lockstep start handshake: every participant matched, both ways, as far as seen here.
+
+        Each lockstep topic has a publisher and every reliable publisher of it in the graph is
+        matched, and every volatile reader of the joint states in the graph is matched (with two
+        participants, not just the first to appear). Endpoints whose QoS cannot match are not
+        waited for.
+        """
         lockstep = self._engine().settings.lockstep
         if lockstep is None:
             return True
-        publishers = all(
-            self._subscriptions_by_topic[topic].get_publisher_count() > 0
-            for topic in lockstep.topics
-        )
-        return publishers and self._outputs.joint_publisher.get_subscription_count() > 0
+        for topic in lockstep.topics:
+            matched = self._subscriptions_by_topic[topic].get_publisher_count()
+            reliable = [
+                info
+                for info in self.get_publishers_info_by_topic(topic)
+                if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            ]
+            if matched == 0 or matched < len(reliable):
+                return False
+        readers = [
+            info
+            for info in self.get_subscriptions_info_by_topic(
+                full_topic_name(self, JOINT_STATES_TOPIC)
+            )
+            if info.qos_profile.durability == DurabilityPolicy.VOLATILE
+        ]
+        matched = self._outputs.joint_publisher.get_subscription_count()
+        return matched > 0 and matched >= len(readers)
+
+    def _finish_recording(self) -> None:
+        """Stepping thread, lockstep.duration reached: complete the bag and say what it holds."""
+        if self._bag is None:
+            return
+        self._bag.close()
+        text = f'recording finished: {self._bag.written} messages in {self._bag.path}'
+        if self._bag.lost:
+            self.get_logger().error(f'{text}; {self._bag.lost} message(s) lost')
+        else:
+            self.get_logger().info(text)
 
     def _wait_set_for(self, settings: EngineSettings) -> Callable[[int], None] | None:
         """Lockstep: a wait on the lockstep subscriptions, so an answer wakes the engine."""
@@ -818,6 +865,8 @@ class RigSimulator(SchemaCheckedNode):
                 'lockstep_waiting_for': ','.join(engine.stalled_topics) or 'none',
                 'lockstep_timeouts': engine.lockstep_timeouts,
                 'lockstep_extra_messages': engine.lockstep_extra_messages,
+                'lockstep_start_joint_states': engine.lockstep_probes,
+                'lockstep_finished': engine.finished,
             }
         if self._bag is not None:
             values |= {
