@@ -259,7 +259,7 @@ def test_two_participants_give_the_same_bag_twice(
 ) -> None:
     script = guide_participant(tmp_path)
     generator = {
-        'lockstep': True,
+        'lockstep.enabled': True,
         'waveform': 'sine',
         'amplitude': 5e-4,
         'frequency': 8.0,
