@@ -18,6 +18,7 @@ EXECUTABLES = {
     'offline': 'hoist_rig_sim.tools._start:offline',
     'compare': 'hoist_rig_sim.tools._start:compare',
     'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
+    'study': 'hoist_rig_sim.tools.study:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }
@@ -55,6 +56,7 @@ setup(
         (f'share/{PACKAGE_NAME}', ['package.xml']),
         (f'share/{PACKAGE_NAME}/config', glob('config/*.yaml') + glob('config/*.xml')),
         (f'share/{PACKAGE_NAME}/config/plans', glob('config/plans/*.yaml')),
+        (f'share/{PACKAGE_NAME}/config/studies', glob('config/studies/*.yaml')),
         (f'share/{PACKAGE_NAME}/msg_docs', glob('msg_docs/*.md')),
     ],
     install_requires=['setuptools'],
