@@ -8,6 +8,7 @@ refuses a scenario value with the line `offline` prints and runs the motion `off
 from __future__ import annotations
 
 import argparse
+import functools
 from dataclasses import replace
 
 from hoist_rig_sim.model.errors import ParameterError
@@ -92,6 +93,12 @@ def with_axis(scenario: Scenario, name: str, value: object) -> Scenario:
     return replace(scenario, **{_FIELDS[name]: value})
 
 
+@functools.lru_cache(maxsize=1024)
+def _check_run_size(duration: float, rate: float, modes: int) -> None:
+    """`check_run_size` once per size (it reads /proc/meminfo): cases share a few sizes."""
+    check_run_size(duration=duration, rate=rate, modes=modes)
+
+
 def scenario_run(params: RigParameters, scenario: Scenario) -> ScenarioRun:
     """The checked run of `scenario` on `params`, exactly as `offline` would make it.
 
@@ -111,7 +118,7 @@ def scenario_run(params: RigParameters, scenario: Scenario) -> ScenarioRun:
     duration = options.duration
     if duration is None:
         duration = profile.duration + REST_AFTER_MOTION_S
-    check_run_size(duration=duration, rate=options.rate, modes=params.model.modes)
-    start_length = float(profile.sample_many([0.0])[0][0])
+    _check_run_size(duration, options.rate, params.model.modes)
+    start_length = float(getattr(profile, 'start_length', profile.sample(0.0).length))
     check_initial_amplitude(options.initial_amplitude, start_length)
     return ScenarioRun(profile, excitation, options.initial_amplitude, duration, options.rate)
