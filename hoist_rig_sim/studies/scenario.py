@@ -3,6 +3,7 @@
 `offline`'s own checks (`check_options`, by the schemas of the signal generator and the
 simulator) and its profile building (`build_profile`) are used as they are, so that a study
 refuses a scenario value with the line `offline` prints and runs the motion `offline` runs.
+They are imported where used: a Dask worker that unpickles a case needs neither.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from hoist_rig_sim.model.limits import check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
 from hoist_rig_sim.studies.config import PROFILES, SPEED_PROFILES, Scenario, StudyConfigError
-from hoist_rig_sim.tools.offline import REST_AFTER_MOTION_S, build_profile, check_options
 
 __all__ = ['ScenarioRun', 'check_scenario', 'scenario_run', 'with_axis']
 
@@ -80,6 +80,8 @@ def check_scenario(scenario: Scenario) -> argparse.Namespace:
             f'speed_profile must be one of {", ".join(SPEED_PROFILES)}, '
             f'got {scenario.speed_profile!r}',
         )
+    from hoist_rig_sim.tools.offline import check_options
+
     options = _options(scenario)
     try:
         check_options(options)
@@ -106,6 +108,8 @@ def scenario_run(params: RigParameters, scenario: Scenario) -> ScenarioRun:
         ParameterError, StudyConfigError: a value refused by offline's checks, the travel
             limits, the initial shape's slope or the run's size.
     """
+    from hoist_rig_sim.tools.offline import REST_AFTER_MOTION_S, build_profile
+
     options = check_scenario(scenario)
     profile = build_profile(params, options)
     excitation: Excitation = (
