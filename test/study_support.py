@@ -8,7 +8,7 @@ process group is killed if it does not end in time.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 import os
 from pathlib import Path
 import signal
@@ -92,10 +92,8 @@ def start_study(*args: str) -> subprocess.Popen[str]:
 
 def kill_group(process: subprocess.Popen[str]) -> None:
     """SIGKILL the process group `process` leads (it was started in a session of its own)."""
-    try:
+    with suppress(ProcessLookupError):
         os.killpg(process.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     process.communicate(timeout=30)
 
 
@@ -137,10 +135,8 @@ def local_cluster(workers: int) -> Iterator[str]:
         except subprocess.TimeoutExpired:
             pass
         finally:
-            try:
+            with suppress(ProcessLookupError):
                 os.killpg(helper.pid, signal.SIGKILL)  # whatever of the group is left
-            except ProcessLookupError:
-                pass
             helper.wait(timeout=30)
 
 

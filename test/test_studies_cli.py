@@ -1,5 +1,7 @@
-"""`study`'s refusals through the installed executable: one line, the contract's exit code, and
-nothing run (no cluster started, no part written)."""
+"""`study`'s refusals through the installed executable, each before any case runs.
+
+One line, the contract's exit code, and nothing run (no cluster started, no part written).
+"""
 
 from __future__ import annotations
 
@@ -20,7 +22,10 @@ axes:
 CASES = {
     'not_yaml': ('axes: {car.mass: [1, 2\n', [], 2, 'not valid YAML at line 2'),
     'unknown_parameter': (
-        'axes:\n  car.weight: {values: [1.0]}\n', [], 1, "axis 'car.weight': unknown parameter"
+        'axes:\n  car.weight: {values: [1.0]}\n',
+        [],
+        1,
+        "axis 'car.weight': unknown parameter",
     ),
     'out_of_range': (
         'axes:\n  car.mass: {values: [10.0, 2.0e+4]}\n',
@@ -31,7 +36,12 @@ CASES = {
     'unwritable_out': (GOOD, ['under_a_file'], 1, 'is not a folder'),
     'existing_out': (GOOD, ['existing'], 1, 'exists and is not empty; give --resume'),
     'resume_nothing': (GOOD, ['--resume'], 1, '--resume: no study to resume in'),
-    'both_places': (GOOD, ['--workers', '1', '--scheduler', 'tcp://127.0.0.1:1'], 2, 'not allowed'),
+    'both_places': (
+        GOOD,
+        ['--workers', '1', '--scheduler', 'tcp://127.0.0.1:1'],
+        2,
+        'not allowed',
+    ),
     'no_workers': (GOOD, ['--workers', '0'], 2, 'expected an integer >= 1, got 0'),
 }
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+import re
 import textwrap
 
 import numpy as np
@@ -167,7 +168,7 @@ def test_a_scenario_axis_is_refused_as_offline_refuses_its_option(tmp_path: Path
 @pytest.mark.parametrize(
     ('text', 'start'),
     [
-        ('axes: {car.mass: {range: [1.0, 2.0]}}\n', "axis car.mass: 'range' needs a sampling block"),
+        ('axes: {car.mass: {range: [1.0, 2.0]}}\n', "axis car.mass: 'range' needs a sampling"),
         ('sampling: {method: sobol, samples: 6}\naxes: {car.mass: {range: [1, 2]}}\n',
          'sampling.samples of sobol must be a power of 2'),
         ('axes: {}\n', 'axes: expected a mapping'),
@@ -196,3 +197,14 @@ def test_crossing_times_interpolate_between_samples() -> None:
     curve = np.array([40.0, 30.0, 20.0, 10.0, 20.0])
     np.testing.assert_allclose(crossing_times(t, curve, 15.0), [2.5, 3.5])
     assert crossing_times(t, curve, 50.0).size == 0
+
+
+def test_msg_docs_name_every_column_axis_and_output() -> None:
+    text = (REPO / 'msg_docs' / 'study.md').read_text()
+    documented = set(re.findall(r'^\| `([^`]+)`', text, re.MULTILINE))
+    from hoist_rig_sim.studies.config import SCENARIO_AXES
+    from hoist_rig_sim.studies.metrics import METRICS
+
+    names = {metric.name for metric in METRICS} | set(SCENARIO_AXES)
+    names |= {'case', 'seed', 'status', 'results.nc', 'summary.json', 'resonance_map.png'}
+    assert sorted(names - documented) == []

@@ -101,7 +101,11 @@ def test_each_row_has_the_metrics_of_the_same_case_run_alone(reference: Path) ->
     table = read_table(reference)
     for values in table.to_dict('records'):
         params = RigParameters.from_flat(
-            {'model.modes': MODES, 'travel.max_speed': values['travel.max_speed'], 'car.mass': values['car.mass']}
+            {
+                'model.modes': MODES,
+                'travel.max_speed': values['travel.max_speed'],
+                'car.mass': values['car.mass'],
+            }
         )
         travel = params.travel
         run = simulate(

@@ -77,8 +77,10 @@ def plan_batches(cases: Sequence[StudyCase], batch_size: int | None = None) -> l
         for case in members:
             batch.append(case.index)
             cost += case_cost(case)
-            full = len(batch) == batch_size if batch_size else (
-                cost >= TARGET_BATCH_SAMPLES or len(batch) == MAX_AUTO_BATCH
+            full = (
+                len(batch) == batch_size
+                if batch_size
+                else (cost >= TARGET_BATCH_SAMPLES or len(batch) == MAX_AUTO_BATCH)
             )
             if full:
                 layout.append(batch)
@@ -125,9 +127,7 @@ def _simulate(cases: Sequence[StudyCase]) -> list[CaseOutcome]:
         runs.setdefault((case.duration, case.rate), []).append(position)
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     for (duration, rate), positions in runs.items():
-        results = simulate_batch(
-            [cases[p].run for p in positions], duration=duration, rate=rate
-        )
+        results = simulate_batch([cases[p].run for p in positions], duration=duration, rate=rate)
         for position, result in zip(positions, results, strict=True):
             outcomes[position] = result
     return [outcome for outcome in outcomes if outcome is not None]

@@ -64,7 +64,12 @@ SCENARIO_AXES: dict[str, tuple[str, ...]] = {
     'profile': ('profile',),
     'speed_profile': ('speed_profile',),
 }
-_NUMERIC_SCENARIO_AXES = ('excitation.amplitude', 'excitation.frequency', 'initial_amplitude', 'length')
+_NUMERIC_SCENARIO_AXES = (
+    'excitation.amplitude',
+    'excitation.frequency',
+    'initial_amplitude',
+    'length',
+)
 _TOP_KEYS = ('name', 'seed', 'base', 'scenario', 'axes', 'sampling', 'metrics', 'batch_size')
 _SCENARIO_KEYS = (
     'profile', 'length', 'speed_profile', 'excitation', 'initial_amplitude', 'duration', 'rate',
@@ -349,7 +354,7 @@ def _axes(raw: object, *, sampled: bool) -> tuple[Axis, ...]:
         if not isinstance(spec, dict) or len(spec) != 1:
             kinds = 'range' if sampled else ' | '.join(_GRID_KINDS)
             raise StudyConfigError(name, f'axis {name}: expected one of {{{kinds}: ...}}')
-        (kind, argument), = spec.items()
+        ((kind, argument),) = spec.items()
         if sampled:
             axes.append(_sampled_axis(name, kind, argument, schema))
         else:
@@ -357,13 +362,12 @@ def _axes(raw: object, *, sampled: bool) -> tuple[Axis, ...]:
     return tuple(axes)
 
 
-def _grid_axis(
-    name: str, kind: str, argument: object, schema: ParameterSchema | None
-) -> Axis:
+def _grid_axis(name: str, kind: str, argument: object, schema: ParameterSchema | None) -> Axis:
     if kind not in _GRID_KINDS:
         raise StudyConfigError(
-            name, f'axis {name}: {kind!r} needs a sampling block; a grid axis has '
-            f'{", ".join(_GRID_KINDS)}'
+            name,
+            f'axis {name}: {kind!r} needs a sampling block; a grid axis has '
+            f'{", ".join(_GRID_KINDS)}',
         )
     if kind == 'values':
         if not isinstance(argument, list) or not argument:
@@ -405,13 +409,12 @@ def _spaced(name: str, kind: str, argument: object) -> tuple[float, ...]:
     return tuple(np.linspace(start, stop, count).tolist())
 
 
-def _sampled_axis(
-    name: str, kind: str, argument: object, schema: ParameterSchema | None
-) -> Axis:
+def _sampled_axis(name: str, kind: str, argument: object, schema: ParameterSchema | None) -> Axis:
     if kind not in ('range', 'log_range'):
         raise StudyConfigError(
-            name, f'axis {name}: a sampled study gives each axis range: [low, high] or '
-            f'log_range: [low, high], got {kind!r}'
+            name,
+            f'axis {name}: a sampled study gives each axis range: [low, high] or '
+            f'log_range: [low, high], got {kind!r}',
         )
     if schema is None and name not in _NUMERIC_SCENARIO_AXES:
         raise StudyConfigError(name, f'axis {name}: not a number; sample it as a grid axis')

@@ -71,9 +71,7 @@ def execute_study(study: PreparedStudy, client: Any, progress: Progress) -> dict
     the summary says that the study is not complete (interrupted, or a batch Dask gave up).
     """
     cluster = describe(client)
-    outcome = run_batches(
-        client, study.config, study.cases, study.layout, study.folder, progress
-    )
+    outcome = run_batches(client, study.config, study.cases, study.layout, study.folder, progress)
     outputs: list[str] = []
     faulted = 0
     if outcome.completed_cases == len(study.cases) and not outcome.failed:

@@ -117,7 +117,7 @@ def user_metrics(
     for name, function in functions:
         try:
             values[name] = float(function(run, case))
-        except Exception as error:  # noqa: BLE001 (the user's code: its failure is a row)
+        except Exception as error:
             values[name] = math.nan
             if status == 'ok':
                 status = f'{FAULT_PREFIX}metric {name}: {type(error).__name__}: ' + ' '.join(
@@ -174,9 +174,7 @@ def _frequency_key(params: RigParameters) -> RigParameters:
 
 
 @functools.lru_cache(maxsize=256)
-def _frequency_table(
-    key: RigParameters, low: float, high: float
-) -> tuple[FloatArray, FloatArray]:
+def _frequency_table(key: RigParameters, low: float, high: float) -> tuple[FloatArray, FloatArray]:
     grid = np.array([low]) if high <= low else np.linspace(low, high, FREQUENCY_TABLE_POINTS)
     return grid, np.array([_solve(key, float(value)) for value in grid])
 

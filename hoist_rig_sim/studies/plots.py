@@ -46,10 +46,8 @@ def plot_study(
 
 def _is_numeric(axis: Axis) -> bool:
     values = axis.values
-    return not values or (
-        len(values) > 1 and all(isinstance(v, int | float) and not isinstance(v, bool)
-                                for v in values)  # fmt: skip
-    )
+    numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    return not values or (len(values) > 1 and numbers)
 
 
 def _label(name: str) -> str:
@@ -79,8 +77,8 @@ def _on_grid(config: StudyConfig, frame: Any, name: str, x: Axis, y: Axis) -> np
 
 
 def _resonance_map(config: StudyConfig, frame: Any, x: Axis, y: Axis, folder: Path) -> Path:
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+    import matplotlib.pyplot as plt
 
     xs, ys = np.asarray(x.values, dtype=float), np.asarray(y.values, dtype=float)
     if 'excitation.frequency' in (x.name, y.name):

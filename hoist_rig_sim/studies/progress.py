@@ -71,8 +71,7 @@ class Progress:
         eta = f'{left / rate:.0f} s' if rate > 0 else '?'
         share = 100.0 * self.done / self.total if self.total else 100.0
         return (
-            f'study: {self.done}/{self.total} cases ({share:.0f} %), '
-            f'{rate:.3g} cases/s, ETA {eta}'
+            f'study: {self.done}/{self.total} cases ({share:.0f} %), {rate:.3g} cases/s, ETA {eta}'
         )
 
     def close(self) -> None:

@@ -98,7 +98,7 @@ def run_batches(
 def _reason(future: Any) -> str:
     try:
         error = future.exception(timeout=5)
-    except Exception as problem:  # noqa: BLE001 (any failure to fetch it is itself the reason)
+    except Exception as problem:
         error = problem
     return f'{type(error).__name__}: ' + ' '.join(str(error).split())
 

@@ -9,8 +9,9 @@ They are imported where used: a Dask worker that unpickles a case needs neither.
 from __future__ import annotations
 
 import argparse
-import functools
 from dataclasses import replace
+import functools
+from typing import Any
 
 from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.excitation import Excitation, NoExcitation, SineExcitation
@@ -90,7 +91,7 @@ def check_scenario(scenario: Scenario) -> argparse.Namespace:
     return options
 
 
-def with_axis(scenario: Scenario, name: str, value: object) -> Scenario:
+def with_axis(scenario: Scenario, name: str, value: Any) -> Scenario:
     """The scenario with the scenario axis `name` set to `value`."""
     return replace(scenario, **{_FIELDS[name]: value})
 

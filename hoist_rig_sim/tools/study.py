@@ -111,8 +111,11 @@ def _run(options: argparse.Namespace) -> int:
 
 
 def _start_client(stack: ExitStack, open_client: Any, options: argparse.Namespace) -> Any:
-    """The client; Ctrl-C is ignored while the LocalCluster's workers start, so that they
-    inherit it ignored and only this process handles it (and stops them)."""
+    """The client of `options`' cluster, entered into `stack`.
+
+    Ctrl-C is ignored while the LocalCluster's workers start, so that they inherit it ignored
+    and only this process handles it (and stops them).
+    """
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return stack.enter_context(
@@ -133,8 +136,13 @@ def _report(options: argparse.Namespace, summary: dict[str, Any]) -> int:
             f'({", ".join(summary["outputs"])})'
         )
         return EXIT_OK
-    why = 'interrupted' if summary['interrupted'] else 'batches failed: ' + '; '.join(
-        f'batch {number}: {reason}' for number, reason in summary['failed_batches'].items()
+    why = (
+        'interrupted'
+        if summary['interrupted']
+        else 'batches failed: '
+        + '; '.join(
+            f'batch {number}: {reason}' for number, reason in summary['failed_batches'].items()
+        )
     )
     command = ['study', options.config, '--out', options.out, '--resume']
     if options.workers:
