@@ -2,8 +2,8 @@
 
 A batch (one Dask task) holds consecutive cases of one mode count, as many as make about
 `TARGET_BATCH_SAMPLES` samples of n = 4 (a second or two of one core), so that Dask's overhead
-per task (milliseconds) stays small beside it, and a study still has many more batches than
-workers. Inside a batch, the cases of one duration and rate go to `simulate_batch` together
+per task (milliseconds) stays small beside it; a small study is cut finer, into at least
+MIN_AUTO_BATCHES batches, so that it still has more batches than workers. Inside a batch, the cases of one duration and rate go to `simulate_batch` together
 (the batched kernel steps them side by side). The layout depends on the cases alone, never on
 the number of workers.
 """
@@ -25,6 +25,7 @@ __all__ = ['Batch', 'BatchOutput', 'plan_batches', 'run_batch']
 
 TARGET_BATCH_SAMPLES = 400_000  # samples of n = 4 per batch; n modes cost ~ (n / 4)^2 more
 MAX_AUTO_BATCH = 256
+MIN_AUTO_BATCHES = 16  # a small study still spreads over up to 16 workers
 START_TOPIC_PREFIX = 'hoist-study-start-'  # Dask event topic: one event per batch start
 
 
@@ -65,11 +66,13 @@ def plan_batches(cases: Sequence[StudyCase], batch_size: int | None = None) -> l
 
     Cases of a mode count keep their order and are cut into consecutive batches of
     `batch_size` cases, or (None) of about TARGET_BATCH_SAMPLES of cost each (`case_cost`, at
-    most MAX_AUTO_BATCH cases); the groups keep the order of their first case.
+    most MAX_AUTO_BATCH cases), less in a small study so that it has MIN_AUTO_BATCHES
+    batches; the groups keep the order of their first case.
     """
     groups: dict[int, list[StudyCase]] = {}
     for case in cases:
         groups.setdefault(case.modes, []).append(case)
+    target = min(TARGET_BATCH_SAMPLES, sum(map(case_cost, cases)) / MIN_AUTO_BATCHES)
     layout: list[list[int]] = []
     for members in groups.values():
         batch: list[int] = []
@@ -80,7 +83,7 @@ def plan_batches(cases: Sequence[StudyCase], batch_size: int | None = None) -> l
             full = (
                 len(batch) == batch_size
                 if batch_size
-                else (cost >= TARGET_BATCH_SAMPLES or len(batch) == MAX_AUTO_BATCH)
+                else (cost >= target or len(batch) == MAX_AUTO_BATCH)
             )
             if full:
                 layout.append(batch)

@@ -91,7 +91,10 @@ def open_client(
             threads_per_worker=1,
             processes=True,
             host=LOOPBACK,
-            dashboard_address=f'{LOOPBACK}:0' if dashboard else None,
+            # the scheduler's HTTP server (health, metrics) runs even without the dashboard:
+            # on a free loopback port, never a fixed one another cluster may hold
+            dashboard_address=f'{LOOPBACK}:0',
+            scheduler_kwargs={'dashboard': dashboard},
         )
     except (OSError, TimeoutError, RuntimeError) as error:
         raise ClusterError(f'cannot start a Dask LocalCluster: {error}') from None
