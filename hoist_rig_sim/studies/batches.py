@@ -3,9 +3,9 @@
 A batch (one Dask task) holds consecutive cases of one mode count, as many as make about
 `TARGET_BATCH_SAMPLES` samples of n = 4 (a second or two of one core), so that Dask's overhead
 per task (milliseconds) stays small beside it; a small study is cut finer, into at least
-MIN_AUTO_BATCHES batches, so that it still has more batches than workers. Inside a batch, the cases of one duration and rate go to `simulate_batch` together
-(the batched kernel steps them side by side). The layout depends on the cases alone, never on
-the number of workers.
+MIN_AUTO_BATCHES batches, so that it still has more batches than workers. Inside a batch, the
+cases of one duration and rate go to `simulate_batch` together (the batched kernel steps them
+side by side). The layout depends on the cases alone, never on the number of workers.
 """
 
 from __future__ import annotations

@@ -2,8 +2,11 @@
 
 The client here submits every batch that has no part yet, writes each part as its batch
 finishes (in whatever order), and counts the batches that started more than once (a worker
-died under them: Dask ran them again elsewhere). Ctrl-C (KeyboardInterrupt) cancels what is
-left; what finished is already written, and the study can be resumed.
+died under them: Dask ran them again elsewhere). A batch whose result was lost with its worker
+before it was fetched is waited for again (Dask recomputes it); only a batch Dask gives up on
+(an error, or `allowed-failures` workers killed under it) is a failure. Ctrl-C
+(KeyboardInterrupt) cancels what is left; what finished is already written, and the study can
+be resumed.
 """
 
 from __future__ import annotations
@@ -72,11 +75,15 @@ def run_batches(
         for batch in batches
     ]
     sizes = {batch.number: len(batch.cases) for batch in batches}
+    finished = as_completed(futures)
     try:
-        for future in as_completed(futures):
+        for future in finished:
             number = int(future.key.rsplit('-', 1)[1])
-            if future.status != 'finished':
+            if future.status in ('error', 'cancelled'):
                 outcome.failed[number] = _reason(future)
+                continue
+            if future.status != 'finished':  # its result was lost with a worker: computed anew
+                finished.add(future)
                 continue
             result: BatchOutput = future.result()
             folder.write_part(number, result.rows)

@@ -24,6 +24,8 @@ from hoist_rig_sim._usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
 
 __all__ = ['build_parser', 'main']
 
+WORKER_WAIT_S = 60.0  # for a scheduler (--scheduler) that has no worker yet
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of CONTRACT.md."""
@@ -89,25 +91,49 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(options: argparse.Namespace) -> int:
-    from hoist_rig_sim.studies.cluster import describe, open_client
-    from hoist_rig_sim.studies.engine import execute_study, prepare_study
-    from hoist_rig_sim.studies.progress import Progress
+    from hoist_rig_sim.studies.cluster import open_client
+    from hoist_rig_sim.studies.engine import prepare_study
     from hoist_rig_sim.tools._arguments import check_writable
 
     check_writable(options.out, option='--out', folder=True)
     study = prepare_study(options.config, options.out, resume=options.resume)
-    with ExitStack() as stack:
-        client = _start_client(stack, open_client, options)
-        cluster = describe(client)
-        dashboard = f', dashboard {cluster.dashboard}' if cluster.dashboard else ''
+    try:
+        with ExitStack() as stack:
+            client = _start_client(stack, open_client, options)
+            summary = _execute(study, client)
+    except KeyboardInterrupt:  # outside the batches' loop (which stops cleanly by itself)
         print(
-            f'study: {len(study.cases)} cases in {len(study.layout)} batches '
-            f'({study.pending_cases} to run) on {cluster.kind} with {cluster.workers} '
-            f'workers, scheduler {cluster.scheduler}{dashboard}',
-            flush=True,
+            f'ERROR: interrupted: the finished batches are in {options.out}/parts; resume '
+            f'with: {shlex.join(_resume_command(options))}',
+            file=sys.stderr,
         )
-        summary = execute_study(study, client, Progress())
+        return EXIT_FAILED
     return _report(options, summary)
+
+
+def _execute(study: Any, client: Any) -> dict[str, Any]:
+    from hoist_rig_sim.studies.cluster import ClusterError, describe
+    from hoist_rig_sim.studies.engine import execute_study
+    from hoist_rig_sim.studies.progress import Progress
+
+    cluster = describe(client)
+    if cluster.workers == 0:
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            raise ClusterError(
+                f'the Dask scheduler at {cluster.scheduler} has no workers '
+                f'(waited {WORKER_WAIT_S:g} s): start some with dask worker {cluster.scheduler}'
+            ) from None
+        cluster = describe(client)
+    dashboard = f', dashboard {cluster.dashboard}' if cluster.dashboard else ''
+    print(
+        f'study: {len(study.cases)} cases in {len(study.layout)} batches '
+        f'({study.pending_cases} to run) on {cluster.kind} with {cluster.workers} '
+        f'workers, scheduler {cluster.scheduler}{dashboard}',
+        flush=True,
+    )
+    return execute_study(study, client, Progress())
 
 
 def _start_client(stack: ExitStack, open_client: Any, options: argparse.Namespace) -> Any:
@@ -123,6 +149,15 @@ def _start_client(stack: ExitStack, open_client: Any, options: argparse.Namespac
         )
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def _resume_command(options: argparse.Namespace) -> list[str]:
+    command = ['study', options.config, '--out', options.out, '--resume']
+    if options.workers:
+        command += ['--workers', str(options.workers)]
+    if options.scheduler:
+        command += ['--scheduler', options.scheduler]
+    return command
 
 
 def _report(options: argparse.Namespace, summary: dict[str, Any]) -> int:
@@ -144,11 +179,7 @@ def _report(options: argparse.Namespace, summary: dict[str, Any]) -> int:
             f'batch {number}: {reason}' for number, reason in summary['failed_batches'].items()
         )
     )
-    command = ['study', options.config, '--out', options.out, '--resume']
-    if options.workers:
-        command += ['--workers', str(options.workers)]
-    if options.scheduler:
-        command += ['--scheduler', options.scheduler]
+    command = _resume_command(options)
     print(
         f'ERROR: study incomplete ({why}): {completed} of {cases} cases written in '
         f'{options.out}{retried_text}; resume with: {shlex.join(command)}',
