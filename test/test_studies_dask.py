@@ -28,6 +28,7 @@ from study_support import (
     wait_for_parts,
     worker_pids,
 )
+import xarray as xr
 
 from hoist_rig_sim.model.excitation import SineExcitation
 from hoist_rig_sim.model.galerkin import RopeModel
@@ -93,8 +94,14 @@ def test_an_uninterrupted_study_writes_every_case_and_its_summary(reference: Pat
     assert summary['scheduler']['scheduler'].startswith('tcp://127.0.0.1:')
     assert list(csv.columns) == list(table.columns)
     pd.testing.assert_frame_equal(csv, table, check_dtype=False, check_exact=True)
-    for name in ('results.nc', 'resonance_map.png'):
-        assert (reference / name).is_file()
+    assert (reference / 'resonance_map.png').is_file()
+    with xr.open_dataset(reference / 'results.nc') as grid:
+        assert grid['peak_accel'].dims == ('travel.max_speed', 'car.mass')
+        assert list(grid['car.mass'].values) == list(MASSES)
+        np.testing.assert_array_equal(
+            grid['peak_accel'].values.ravel(), table['peak_accel'].to_numpy()
+        )
+        assert list(grid['status'].values.ravel()) == list(table['status'])
 
 
 def test_each_row_has_the_metrics_of_the_same_case_run_alone(reference: Path) -> None:
