@@ -208,3 +208,12 @@ def test_msg_docs_name_every_column_axis_and_output() -> None:
     names = {metric.name for metric in METRICS} | set(SCENARIO_AXES)
     names |= {'case', 'seed', 'status', 'results.nc', 'summary.json', 'resonance_map.png'}
     assert sorted(names - documented) == []
+
+
+def test_the_example_studies_are_installed_beside_the_paper_rig() -> None:
+    from ament_index_python.packages import get_package_share_directory
+
+    share = Path(get_package_share_directory('hoist_rig_sim')) / 'config'
+    for path in EXAMPLES:
+        assert (share / 'studies' / path.name).read_text() == path.read_text()
+    assert (share / 'paper_rig.yaml').is_file()  # their params_file: ../paper_rig.yaml

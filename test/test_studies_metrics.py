@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import math
 from pathlib import Path
 import textwrap
@@ -91,3 +92,52 @@ def test_without_a_terminal_progress_is_a_line_every_interval() -> None:
     clock.now += 4.0
     progress.advance(40)
     assert stream.getvalue().splitlines()[-1].startswith('study: 100/100 cases (100 %)')
+
+
+def table_of(path: Path) -> tuple[object, object]:
+    """The study's config and its table, every case run here in one batch."""
+    import pandas as pd
+
+    config = load_study(path)
+    cases = build_cases(config)
+    rows = run_batch(Batch(0, tuple(cases))).rows
+    return config, pd.DataFrame(rows)
+
+
+def test_a_sobol_study_writes_its_indices_and_plots(tmp_path: Path) -> None:
+    from hoist_rig_sim.studies.outputs import write_extras
+
+    path = tmp_path / 'sobol.yaml'
+    path.write_text(
+        textwrap.dedent(
+            """
+            seed: 1
+            scenario: {profile: constant, excitation: {amplitude: 1.0e-4, frequency: 20.0},
+                       duration: 0.3}
+            sampling: {method: sobol, samples: 4}
+            axes:
+              car.mass: {range: [10.0, 20.0]}
+              excitation.frequency: {range: [15.0, 25.0]}
+            """
+        )
+    )
+    config, frame = table_of(path)
+    written = write_extras(config, frame, tmp_path)
+    indices = json.loads((tmp_path / 'sobol.json').read_text())
+    assert sorted(p.name for p in written) == ['scatter.png', 'sobol.json', 'sobol.png']
+    assert set(indices) == {'peak_accel', 'peak_displacement'}
+    assert set(indices['peak_accel']) == {'car.mass', 'excitation.frequency'}
+    assert set(indices['peak_accel']['car.mass']) == {'S1', 'S1_conf', 'ST', 'ST_conf'}
+
+
+def test_a_one_axis_grid_writes_line_plots_and_its_grid(tmp_path: Path) -> None:
+    from hoist_rig_sim.studies.outputs import write_extras
+
+    path = tmp_path / 'line.yaml'
+    path.write_text(
+        'scenario: {profile: constant, initial_amplitude: 1.0e-3, duration: 0.2}\n'
+        'axes:\n  car.mass: {linspace: [10.0, 20.0, 3]}\n'
+    )
+    config, frame = table_of(path)
+    written = write_extras(config, frame, tmp_path)
+    assert sorted(p.name for p in written) == ['lines.png', 'results.nc']
