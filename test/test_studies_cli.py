@@ -43,6 +43,12 @@ CASES = {
         'not allowed',
     ),
     'no_workers': (GOOD, ['--workers', '0'], 2, 'expected an integer >= 1, got 0'),
+    'no_scheduler': (
+        GOOD,
+        ['--scheduler', 'tcp://127.0.0.1:9'],
+        1,
+        'cannot reach the Dask scheduler at',
+    ),
 }
 
 
