@@ -7,6 +7,8 @@ Printed side by side in one run, each with the load average (`uptime`) beside it
   part written) against the sum of the batches' compute time on their workers / workers
   (target: within 1.15x, i.e. Dask's and the batching's overhead under 15 %). The workers are
   started and warmed (imports, kernels loaded) before the clock starts;
+- the machine's own yardstick: the same 20 cases in one plain process, then in two processes at
+  once (no Dask): how much of a second core this machine gives now;
 - `study config/studies/resonance_map.yaml` (1 000 cases) as a whole process, as `ros2 run`
   starts it, with the default LocalCluster: wall time from start to exit (target: under 30 s on
   the slow machine, whose Python loop is 200-250 ns per iteration; this machine's loop time is
@@ -32,6 +34,17 @@ from _support import python_loop_ns
 from ros_support import installed_executable
 
 REPO = Path(__file__).resolve().parents[1]
+PLAIN_CASES = """
+import time
+from hoist_rig_sim.model import RigParameters, SineExcitation, TrapezoidalProfile, simulate
+params, profile = RigParameters(), TrapezoidalProfile(0.8, 4.8, 0.3, 0.4)
+excitation = SineExcitation(amplitude=5e-4, frequency=10.0)
+simulate(params, profile, excitation, duration=0.05, rate=1000.0)
+start = time.perf_counter()
+for _ in range(20):
+    simulate(params, profile, excitation, duration=profile.duration + 1.0, rate=1000.0)
+print(time.perf_counter() - start)
+"""
 
 
 def load() -> str:
@@ -98,6 +111,29 @@ def on_workers(config: Path, folder: Path, workers: int) -> dict[str, float]:
     }
 
 
+def plain_scaling() -> None:
+    """What this machine gives two processes now: the same 20 cases in one, then in two at once.
+
+    The yardstick of the workers' scaling: on a busy machine the second core is not there for
+    Dask either.
+    """
+
+    def start() -> subprocess.Popen[str]:
+        return subprocess.Popen(
+            [sys.executable, '-c', PLAIN_CASES], stdout=subprocess.PIPE, text=True, cwd='/'
+        )
+
+    alone = float(start().communicate()[0])
+    pair = [start(), start()]
+    together = [float(process.communicate()[0]) for process in pair]
+    ratio = 2 * alone / max(together)
+    print(
+        f'machine: 20 cases in one plain process {alone:.2f} s; two at once '
+        f'{together[0]:.2f} s and {together[1]:.2f} s: {ratio:.2f}x the work of one  {load()}',
+        flush=True,
+    )
+
+
 def scaling(folder: Path, speeds: int, frequencies: int) -> None:
     config = subset_study(folder, speeds, frequencies)
     print(f'study of {speeds} x {frequencies} cases (down run, n = 4, 1 kHz), warmed workers:')
@@ -151,6 +187,7 @@ def main() -> int:
           f'{len(os.sched_getaffinity(0))} cores')  # fmt: skip
     with tempfile.TemporaryDirectory(prefix='bench_studies_') as temporary:
         folder = Path(temporary)
+        plain_scaling()
         scaling(folder, options.speeds, options.frequencies)
         if not options.skip_map:
             resonance_map(folder)
