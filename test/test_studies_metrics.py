@@ -141,3 +141,14 @@ def test_a_one_axis_grid_writes_line_plots_and_its_grid(tmp_path: Path) -> None:
     config, frame = table_of(path)
     written = write_extras(config, frame, tmp_path)
     assert sorted(p.name for p in written) == ['lines.png', 'results.nc']
+
+
+def test_on_a_terminal_progress_is_a_bar_with_done_total_and_rate() -> None:
+    stream = io.StringIO()
+    progress = Progress(stream, bar=True)
+    progress.start(total=10, done=4)
+    progress.advance(6)
+    progress.close()
+    final = stream.getvalue().split('\r')[-1]
+    assert '10/10' in final
+    assert 'case/s' in final
