@@ -18,6 +18,7 @@ EXECUTABLES = {
     'offline': 'hoist_rig_sim.tools._start:offline',
     'compare': 'hoist_rig_sim.tools._start:compare',
     'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
+    'study': 'hoist_rig_sim.tools.study:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }
@@ -61,6 +62,7 @@ setup(
             + glob('config/*.rviz'),
         ),
         (f'share/{PACKAGE_NAME}/config/plans', glob('config/plans/*.yaml')),
+        (f'share/{PACKAGE_NAME}/config/studies', glob('config/studies/*.yaml')),
         (f'share/{PACKAGE_NAME}/msg_docs', glob('msg_docs/*.md')),
     ],
     package_data={PACKAGE_NAME: ['py.typed']},
