@@ -25,14 +25,17 @@ SOURCES := $(shell find hoist_rig_sim config msg_docs -type f -not -name '*.pyc'
 ENV := . ./env.sh $(ROS_DISTRO) &&
 PYTEST_ARGS ?= test
 # Compiles the numba kernels into their on-disk cache in the install tree (the rig's sample and
-# block, the rope model's offline run), so that the first run after a build starts in seconds;
+# block, the rope model's offline run, the study engine's batched runs), so that the first run after a build starts in seconds;
 # then the offline run's kernels ahead of time (hoist_rig_sim/model/_compiled.py: `offline`
 # starts without numba; without a C compiler it says so and the JIT is used).
 WARM_UP := from hoist_rig_sim.model import ConstantLength, NoExcitation, RigParameters, simulate;\
 	from hoist_rig_sim.rig import RigConfig, RigSimulation; rig = RigSimulation(RigConfig());\
 	rig.step_sample(motor_setpoint=0.0, exciter_command=0.0, command_age=0.0);\
 	rig.step_block(2, motor_setpoint=0.0, exciter_command=0.0, command_age=0.0);\
-	simulate(RigParameters(), ConstantLength(1.0), NoExcitation(), duration=0.01, rate=1e3)
+	simulate(RigParameters(), ConstantLength(1.0), NoExcitation(), duration=0.01, rate=1e3);\
+	from hoist_rig_sim.model.batch import BatchCase, simulate_batch;\
+	simulate_batch([BatchCase(RigParameters(), ConstantLength(1.0), NoExcitation())] * 2,\
+	duration=0.01, rate=1e3)
 
 .PHONY: venv build test demo lint bench figures clean
 

@@ -34,6 +34,7 @@ _PACKAGE = Path(__file__).resolve().parent
 # every module with a cached kernel, and every package module it imports, is listed).
 PACKAGE_KERNEL_SOURCES = (
     'model/_kernels.py',
+    'model/_batch_kernels.py',
     'model/_compiled.py',  # NONLINEARITY_CODES, frozen into model/_kernels.py
     'plant/_kernels.py',
     'rig/_kernel.py',

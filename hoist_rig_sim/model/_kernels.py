@@ -37,6 +37,10 @@ _SQRT2 = math.sqrt(2.0)
 # divergence checks stay valid. The stepper's kernels divide as numpy does (no ZeroDivisionError
 # branch: a zero length gives inf, which the divergence check catches).
 _FAST = {'reassoc', 'contract'}
+# The right-hand side keeps its sums in the order written (fused multiply-adds only): the
+# batched kernel (_batch_kernels) does every case's arithmetic in that same order with the
+# cases as SIMD lanes, and so gives the bits of this single-case path.
+_ORDERED: set[str] = set()
 
 # No reference counting (numba's NRT) in kernels that allocate nothing: they only borrow their
 # arguments and make views of them, and with NRT every view and every array argument costs an
@@ -46,7 +50,7 @@ _FAST = {'reassoc', 'contract'}
 _BORROWING: dict[str, Any] = {'_nrt': False}
 
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
+@njit(cache=True, fastmath=_ORDERED, error_model='numpy', **_BORROWING)
 def rhs(
     q: Array,
     qd: Array,
@@ -109,7 +113,7 @@ def rhs(
             out[j] -= coef * ipi[j] * ipi[j] * q[j]
 
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
+@njit(cache=True, fastmath=_ORDERED, error_model='numpy', **_BORROWING)
 def _add_local_cubic(
     q: Array, e: float, coef: float, ipi: Array, phi: Array, dphi: Array, grid: Array, out: Array
 ) -> None:
@@ -275,7 +279,7 @@ def reached_slope(slope_sq: float, rate_sq: float, linear: float, cubic: float) 
     return 2.0 * energy / (linear + math.sqrt(linear * linear + 2.0 * cubic * energy))
 
 
-@njit(cache=True, fastmath=_FAST, error_model='numpy', **_BORROWING)
+@njit(cache=True, fastmath=_ORDERED, error_model='numpy', **_BORROWING)
 def advance(
     q: Array,
     qd: Array,

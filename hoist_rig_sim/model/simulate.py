@@ -31,7 +31,15 @@ from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitud
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
 
-__all__ = ['CSV_COLUMNS', 'INITIAL_AMPLITUDE', 'SimulationResult', 'simulate', 'simulate_inputs']
+__all__ = [
+    'CSV_COLUMNS',
+    'INITIAL_AMPLITUDE',
+    'PreparedRun',
+    'SimulationResult',
+    'prepare_run',
+    'simulate',
+    'simulate_inputs',
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -154,6 +162,95 @@ def simulate(
         ParameterError: a bad argument or a profile leaving the travel limits.
         ModelDivergenceError: the integration diverged; the message gives the time.
     """
+    run = prepare_run(
+        params, profile, excitation, duration=duration, rate=rate,
+        initial_amplitude=initial_amplitude, max_step=max_step, integrator=integrator,
+        method=method,
+    )  # fmt: skip
+    if method == 'fixed':
+        return run.run()
+    q, qd, qdd = _run_reference(
+        run.model, run.q0, run.qd0, profile, excitation, run.t, run.rows, run.max_step
+    )
+    return _result(run.model, run.t, run.rows, q, qd, qdd, method)
+
+
+@dataclass(frozen=True)
+class PreparedRun:
+    """A run whose arguments are checked: its model, sample times, inputs and initial state.
+
+    Attributes:
+        model: the rope model of the run's parameters.
+        t: sample times (s); rows: the inputs (N x 6) at them.
+        step: the fixed stepper's step (s); step_rows: the inputs at every step (rows itself,
+            or a finer grid of `split` steps per sample below 1 kHz).
+        split: steps per sample; step_rate: steps per second (Hz).
+        q0, qd0: the initial state.
+        max_step: the caller's bound on the (sub-)step (s), or None.
+    """
+
+    model: RopeModel
+    t: FloatArray
+    rows: FloatArray
+    step: float
+    step_rows: FloatArray
+    split: int
+    step_rate: float
+    q0: FloatArray
+    qd0: FloatArray
+    max_step: float | None
+
+    def run(self) -> SimulationResult:
+        """Step the run alone with the fixed stepper (one compiled loop).
+
+        Raises:
+            ModelDivergenceError: the integration diverged; the message gives the time.
+        """
+        status, q, qd, qdd = self.model._run(self.q0, self.qd0, self.step, self.step_rows)
+        return self.result(status, q, qd, qdd)
+
+    def result(
+        self,
+        status: int,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        outputs: dict[str, FloatArray] | None = None,
+    ) -> SimulationResult:
+        """The 'fixed' run from the stepper's (status, q, q', q'') at step_rows.
+
+        outputs: the outputs at the samples (t) if the caller computed them (as
+        `RopeModel._outputs_many` does), else they are computed here.
+
+        Raises:
+            ModelDivergenceError: status >= 0, the row where the state diverged.
+        """
+        if status >= 0:
+            raise ModelDivergenceError(
+                f'rope model diverged before t = {status / self.step_rate:.6g} s (length '
+                f'{self.step_rows[status, 0]:.6g} m): non-finite state or runaway energy'
+            )
+        if self.split > 1:
+            q, qd, qdd = (np.ascontiguousarray(part[:: self.split]) for part in (q, qd, qdd))
+        return _result(self.model, self.t, self.rows, q, qd, qdd, 'fixed', outputs=outputs)
+
+
+def prepare_run(
+    params: RigParameters,
+    profile: MotionProfile,
+    excitation: Excitation,
+    *,
+    duration: float,
+    rate: float,
+    initial_amplitude: float = 0.0,
+    max_step: float | None = None,
+    integrator: Integrator = 'dop853',
+    method: Literal['fixed', 'reference'] = 'fixed',
+) -> PreparedRun:
+    """Check the arguments of `simulate` and set its run up (see there for them and the errors).
+
+    The study engine's batches (`model.batch`) step many prepared runs together.
+    """
     duration = require_positive('duration', duration)
     rate = require_positive('rate', rate)
     amplitude = require_real('initial_amplitude', initial_amplitude)
@@ -170,20 +267,16 @@ def simulate(
     )
     check_initial_amplitude(amplitude, float(rows[0, 0]))
     state = model.initial_state(length=float(rows[0, 0]), amplitude=amplitude)
-    if method == 'fixed':
-        split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9))
-        if split == 1:
-            q, qd, qdd = _run_fixed(model, state.q, state.q_dot, 1.0 / rate, rows, t)
-        else:
-            fine_t = np.arange((count - 1) * split + 1) / (rate * split)
-            fine_rows = _input_rows(profile, excitation, fine_t)
-            fine = _run_fixed(model, state.q, state.q_dot, fine_t[1], fine_rows, fine_t)
-            q, qd, qdd = (np.ascontiguousarray(part[::split]) for part in fine)
+    split = max(1, math.ceil(1.0 / (rate * MAX_FIXED_STEP) - 1e-9)) if method == 'fixed' else 1
+    if split == 1:
+        step, step_rows = 1.0 / rate, rows
     else:
-        q, qd, qdd = _run_reference(
-            model, state.q, state.q_dot, profile, excitation, t, rows, max_step
-        )
-    return _result(model, t, rows, q, qd, qdd, method)
+        fine_t = np.arange((count - 1) * split + 1) / (rate * split)
+        step, step_rows = float(fine_t[1]), _input_rows(profile, excitation, fine_t)
+    return PreparedRun(
+        model=model, t=t, rows=rows, step=step, step_rows=step_rows, split=split,
+        step_rate=rate * split, q0=np.array(state.q), qd0=np.array(state.q_dot), max_step=max_step,
+    )  # fmt: skip
 
 
 def simulate_inputs(
@@ -251,10 +344,11 @@ def _result(
     method: str,
     *,
     energy_stride: int = 1,
+    outputs: dict[str, FloatArray] | None = None,
 ) -> SimulationResult:
-    if energy_stride == 1:
+    if outputs is None and energy_stride == 1:
         outputs = model._outputs_many(q, qd, qdd, rows)
-    else:
+    elif outputs is None:
         length = rows[:, 0]
         zeta = 1.0 - model.params.sensor.distance_above_car / length
         picked = np.unique(np.append(np.arange(0, len(t), energy_stride), len(t) - 1))
