@@ -18,6 +18,7 @@ EXECUTABLES = {
     'offline': 'hoist_rig_sim.tools._start:offline',
     'compare': 'hoist_rig_sim.tools._start:compare',
     'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
+    'identify': 'hoist_rig_sim.tools.identify:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }
