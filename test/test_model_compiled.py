@@ -158,3 +158,19 @@ def test_an_offline_run_does_not_import_numba():
         '("numba", "scipy", "llvmlite")))'
     )
     assert _installed(code) == '[]'
+
+
+@needs_aot
+def test_the_offline_tool_imports_neither_numba_nor_scipy(tmp_path: Path):
+    # the whole `offline` path: its options' checks (control.waveforms) and the CSV, not only
+    # the model
+    csv = tmp_path / 'run.csv'
+    code = (
+        'import sys; from hoist_rig_sim.tools import offline; '
+        f"offline.main(['--profile', 'down', '--duration', '1', '--excitation-amplitude', "
+        f"'1e-4', '--excitation-frequency', '5', '--csv', {str(csv)!r}]); "
+        'print(sorted(m for m in sys.modules if m.split(".")[0] in '
+        '("numba", "scipy", "llvmlite")))'
+    )
+    assert _installed(code).splitlines()[-1] == '[]'
+    assert csv.stat().st_size > 0
