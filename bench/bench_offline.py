@@ -11,7 +11,9 @@ Timed side by side (best of --repeat, each a fresh process started as `ros2 run`
 - in one process: the first call of the kernels (the prebuilt module, or numba's cache), the
   60 s run, and writing its CSV;
 and a plain Python loop iteration (`x += i * 0.5`) in ns beside them (this machine ~90 ns, the
-slow target 200-250 ns). Target: 60 s simulated in at most 0.6 s (100x real time).
+slow target 200-250 ns), the load average, and what `python -X importtime offline ...` shows of
+numba, scipy and llvmlite (nothing: with the prebuilt kernels the path imports none of them).
+Target: 60 s simulated in at most 0.6 s (100x real time).
 
 Run from the repository root after `make build`: python bench/bench_offline.py [--repeat N]
 """
@@ -74,6 +76,15 @@ def best(command: list[str], repeat: int, env: dict[str, str] | None = None) -> 
     return min(times)
 
 
+def imported_heavy_modules(command: list[str]) -> list[str]:
+    """The numba, scipy and llvmlite modules a process imports (`python -X importtime`)."""
+    result = subprocess.run(
+        command, check=True, capture_output=True, text=True, cwd=tempfile.gettempdir()
+    )
+    names = [line.rsplit('|', 1)[-1].strip() for line in result.stderr.splitlines()]
+    return [name for name in names if name.split('.')[0] in ('numba', 'scipy', 'llvmlite')]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--repeat', type=int, default=5, help='runs per figure (best is shown)')
@@ -116,6 +127,7 @@ def main() -> int:
         imports = best(
             [sys.executable, '-c', 'import hoist_rig_sim.tools.offline'], options.repeat
         )
+        heavy = imported_heavy_modules([sys.executable, '-X', 'importtime', *constant])
         phases = min(
             (
                 [float(x) for x in subprocess.run(
@@ -127,6 +139,7 @@ def main() -> int:
             key=sum,
         )  # fmt: skip
     loop = python_loop_ns()
+    load = ' '.join(Path('/proc/loadavg').read_text().split()[:3])
     rows = [
         ('whole process, constant 2 m, forced', whole, SIMULATED_S / whole),
         ('whole process, down run + rest, free', whole_down, SIMULATED_S / whole_down),
@@ -141,6 +154,8 @@ def main() -> int:
         ('in one process: the 60 s run', phases[2], SIMULATED_S / phases[2]),
         ('in one process: CSV of 60 001 rows', phases[3], None),
     ]
+    print(f'load average {load}; offline imported {len(heavy)} modules of numba, scipy, '
+          f'llvmlite{": " + ", ".join(heavy[:5]) if heavy else ""}')  # fmt: skip
     print(f'| offline, {SIMULATED_S:.0f} s at 1 kHz (loop {loop:.0f} ns) | wall s | x real time |')
     print('| --- | ---: | ---: |')
     for label, seconds, factor in rows:

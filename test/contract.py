@@ -9,6 +9,7 @@ EXECUTABLES = (
     'offline',
     'compare',
     'repair_bag',
+    'identify',
 )
 
 # Installed beside the contract's executables.
