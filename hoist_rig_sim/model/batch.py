@@ -10,7 +10,8 @@ those it accepts are grouped by mode count and nonlinearity and stepped together
 lanes of one compiled loop, each with its own sub-step counts), and their outputs computed in one
 compiled loop too (`galerkin.outputs_batch`). A group of a single case runs through the
 single-case path itself (`simulate`'s kernel): nothing to batch. The single-case path is the
-reference: each batched case equals the case run alone to rounding (test_model_batch).
+reference: each batched case equals the case run alone to rounding (test_model_batch). Cases
+that share a motion profile (the same object) share its samples.
 """
 
 from __future__ import annotations
@@ -19,12 +20,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import outputs_batch, run_batch
 from hoist_rig_sim.model.parameters import RigParameters
-from hoist_rig_sim.model.profiles import MotionProfile
+from hoist_rig_sim.model.profiles import MotionProfile, MotionSample
 from hoist_rig_sim.model.simulate import PreparedRun, SimulationResult, prepare_run
 
 __all__ = ['BATCH_WIDTH', 'BatchCase', 'CaseOutcome', 'simulate_batch']
@@ -32,6 +34,7 @@ __all__ = ['BATCH_WIDTH', 'BatchCase', 'CaseOutcome', 'simulate_batch']
 # Cases stepped together: enough SIMD lanes (AVX2: 4 doubles) several times over, while the
 # work space of a DOP853 step (2 x 12 stages x n x width) stays in the L1/L2 cache.
 BATCH_WIDTH = 32
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -58,10 +61,12 @@ def simulate_batch(
     """
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     groups: dict[tuple[int, str], list[tuple[int, PreparedRun]]] = {}
+    profiles: dict[int, _SampledOnce] = {}
     for index, case in enumerate(cases):
+        profile = profiles.setdefault(id(case.profile), _SampledOnce(case.profile))
         try:
             run = prepare_run(
-                case.params, case.profile, case.excitation, duration=duration, rate=rate,
+                case.params, profile, case.excitation, duration=duration, rate=rate,
                 initial_amplitude=case.initial_amplitude,
             )  # fmt: skip
         except HoistRigSimError as error:
@@ -75,6 +80,28 @@ def simulate_batch(
             for (index, _), outcome in zip(chunk, results, strict=True):
                 outcomes[index] = outcome
     return [outcome for outcome in outcomes if outcome is not None]
+
+
+class _SampledOnce:
+    """A case's motion profile, sampled once per grid of times for all the cases sharing it."""
+
+    def __init__(self, profile: MotionProfile) -> None:
+        self.profile = profile
+        self.samples: dict[bytes, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
+
+    @property
+    def duration(self) -> float:
+        return self.profile.duration
+
+    def sample(self, t: float) -> MotionSample:
+        return self.profile.sample(t)
+
+    def sample_many(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        times = np.ascontiguousarray(t, dtype=float)
+        key = times.tobytes()
+        if key not in self.samples:
+            self.samples[key] = self.profile.sample_many(times)
+        return self.samples[key]
 
 
 def _run_chunk(runs: list[PreparedRun]) -> list[CaseOutcome]:

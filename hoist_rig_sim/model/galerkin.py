@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+import functools
 import math
 from types import ModuleType
 from typing import Literal
@@ -177,6 +178,7 @@ def _weighted(
     return sum((w * moment(p, k) for p, w in enumerate(weight) if w), np.zeros(np.shape(k)))
 
 
+@functools.lru_cache(maxsize=128)
 def modal_integrals(modes: int) -> dict[str, FloatArray]:
     """The constant integrals of the projection, in closed form.
 
@@ -187,6 +189,7 @@ def modal_integrals(modes: int) -> dict[str, FloatArray]:
         'A' [j, i] = int (1-z) phi_i' phi_j, 'Bq' [j, i] = int (1-z)^2 phi_i' phi_j',
         'Kp' [j, i] = int (1-z) phi_i' phi_j', 'b' [j] = int (1-z) phi_j, 'c' [j] = int phi_j,
         'd' [i] = int (1-z)^2 phi_i', over z in [0, 1], phi_i = sqrt(2) sin(i pi z).
+        Computed once per mode count (a study builds a model per case): read-only arrays.
     """
     index = np.arange(1, modes + 1)
     i = index[np.newaxis, :]  # column: trial function i
@@ -206,7 +209,7 @@ def modal_integrals(modes: int) -> dict[str, FloatArray]:
     }
     scale = np.pi**2 * i * j
     root2 = math.sqrt(2.0)
-    return {
+    integrals = {
         'A': a_mat,
         'Bq': scale * cos_sum['Bq'],
         'Kp': scale * cos_sum['Kp'],
@@ -214,6 +217,9 @@ def modal_integrals(modes: int) -> dict[str, FloatArray]:
         'c': root2 * _sin_moment(0, index),
         'd': root2 * np.pi * index * _weighted(_cos_moment, one_minus_sq, index),
     }
+    for array in integrals.values():
+        array.setflags(write=False)
+    return integrals
 
 
 Integrator = Literal['dop853', 'rk4']
