@@ -121,6 +121,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'identify: ERROR: cannot write the output: {error}', file=sys.stderr)
         return EXIT_USAGE
     _print_summary(figures)
+    if outcome.at_bound:
+        print(f'identify: on a bound: {", ".join(outcome.at_bound)} (widen --bounds)')
     if not outcome.converged:
         print(f'identify: the fit did not converge: {outcome.reason}', file=sys.stderr)
         return EXIT_NOT_CONVERGED
