@@ -62,7 +62,7 @@ rosbag2_bagfile_information:
       message_count: 31355
   custom_data:
     package_version: "0.1.0"
-    git_commit: "6ec929bdd0a59c630d1fe5929fad489467e3957c-dirty"
+    git_commit: "19938a15e4530e14cf788a0f15597d44dd8fb692-dirty"
     ros_distro: kilted
     rmw_implementation: rmw_fastrtps_cpp
     parameters./rig_simulator: "{accelerometer.anti_alias_cutoff: 250.0, accelerometer.bias_mean: 0.0, accelerometer.bias_stddev: 0.0, accelerometer.dynamic_bias_correlation_time: 0.0, accelerometer.dynamic_bias_stddev: 0.0, accelerometer.measurement_range: 80.3360768, accelerometer.noise_density: 0.00024516625, accelerometer.noise_mean: 0.0, accelerometer.precision: 0.00015322890625, accelerometer.rate: 1000.0, car.mass: 15.0, drive.acceleration_limit: 100.0, drive.deceleration_limit: 100.0, drive.gear_ratio: 10.0, drive.jerk_limit: 1000.0, drive.limit_overtravel: 0.05, drive.max_motor_speed: 150.0, drive.motor_time_constant: 0.02, drive.reference_timeout: 0.5, drive.sheave_radius: 0.05, exciter.damping_ratio: 0.7, exciter.ideal: false, exciter.input_hold: linear, exciter.natural_frequency: 50.0, exciter.stroke_limit: 0.005, gravity: 9.81, ideal_exciter.derivative_cutoff: 20.0, initial_amplitude: 0.0, initial_length: 0.8, model.modes: 4, model.nonlinearity: paper, rope.diameter: 0.0032, rope.linear_density: 0.042, rope.youngs_modulus: 1000000000000.0, seed: 0, sensor.distance_above_car: 0.5, travel.max_acceleration: 0.4, travel.max_jerk: 2.0, travel.max_length: 4.8, travel.max_speed: 0.55, travel.min_length: 0.8}"
