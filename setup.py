@@ -19,6 +19,7 @@ EXECUTABLES = {
     'compare': 'hoist_rig_sim.tools._start:compare',
     'repair_bag': 'hoist_rig_sim.tools.repair_bag:main',
     'study': 'hoist_rig_sim.tools.study:main',
+    'identify': 'hoist_rig_sim.tools.identify:main',
     # Beyond the contract:
     'paper_figures': 'hoist_rig_sim.tools.paper_figures:main',
 }

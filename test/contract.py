@@ -10,6 +10,7 @@ EXECUTABLES = (
     'compare',
     'repair_bag',
     'study',
+    'identify',
 )
 
 # Installed beside the contract's executables.
