@@ -8,10 +8,12 @@ The cases are checked one by one exactly as `simulate` checks them (`simulate.pr
 those it accepts are grouped by mode count and nonlinearity and stepped together, up to
 `BATCH_WIDTH` at a time, by the batched kernel (`galerkin.run_batch`: the cases are the SIMD
 lanes of one compiled loop, each with its own sub-step counts), and their outputs computed in one
-compiled loop too (`galerkin.outputs_batch`). A group of a single case runs through the
-single-case path itself (`simulate`'s kernel): nothing to batch. The single-case path is the
-reference: each batched case equals the case run alone to rounding (test_model_batch). Cases
-that share a motion profile (the same object) share its samples.
+compiled loop too (`galerkin.outputs_batch`). A group of a single case goes the same way: a
+case's bits then depend on the case alone, never on how many cases share its batch, so that a
+study's table is the same whatever its batch size (test_studies_dask). The single-case path is
+the reference: each batched case equals the case run alone to rounding (test_model_batch; the
+outputs differ in the last bits, numpy's sums against the compiled loop's). Cases that share a
+motion profile (the same object) share its samples.
 """
 
 from __future__ import annotations
@@ -106,8 +108,6 @@ class _SampledOnce:
 
 def _run_chunk(runs: list[PreparedRun]) -> list[CaseOutcome]:
     """Step prepared runs of one mode count and nonlinearity (same times) together."""
-    if len(runs) == 1:
-        return [_run_alone(runs[0])]
     models = [run.model for run in runs]
     status, q, qd, qdd = run_batch(
         models,
@@ -132,9 +132,3 @@ def _run_chunk(runs: list[PreparedRun]) -> list[CaseOutcome]:
             outcomes.append(error)
     return outcomes
 
-
-def _run_alone(run: PreparedRun) -> CaseOutcome:
-    try:
-        return run.run()
-    except HoistRigSimError as error:
-        return error
