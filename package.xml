@@ -30,6 +30,10 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-dask-pip</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
+  <exec_depend>python3-xarray-pip</exec_depend>
+  <exec_depend>python3-salib-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>

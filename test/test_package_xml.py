@@ -34,6 +34,8 @@ ROSDEP_KEYS = {
     'SALib': 'python3-salib-pip',
     'tqdm': 'python3-tqdm',
 }
+# Imported only where present (try/except ImportError): no dependency to declare.
+OPTIONAL_MODULES = {'pytest_html'}  # the test kit's plots in pytest-html's report
 ROS_PACKAGES = {
     'rclpy',
     'ament_index_python',
@@ -79,7 +81,10 @@ def test_every_imported_third_party_module_is_an_exec_depend() -> None:
     unknown = sorted(
         m
         for m in imported
-        if m not in ROSDEP_KEYS and m not in ROS_PACKAGES and not _is_stdlib_or_own(m)
+        if m not in ROSDEP_KEYS
+        and m not in ROS_PACKAGES
+        and m not in OPTIONAL_MODULES
+        and not _is_stdlib_or_own(m)
     )
     assert not missing, f'imported but not declared: {missing}'
     assert not unknown, f'imports with no rosdep key known to this test: {unknown}'

@@ -298,7 +298,7 @@ def test_config_from_flat_reads_the_node_parameter_names() -> None:
     config = RigConfig.from_flat(
         {
             'rope.youngs_modulus': 1e11,
-            'model.modes': 8,
+            'model.modes': 6,  # at most 6 at 500 Hz (model.resolution)
             'drive.gear_ratio': 12.0,
             'exciter.ideal': True,
             'accelerometer.rate': 500.0,
@@ -309,7 +309,7 @@ def test_config_from_flat_reads_the_node_parameter_names() -> None:
         }
     )
     assert config.rig.rope.youngs_modulus == 1e11
-    assert config.rig.model.modes == 8
+    assert config.rig.model.modes == 6
     assert config.drive.gear_ratio == 12.0
     assert config.exciter.ideal
     assert config.accelerometer.rate == 500.0

@@ -131,4 +131,3 @@ def _run_chunk(runs: list[PreparedRun]) -> list[CaseOutcome]:
         except HoistRigSimError as error:
             outcomes.append(error)
     return outcomes
-

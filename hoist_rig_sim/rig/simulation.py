@@ -43,6 +43,7 @@ from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, TravelParameters
+from hoist_rig_sim.model.resolution import check_modes_resolved
 from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
 from hoist_rig_sim.plant import (
     DRIVE_STATES,
@@ -136,6 +137,7 @@ class RigConfig:
         # otherwise start, and reset to, a rope outside its model
         amplitude = check_initial_amplitude(self.initial_amplitude, self.start_length)
         object.__setattr__(self, 'initial_amplitude', amplitude)
+        check_modes_resolved(self.rig, self.accelerometer.rate, rate_name='accelerometer.rate')
 
     def _check_options(self) -> None:
         """initial_length, seed and derivative_cutoff by their schemas; 0 and -1 as None."""

@@ -18,6 +18,7 @@ from hoist_rig_sim.model.excitation import Excitation, NoExcitation, SineExcitat
 from hoist_rig_sim.model.limits import check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
+from hoist_rig_sim.model.resolution import check_modes_resolved, fixed_step_rate
 from hoist_rig_sim.studies.config import PROFILES, SPEED_PROFILES, Scenario, StudyConfigError
 
 __all__ = ['ScenarioRun', 'check_scenario', 'scenario_run', 'with_axis']
@@ -124,6 +125,7 @@ def scenario_run(params: RigParameters, scenario: Scenario) -> ScenarioRun:
     if duration is None:
         duration = profile.duration + REST_AFTER_MOTION_S
     _check_run_size(duration, options.rate, params.model.modes)
+    check_modes_resolved(params, fixed_step_rate(options.rate), rate_name='scenario.rate')
     start_length = float(getattr(profile, 'start_length', profile.sample(0.0).length))
     check_initial_amplitude(options.initial_amplitude, start_length)
     return ScenarioRun(profile, excitation, options.initial_amplitude, duration, options.rate)

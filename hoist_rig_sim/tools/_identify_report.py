@@ -7,9 +7,9 @@ from pathlib import Path
 from matplotlib.figure import Figure
 import numpy as np
 
+from hoist_rig_sim.files import write_output, write_text
 from hoist_rig_sim.studies.identification import Fit
 from hoist_rig_sim.tools._compare_report import DPI, WIDTH_IN, decimated
-from hoist_rig_sim.tools._files import write_atomically
 
 PLOTS = {
     'fit.png': 'recorded signal and the model before and after the fit, and their errors',
@@ -102,7 +102,8 @@ def markdown(outcome: Fit, figures: dict[str, object]) -> str:
 def write_report(folder: Path, outcome: Fit, figures: dict[str, object]) -> None:
     """report.md and the PNGs of PLOTS into `folder` (created), each written atomically."""
     folder.mkdir(parents=True, exist_ok=True)
-    write_atomically(folder / 'fit.png', lambda path: plot_fit(outcome, path))
-    write_atomically(folder / 'progress.png', lambda path: plot_progress(outcome, path))
-    text = markdown(outcome, figures)
-    write_atomically(folder / 'report.md', lambda path: path.write_text(text, encoding='utf-8'))
+    write_output(folder / 'fit.png', lambda path: plot_fit(outcome, path), option='--report')
+    write_output(
+        folder / 'progress.png', lambda path: plot_progress(outcome, path), option='--report'
+    )
+    write_text(folder / 'report.md', markdown(outcome, figures), option='--report')

@@ -149,11 +149,11 @@ def _problem(options: argparse.Namespace) -> tuple[Recording, FitProblem]:
 
 
 def _write(options: argparse.Namespace, outcome: Fit, figures: dict[str, object]) -> None:
-    from hoist_rig_sim.tools._files import write_atomically
+    from hoist_rig_sim.files import write_text
 
     if options.json is not None:
         text = json.dumps(figures, indent=2, allow_nan=True) + '\n'
-        write_atomically(options.json, lambda path: path.write_text(text, encoding='utf-8'))
+        write_text(options.json, text, option='--json')
     if options.report is not None:
         from hoist_rig_sim.tools._identify_report import write_report
 

@@ -26,6 +26,7 @@ from hoist_rig_sim.model.profiles import (
     SCurveProfile,
     TrapezoidalProfile,
 )
+from hoist_rig_sim.model.resolution import check_modes_resolved, fixed_step_rate
 from hoist_rig_sim.model.schema import ParameterSchema
 from hoist_rig_sim.model.simulate import CSV_COLUMNS, INITIAL_AMPLITUDE, SimulationResult, simulate
 from hoist_rig_sim.tools._arguments import (
@@ -171,6 +172,7 @@ def run(options: argparse.Namespace) -> SimulationResult:
     """Run the scenario described by the parsed options."""
     check_options(options)
     params = parameters_from_arguments(options.params_file, options.param)
+    check_modes_resolved(params, fixed_step_rate(options.rate), rate_name='--rate')
     profile = build_profile(params, options)
     excitation = (
         SineExcitation(
