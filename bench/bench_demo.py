@@ -29,8 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from _support import python_loop_ns
 from ros_support import installed_executable
 
+from hoist_rig_sim.processes import ros_environment
 from hoist_rig_sim.testing import private_domain
-from hoist_rig_sim.tools._processes import ros_environment
 
 TARGET_FRACTION = 1.0 / 3.0  # the plan in at most a third of its duration
 WALL_LINE = re.compile(r'^([\d.]+) s of rig time in ([\d.]+) s of wall time', re.MULTILINE)

@@ -30,7 +30,7 @@ import sys
 import tempfile
 from typing import Any, Literal
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 
 __all__ = [
     'MAX_YAML_BYTES',
@@ -355,7 +355,7 @@ def read_yaml_file(
     """
     import yaml  # local import: only the file readers need PyYAML
 
-    from hoist_rig_sim.model.errors import ParameterFileError
+    from hoist_rig_sim.errors import ParameterFileError
 
     name = shown(path)
 

@@ -53,7 +53,8 @@ from numpy.typing import NDArray
 import pytest
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.tools._processes import (
+from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.processes import (
     DISCOVERY_RANGE,
     LOCALHOST,
     NodeProcess,
@@ -174,7 +175,7 @@ def _parse_ids(text: str, name: str) -> list[int]:
 # -- what the rig reports ----------------------------------------------------------------------
 
 
-class RigError(Exception):
+class RigError(HoistRigSimError):
     """The rig or a process of the test did not do what was asked; the message says what."""
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from hoist_rig_sim.control.generator import GateSettings, GeneratorCore, raised_cosine
 from hoist_rig_sim.control.waveforms import Off, Sine
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.profiles import TrapezoidalProfile
 
 A = 1e-3

@@ -18,7 +18,7 @@ from hoist_rig_sim.control import (
     move_spec,
     plan_spec_from_mapping,
 )
-from hoist_rig_sim.model.errors import ParameterFileError
+from hoist_rig_sim.errors import ParameterFileError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import SCurveProfile, TrapezoidalProfile
 

@@ -18,7 +18,7 @@ from hoist_rig_sim.control.waveforms import (
     WaveformSettings,
     make_waveform,
 )
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 
 A, F, PHI, OFFSET = 1e-3, 3.0, 0.7, 2e-4
 STROKE = 5e-3

@@ -16,6 +16,7 @@ import sys
 
 import pytest
 
+from hoist_rig_sim.errors import ParameterFileError
 from hoist_rig_sim.files import (
     PathError,
     check_input,
@@ -24,7 +25,6 @@ from hoist_rig_sim.files import (
     read_yaml_file,
     write_text,
 )
-from hoist_rig_sim.model.errors import ParameterFileError
 
 LONG_NAME = 'n' * 300
 

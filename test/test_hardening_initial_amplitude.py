@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from ros_support import output_lines, run_installed
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model import ConstantLength, NoExcitation, RigParameters, simulate
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.limits import (
     MAX_INITIAL_SLOPE,
     check_initial_amplitude,

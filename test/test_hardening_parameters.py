@@ -27,7 +27,7 @@ from hoist_rig_sim.control import (
     cycle_spec,
 )
 from hoist_rig_sim.control.waveforms import check_below_nyquist
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.limits import check_run_size, run_memory
 from hoist_rig_sim.model.parameters import (
     PARAMETER_SCHEMAS,

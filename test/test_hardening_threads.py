@@ -19,7 +19,7 @@ import time
 import pytest
 from ros_support import NodeProcess, output_lines, ros_args, run_installed
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.rig.engine import thread_priorities
 
 

@@ -1,4 +1,4 @@
-"""_kernel_cache: a kernel's numba cache is stale when any kernel module it can call changes."""
+"""kernel_cache: a kernel's numba cache is stale when any kernel module it can call changes."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import sys
 import pytest
 
 import hoist_rig_sim
-from hoist_rig_sim import _kernel_cache
+from hoist_rig_sim import kernel_cache
 
 PACKAGE = Path(hoist_rig_sim.__file__).resolve().parent
 
@@ -44,10 +44,10 @@ from pathlib import Path
 
 here = Path(sys.argv[1])
 sys.path.insert(0, str(here))
-from hoist_rig_sim import _kernel_cache
+from hoist_rig_sim import kernel_cache
 
 if sys.argv[2] == 'grouped':
-    _kernel_cache.register([here / 'callee.py', here / 'caller.py'])
+    kernel_cache.register([here / 'callee.py', here / 'caller.py'])
 import caller
 
 value = caller.outer(1.0)
@@ -99,7 +99,7 @@ def test_a_changed_callee_recompiles_its_caller_only_when_grouped(
     changed = _run(modules, mode, cache_dir)
     if mode == 'plain':
         # numba's own stamp (the caller's file only): the caller's stale code with the old
-        # callee inlined, loaded without an error; the hazard _kernel_cache removes
+        # callee inlined, loaded without an error; the hazard kernel_cache removes
         assert (changed['value'], changed['hits']) == (20.0, 1)
         assert not str(changed['locator']).startswith('Group')
     else:
@@ -128,19 +128,19 @@ def _top_level_package_imports(path: Path) -> set[Path]:
 
 
 def test_every_cached_kernel_module_and_what_it_imports_is_in_the_group() -> None:
-    listed = {PACKAGE / source for source in _kernel_cache.PACKAGE_KERNEL_SOURCES}
+    listed = {PACKAGE / source for source in kernel_cache.PACKAGE_KERNEL_SOURCES}
     with_kernels = {
         path for path in PACKAGE.rglob('*.py') if 'cache=True' in path.read_text(encoding='utf-8')
     }
-    with_kernels.discard(Path(_kernel_cache.__file__).resolve())
+    with_kernels.discard(Path(kernel_cache.__file__).resolve())
     assert with_kernels, 'no cached kernel found in the package'
     assert with_kernels <= listed
-    cache_module = Path(_kernel_cache.__file__).resolve()
+    cache_module = Path(kernel_cache.__file__).resolve()
     for path in listed:
         imports = _top_level_package_imports(path)
         assert imports - {cache_module} <= listed, path
         if path in with_kernels:
-            assert cache_module in imports, f'{path} does not import _kernel_cache'
+            assert cache_module in imports, f'{path} does not import kernel_cache'
 
 
 def test_the_package_kernels_are_stamped_by_their_group() -> None:
@@ -152,7 +152,7 @@ def test_the_package_kernels_are_stamped_by_their_group() -> None:
     stamps = set()
     for kernel in (rig_kernel.step, model_kernels.rhs, plant_kernels.drive_step):
         locator = kernel._cache._impl.locator
-        assert isinstance(locator, _kernel_cache.GROUP_LOCATORS)
+        assert isinstance(locator, kernel_cache.GROUP_LOCATORS)
         stamps.add(locator.get_source_stamp())
     stamps.add(_replay_kernel.drive_run._cache._impl.locator.get_source_stamp())
     assert len(stamps) == 1  # one stamp over all the kernel sources
@@ -160,4 +160,4 @@ def test_the_package_kernels_are_stamped_by_their_group() -> None:
 
 def test_register_names_a_missing_source(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r'absent\.py'):
-        _kernel_cache.register([tmp_path / 'absent.py'])
+        kernel_cache.register([tmp_path / 'absent.py'])

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from hoist_rig_sim.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 from hoist_rig_sim.model import (
     ConstantLength,
     NoExcitation,
@@ -16,7 +17,6 @@ from hoist_rig_sim.model import (
     simulate,
 )
 from hoist_rig_sim.model.batch import BATCH_WIDTH, BatchCase, simulate_batch
-from hoist_rig_sim.model.errors import HoistRigSimError, ModelDivergenceError, ParameterError
 
 SIGNALS = ('y_sensor', 'accel_sensor', 'energy', 'tension', 'q', 'q_dot', 'l', 'e')
 TOLERANCE = 1e-12  # of each signal's peak (issue 15)

@@ -11,8 +11,8 @@ import textwrap
 
 import pytest
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model import RigParameters
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.galerkin import RopeModel
 from hoist_rig_sim.model.resolution import (
     check_modes_resolved,

@@ -27,7 +27,7 @@ from ros_support import GraphProbe, installed_executable, output_lines, run_inst
 import yaml
 
 import hoist_rig_sim
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import enumerated_schemas
 from hoist_rig_sim.nodes import mcap_recorder, rig_simulator, signal_generator, vfd_controller
 from hoist_rig_sim.nodes._params import SchemaCheckedNode, declare_parameters

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.plant import DriveState
 from hoist_rig_sim.realtime import REAL_TIME_SWITCH_INTERVAL_S
 from hoist_rig_sim.rig import RigConfig, RigSample, RigSimulation, RopeSnapshot
@@ -175,7 +175,7 @@ class Bench:
             lockstep_ready=ready,
             on_stop=self._on_stop,
         )
-        self.engine._anchor()  # what run() does first on the stepping thread
+        self.engine.anchor()  # what run() does first on the stepping thread
 
     def _on_stop(self) -> None:
         self.stopped += 1
@@ -645,7 +645,7 @@ def test_answers_lost_at_the_start_are_asked_again_and_the_run_is_the_same() -> 
 def test_the_run_ends_at_lockstep_duration_and_stops_stepping_for_good() -> None:
     bench = lockstep_bench(duration_s=0.095)  # not a whole number of periods
     finished: list[int] = []
-    bench.engine._on_finish = lambda: finished.append(bench.engine.stamp_index)
+    bench.engine.lockstep.on_finish = lambda: finished.append(bench.engine.stamp_index)
     speed = Participant(bench, bench.speed, lambda t, p: 20.0)
     exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
     answer_until(bench, [speed, exciter], lambda: bench.engine.finished)

@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.studies.batches import plan_batches
 from hoist_rig_sim.studies.cases import axis_points, build_cases, case_seed
 from hoist_rig_sim.studies.config import StudyConfigError, StudyFileError, load_study

@@ -11,7 +11,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hoist_rig_sim.model.errors import ModelDivergenceError
+from hoist_rig_sim.errors import ModelDivergenceError
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.simulate import simulate
 from hoist_rig_sim.studies.batches import Batch, run_batch

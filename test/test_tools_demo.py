@@ -18,8 +18,8 @@ from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
 from hoist_rig_sim.model.parameters import TravelParameters
+from hoist_rig_sim.processes import parameter_arguments
 from hoist_rig_sim.tools import demo
-from hoist_rig_sim.tools._processes import parameter_arguments
 
 NODES = ('rig_simulator', 'vfd_controller', 'signal_generator', 'mcap_recorder')
 DEMO_TIMEOUT_S = 300.0

@@ -151,8 +151,8 @@ def _from_applied(recording: Recording, config: RigConfig) -> _Run:
     if not (np.all(np.isfinite(setpoints)) and np.all(ages >= 0.0)):
         raise RecordingError('applied inputs: non-finite setpoints or negative command ages')
     _replay_kernel.drive_run(
-        drive._constants,
-        drive._state,
+        drive.kernel_constants,
+        drive.kernel_state,
         dt,
         np.ascontiguousarray(setpoints, dtype=float),
         np.ascontiguousarray(ages, dtype=float),
@@ -194,15 +194,15 @@ def _excitation(config: RigConfig, commands: FloatArray, dt: float) -> FloatArra
     first = int(moving[0]) + 1  # linear filters at rest under zero input stay at exact zero
     if not np.all(np.isfinite(commands)):
         raise RecordingError('exciter commands: non-finite values')
-    filter_exciter = estimator._filter if estimator is not None else exciter
+    filter_exciter = estimator.derivative_filter if estimator is not None else exciter
     result = np.empty((len(commands) - first, 3))
     _replay_kernel.exciter_run(
-        exciter._constants,
-        exciter._coefficients(dt),
-        exciter._state,
-        filter_exciter._constants,
-        filter_exciter._coefficients(dt),
-        filter_exciter._state,
+        exciter.kernel_constants,
+        exciter.kernel_coefficients(dt),
+        exciter.kernel_state,
+        filter_exciter.kernel_constants,
+        filter_exciter.kernel_coefficients(dt),
+        filter_exciter.kernel_state,
         estimator is not None,
         np.ascontiguousarray(commands[first:], dtype=float),
         result,

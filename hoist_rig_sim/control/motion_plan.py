@@ -23,8 +23,8 @@ from typing import Literal, cast
 
 from numpy.typing import ArrayLike
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model import checks
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.model.profiles import (
     ConstantLength,

@@ -30,8 +30,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import require_real, set_field
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.excitation import SineExcitation
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
 

@@ -1,6 +1,6 @@
 """Numerical core of hoist_rig_sim: the Galerkin model of the hoisting rope (no ROS)."""
 
-from hoist_rig_sim.model.errors import (
+from hoist_rig_sim.errors import (
     HoistRigSimError,
     ModelDivergenceError,
     ParameterError,

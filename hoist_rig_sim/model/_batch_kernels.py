@@ -23,7 +23,7 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim import _kernel_cache  # noqa: F401 (before the decorators: keys the cache)
+from hoist_rig_sim import kernel_cache  # noqa: F401 (before the decorators: keys the cache)
 from hoist_rig_sim.model._compiled import NONLINEARITY_CODES
 from hoist_rig_sim.model._kernels import (
     _eval5,
@@ -453,7 +453,7 @@ def outputs_batch(
     energy: Array,
     tension: Array,
 ) -> None:
-    """`RopeModel._outputs_many` for B cases, rows 0 .. ends[c] - 1 of case c.
+    """`RopeModel.outputs_of_rows` for B cases, rows 0 .. ends[c] - 1 of case c.
 
     Fills (B, N) sensor displacement (m), acceleration (m/s^2), energy of Eq. 17 (J) and top
     tension change (N). sensor_distance (B,): the sensor's distance above the car (m); d_vec

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import outputs_batch, run_batch
 from hoist_rig_sim.model.parameters import RigParameters

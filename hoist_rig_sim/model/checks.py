@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 
 
 def require_real(name: str, value: object) -> float:

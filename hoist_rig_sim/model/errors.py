@@ -1,6 +1,13 @@
-"""Errors raised by the hoist_rig_sim numerical core."""
+"""The errors the numerical core raises (their home: `hoist_rig_sim.errors`)."""
 
 from __future__ import annotations
+
+from hoist_rig_sim.errors import (
+    HoistRigSimError,
+    ModelDivergenceError,
+    ParameterError,
+    ParameterFileError,
+)
 
 __all__ = [
     'HoistRigSimError',
@@ -8,27 +15,3 @@ __all__ = [
     'ParameterError',
     'ParameterFileError',
 ]
-
-
-class HoistRigSimError(Exception):
-    """Base class of every error raised by hoist_rig_sim."""
-
-
-class ParameterError(HoistRigSimError, ValueError):
-    """A parameter or an input has an invalid value.
-
-    Attributes:
-        name: dotted name of the offending parameter (e.g. 'rope.linear_density').
-    """
-
-    def __init__(self, name: str, message: str) -> None:
-        super().__init__(message)
-        self.name = name
-
-
-class ParameterFileError(ParameterError):
-    """A ROS 2 parameter file cannot be read; `name` is the file's path."""
-
-
-class ModelDivergenceError(HoistRigSimError, RuntimeError):
-    """The integration produced a non-finite state or a runaway vibration energy."""

@@ -13,8 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import require_real
-from hoist_rig_sim.model.errors import ParameterError
 
 __all__ = ['Excitation', 'ExcitationSample', 'NoExcitation', 'SineExcitation']
 

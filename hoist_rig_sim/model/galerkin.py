@@ -29,14 +29,22 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model import _compiled, _tableaux
 from hoist_rig_sim.model.checks import require_positive, require_real
-from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import ExcitationSample
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionSample
 
-__all__ = ['Integrator', 'RopeInputs', 'RopeModel', 'RopeState', 'outputs_batch', 'run_batch']
+__all__ = [
+    'CompiledConstants',
+    'Integrator',
+    'RopeInputs',
+    'RopeModel',
+    'RopeState',
+    'outputs_batch',
+    'run_batch',
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -244,6 +252,49 @@ SCHEMES = {
 }
 
 
+@dataclass(frozen=True)
+class CompiledConstants:
+    """The rope model's arrays exactly as its compiled kernels take them (for other kernels).
+
+    A kernel that steps the rope inside its own compiled loop (the rig's) packs these; the
+    arrays are the model's own, not copies: never write to them.
+
+    Attributes:
+        tableau: the Runge-Kutta tableau (rows: c, then A, then b), stages columns.
+        mats: the transposes of the modal matrices A, Bq, Kp (3, n, n).
+        vecs: i pi, and the modal vectors b and c (3, n).
+        phi: the mode shapes at the quadrature points (Nq, n).
+        dphi: their slopes (Nq, n).
+        consts: rho, m_car, g, EA and the nonlinearity's code.
+        stability: bound on omega_n h.
+        accuracy: bound on omega_1 h.
+        accuracy_high: bound on omega_n h for the highest mode's phase.
+        max_substep: upper bound on the sub-step (s), or None.
+    """
+
+    tableau: FloatArray
+    mats: FloatArray
+    vecs: FloatArray
+    phi: FloatArray
+    dphi: FloatArray
+    consts: FloatArray
+    stability: float
+    accuracy: float
+    accuracy_high: float
+    max_substep: float | None
+
+    @property
+    def stages(self) -> int:
+        """Stages of the Runge-Kutta scheme."""
+        return int(self.tableau.shape[1])
+
+    def min_substeps(self, dt: float) -> int:
+        """The fewest sub-steps of a step of dt (s): 1, or what max_substep asks."""
+        if self.max_substep is None:
+            return 1
+        return math.ceil(dt / self.max_substep - 1e-9)
+
+
 class RopeModel:
     """The Galerkin rope model: accelerations, a real-time stepper and outputs of a state.
 
@@ -412,11 +463,17 @@ class RopeModel:
         return self._stability, self._accuracy, self._accuracy_high
 
     def _min_count(self, dt: float) -> int:
-        if self._max_substep is None:
-            return 1
-        return math.ceil(dt / self._max_substep - 1e-9)
+        return self.compiled_constants.min_substeps(dt)
 
-    def _run(
+    @property
+    def compiled_constants(self) -> CompiledConstants:
+        """The arrays and bounds the compiled kernels take (see CompiledConstants)."""
+        return CompiledConstants(
+            self._tableau, self._mats, self._vecs, self._phi, self._dphi, self._consts,
+            *self._factors, self._max_substep,
+        )  # fmt: skip
+
+    def run_rows(
         self, q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray
     ) -> tuple[int, FloatArray, FloatArray, FloatArray]:
         """Run the stepper over the input rows spaced dt (s) in one compiled loop.
@@ -458,9 +515,10 @@ class RopeModel:
     def accelerations(self, state: RopeState, inputs: RopeInputs) -> FloatArray:
         """Generalised accelerations q'' (m/s^2) of Eq. 29 at the state and inputs."""
         self._check_state(state)
-        return self._accelerations(state.q, state.q_dot, inputs.as_row())
+        return self.accelerations_of(state.q, state.q_dot, inputs.as_row())
 
-    def _accelerations(self, q: FloatArray, qd: FloatArray, row: FloatArray) -> FloatArray:
+    def accelerations_of(self, q: FloatArray, qd: FloatArray, row: FloatArray) -> FloatArray:
+        """Q'' (m/s^2) of Eq. 29 at q, q' (n,) and one input row (RopeInputs.as_row), unchecked."""
         out = np.empty(self.modes)
         _compiled.jit().rhs(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
@@ -475,7 +533,7 @@ class RopeModel:
         """Transverse displacement y(x, t) = w + e (1 - x/l) (m) at x (m) from the top."""
         self._check_state(state)
         zeta = self._zeta_of(x, inputs.length)
-        y = self._basis(zeta) @ state.q + inputs.excitation * (1.0 - zeta)
+        y = self.basis(zeta) @ state.q + inputs.excitation * (1.0 - zeta)
         return _scalar_or_array(y, x)
 
     def material_acceleration(
@@ -489,7 +547,7 @@ class RopeModel:
         """
         self._check_state(state)
         row = inputs.as_row()
-        qdd = self._accelerations(state.q, state.q_dot, row)
+        qdd = self.accelerations_of(state.q, state.q_dot, row)
         if isinstance(x, float | int) and 0.0 <= x <= inputs.length:  # the per-tick fast path
             return float(
                 _compiled.jit().material_acceleration(
@@ -497,7 +555,7 @@ class RopeModel:
                 )
             )
         zeta = np.atleast_1d(self._zeta_of(x, inputs.length))
-        values = self._material_acceleration_many(
+        values = self.material_accelerations(
             state.q[np.newaxis], state.q_dot[np.newaxis], qdd[np.newaxis], row[np.newaxis], zeta
         )
         return _scalar_or_array(values.reshape(np.shape(x)), x)
@@ -510,7 +568,7 @@ class RopeModel:
         (the linear model has no tension change of its own; this reports the strain it implies).
         """
         self._check_state(state)
-        return float(self._top_tension_many(state.q[np.newaxis], inputs.as_row()[np.newaxis])[0])
+        return float(self.top_tensions(state.q[np.newaxis], inputs.as_row()[np.newaxis])[0])
 
     def energy(self, state: RopeState, inputs: RopeInputs) -> float:
         """Transverse vibration energy of Eq. 17 (J); the car term is zero on rigid rails.
@@ -521,7 +579,7 @@ class RopeModel:
         """
         self._check_state(state)
         return float(
-            self._energy_many(
+            self.energies(
                 state.q[np.newaxis], state.q_dot[np.newaxis], inputs.as_row()[np.newaxis]
             )[0]
         )
@@ -546,7 +604,10 @@ class RopeModel:
         return float(length) - self.params.sensor.distance_above_car
 
     # ------------------------------------------------------------------ vectorised outputs
-    def _basis(self, zeta: FloatArray) -> FloatArray:
+    # Many samples at once, from arrays: q, q', q'' (N, n) and input rows (N, 6) as
+    # RopeInputs.as_row lays them out; not checked (the simulation's own arrays).
+    def basis(self, zeta: FloatArray) -> FloatArray:
+        """The mode shapes sqrt(2) sin(i pi z) at each z = x / l: shape zeta.shape + (n,)."""
         return math.sqrt(2.0) * np.sin(np.multiply.outer(zeta, self._ipi))
 
     def _basis_slope(self, zeta: FloatArray) -> FloatArray:
@@ -561,7 +622,7 @@ class RopeModel:
             raise ParameterError('x', f'x must lie on the rope, within [0, {length}] m')
         return xs / length
 
-    def _material_acceleration_many(
+    def material_accelerations(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, rows: FloatArray, zeta: FloatArray
     ) -> FloatArray:
         """Material acceleration (m/s^2) per sample k at z[k] from q, q', q'' (N, n).
@@ -569,7 +630,7 @@ class RopeModel:
         Rows of q, q', q'' and inputs broadcast against z: one state may be evaluated at many z.
         """
         ell, v, a, e, ed, edd = rows.T
-        phi = self._basis(zeta)
+        phi = self.basis(zeta)
         dphi = self._basis_slope(zeta)
         one_minus = 1.0 - zeta
         beta = v / ell * one_minus
@@ -580,7 +641,8 @@ class RopeModel:
         y_z = np.sum(dphi * q, axis=-1) - e
         return y_tt + 2.0 * beta * y_zt + beta**2 * y_zz + gamma * y_z
 
-    def _top_tension_many(self, q: FloatArray, rows: FloatArray) -> FloatArray:
+    def top_tensions(self, q: FloatArray, rows: FloatArray) -> FloatArray:
+        """Change of the top tension (N) by the vibration per sample, from q (N, n) and rows."""
         ell, e = rows[:, 0], rows[:, 3]
         if self.nonlinearity == 'kirchhoff':
             integral = (q**2) @ self._ipi**2 + e**2
@@ -588,7 +650,7 @@ class RopeModel:
         slope_top = (q @ (math.sqrt(2.0) * self._ipi) - e) / ell
         return 0.5 * self._ea * slope_top**2
 
-    def _energy_many(self, q: FloatArray, qd: FloatArray, rows: FloatArray) -> FloatArray:
+    def energies(self, q: FloatArray, qd: FloatArray, rows: FloatArray) -> FloatArray:
         """Energy of Eq. 17 (J) per sample, from closed-form quadratic forms."""
         ell, v, _, e, ed, _ = rows.T
         ints = self._integrals
@@ -620,18 +682,18 @@ class RopeModel:
             quartic = np.zeros_like(ell)
         return kinetic + potential + quartic
 
-    def _outputs_many(
+    def outputs_of_rows(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, rows: FloatArray
     ) -> dict[str, FloatArray]:
         """Sensor displacement, sensor acceleration, energy, top tension for N samples."""
         length = rows[:, 0]
         zeta = 1.0 - self.params.sensor.distance_above_car / length
-        y_sensor = np.einsum('ki,ki->k', self._basis(zeta), q) + rows[:, 3] * (1.0 - zeta)
+        y_sensor = np.einsum('ki,ki->k', self.basis(zeta), q) + rows[:, 3] * (1.0 - zeta)
         return {
             'y_sensor': y_sensor,
-            'accel_sensor': self._material_acceleration_many(q, qd, qdd, rows, zeta),
-            'energy': self._energy_many(q, qd, rows),
-            'tension': self._top_tension_many(q, rows),
+            'accel_sensor': self.material_accelerations(q, qd, qdd, rows, zeta),
+            'energy': self.energies(q, qd, rows),
+            'tension': self.top_tensions(q, rows),
         }
 
 
@@ -662,7 +724,7 @@ def run_batch(
 ) -> tuple[NDArray[np.int64], FloatArray, FloatArray, FloatArray]:
     """Run B models' fixed-step runs together in one compiled loop (the cases as SIMD lanes).
 
-    Each case is stepped as `RopeModel._run` steps it alone (same sub-step counts, stages and
+    Each case is stepped as `RopeModel.run_rows` steps it alone (same sub-step counts, stages and
     divergence check; the sums may be ordered differently in the last bits).
 
     Args:
@@ -697,7 +759,7 @@ def outputs_batch(
     rows: FloatArray,
     ends: NDArray[np.int64],
 ) -> dict[str, FloatArray]:
-    """`RopeModel._outputs_many` of B cases in one compiled loop: (B, N) arrays.
+    """`RopeModel.outputs_of_rows` of B cases in one compiled loop: (B, N) arrays.
 
     q, qd, qdd are (B, N, n), rows (B, N, 6); only the rows before ends[c] of case c are
     computed (the others are left undefined).

@@ -17,8 +17,8 @@ import math
 from pathlib import Path
 from typing import cast
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import require_positive
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
 
 __all__ = [

@@ -18,8 +18,8 @@ import math
 from pathlib import Path
 from typing import Literal, cast, get_args
 
+from hoist_rig_sim.errors import ParameterError, ParameterFileError
 from hoist_rig_sim.model.checks import require_real
-from hoist_rig_sim.model.errors import ParameterError, ParameterFileError
 from hoist_rig_sim.model.schema import (
     ParameterSchema,
     check_fields,

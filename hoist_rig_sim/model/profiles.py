@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import require_positive, require_real
-from hoist_rig_sim.model.errors import ParameterError
 
 if TYPE_CHECKING:
     from hoist_rig_sim.model.parameters import RigParameters

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.limits import MAX_FIXED_STEP
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.schema import format_number

@@ -16,8 +16,8 @@ import math
 import numbers
 from typing import Any
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import set_field
-from hoist_rig_sim.model.errors import ParameterError
 
 __all__ = [
     'ParameterSchema',

@@ -21,8 +21,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.checks import require_positive, require_real
-from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.galerkin import Integrator, RopeModel
 
@@ -206,7 +206,7 @@ class PreparedRun:
         Raises:
             ModelDivergenceError: the integration diverged; the message gives the time.
         """
-        status, q, qd, qdd = self.model._run(self.q0, self.qd0, self.step, self.step_rows)
+        status, q, qd, qdd = self.model.run_rows(self.q0, self.qd0, self.step, self.step_rows)
         return self.result(status, q, qd, qdd)
 
     def result(
@@ -220,7 +220,7 @@ class PreparedRun:
         """The 'fixed' run from the stepper's (status, q, q', q'') at step_rows.
 
         outputs: the outputs at the samples (t) if the caller computed them (as
-        `RopeModel._outputs_many` does), else they are computed here.
+        `RopeModel.outputs_of_rows` does), else they are computed here.
 
         Raises:
             ModelDivergenceError: status >= 0, the row where the state diverged.
@@ -347,22 +347,22 @@ def _result(
     outputs: dict[str, FloatArray] | None = None,
 ) -> SimulationResult:
     if outputs is None and energy_stride == 1:
-        outputs = model._outputs_many(q, qd, qdd, rows)
+        outputs = model.outputs_of_rows(q, qd, qdd, rows)
     elif outputs is None:
         length = rows[:, 0]
         zeta = 1.0 - model.params.sensor.distance_above_car / length
         picked = np.unique(np.append(np.arange(0, len(t), energy_stride), len(t) - 1))
         energy = np.concatenate(
             [
-                model._energy_many(q[part], qd[part], rows[part])
+                model.energies(q[part], qd[part], rows[part])
                 for part in np.array_split(picked, max(1, len(picked) // _ENERGY_BLOCK_ROWS))
             ]
         )
         outputs = {
-            'y_sensor': np.einsum('ki,ki->k', model._basis(zeta), q) + rows[:, 3] * (1.0 - zeta),
-            'accel_sensor': model._material_acceleration_many(q, qd, qdd, rows, zeta),
+            'y_sensor': np.einsum('ki,ki->k', model.basis(zeta), q) + rows[:, 3] * (1.0 - zeta),
+            'accel_sensor': model.material_accelerations(q, qd, qdd, rows, zeta),
             'energy': np.interp(t, t[picked], energy),
-            'tension': model._top_tension_many(q, rows),
+            'tension': model.top_tensions(q, rows),
         }
     return SimulationResult(
         t=t,
@@ -406,7 +406,7 @@ def _check_travel(params: RigParameters, length: FloatArray) -> None:
 def _run_fixed(
     model: RopeModel, q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray, t: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    status, q_out, qd_out, qdd_out = model._run(q0, qd0, dt, rows)
+    status, q_out, qd_out, qdd_out = model.run_rows(q0, qd0, dt, rows)
     if status >= 0:
         raise ModelDivergenceError(
             f'rope model diverged before t = {t[status]:.6g} s (length {rows[status, 0]:.6g} m): '
@@ -439,7 +439,7 @@ def _run_reference(
         states[inside] = samples
     q = np.ascontiguousarray(states[:, :n])
     qd = np.ascontiguousarray(states[:, n:])
-    qdd = np.array([model._accelerations(q[k], qd[k], rows[k]) for k in range(t.size)])
+    qdd = np.array([model.accelerations_of(q[k], qd[k], rows[k]) for k in range(t.size)])
     return q, qd, qdd
 
 
@@ -465,7 +465,7 @@ def _integrate_piece(
             [motion.length, motion.speed, motion.acceleration,
              exc.displacement, exc.velocity, exc.acceleration]
         )  # fmt: skip
-        return np.concatenate([y[n:], model._accelerations(y[:n], y[n:], row)])
+        return np.concatenate([y[n:], model.accelerations_of(y[:n], y[n:], row)])
 
     from scipy.integrate import solve_ivp  # here: importing scipy costs `offline` ~0.15 s
 

@@ -33,9 +33,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from hoist_rig_sim._usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import shown
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
 
 SPIN_PERIOD_S = 0.1  # the spin loop looks at the stop request at least this often
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)

@@ -17,7 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.nodes._params import ParameterSpec
 
 #: How long after its creation a starting node waits for discovery before it goes on (s).

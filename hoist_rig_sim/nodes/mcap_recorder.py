@@ -20,7 +20,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 import importlib
-import os
 from pathlib import Path
 import sys
 import threading
@@ -36,13 +35,13 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.files import check_output_folder
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
-from hoist_rig_sim.realtime import share_gil_promptly
+from hoist_rig_sim.realtime import schedule_calling_thread, share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
 
@@ -447,12 +446,12 @@ class McapRecorder(Node):
         share_gil_promptly()
         if self._thread_priority <= 0:
             return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._thread_priority))
+        refused = schedule_calling_thread(self._thread_priority)
+        if not refused:
             self.scheduling = f'SCHED_FIFO {self._thread_priority}'
-        except (OSError, AttributeError) as error:
-            self.scheduling = f'normal (SCHED_FIFO {self._thread_priority} refused: {error})'
-            self.get_logger().warning(f'take thread: {self.scheduling}')
+            return
+        self.scheduling = f'normal (SCHED_FIFO {self._thread_priority} refused: {refused})'
+        self.get_logger().warning(f'take thread: {self.scheduling}')
 
     def _take_loop(self) -> None:
         self._set_scheduling()

@@ -40,8 +40,8 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from hoist_rig_sim import topics
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import check_output_folder
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard

@@ -35,7 +35,7 @@ from hoist_rig_sim.control import (
     load_plan_file,
     plan_spec_from_parameters,
 )
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant

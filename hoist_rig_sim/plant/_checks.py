@@ -6,11 +6,11 @@ from collections.abc import Mapping
 import dataclasses
 from typing import ClassVar, Self
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.checks import require_non_negative as non_negative
 from hoist_rig_sim.model.checks import require_positive as positive
 from hoist_rig_sim.model.checks import require_real as real
 from hoist_rig_sim.model.checks import set_field
-from hoist_rig_sim.model.errors import ParameterError
 
 __all__ = [
     'FlatParameters',

@@ -20,7 +20,7 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim import _kernel_cache  # noqa: F401 (before the decorators: keys the cache)
+from hoist_rig_sim import kernel_cache  # noqa: F401 (before the decorators: keys the cache)
 
 Array = NDArray[np.float64]
 

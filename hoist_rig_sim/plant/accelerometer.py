@@ -43,7 +43,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
@@ -350,7 +350,7 @@ class Accelerometer:
         while _kernels.accelerometer_measure(
             self._constants, self._state, self._normals, t, f_x, f_y, f_z, out
         ):
-            self._refill()
+            self.refill_normals()
         x, y, z = out.tolist()
         return x, y, z
 
@@ -388,14 +388,31 @@ class Accelerometer:
             )
             if done == count:
                 return out
-            self._refill()
+            self.refill_normals()
 
-    # -- internals ---------------------------------------------------------------------------
+    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
 
-    def _adopt(self, state: FloatArray) -> None:
+    @property
+    def kernel_constants(self) -> FloatArray:
+        """The constants the compiled step takes (the object's own array: never write it)."""
+        return self._constants
+
+    @property
+    def kernel_state(self) -> FloatArray:
+        """The state the compiled step advances in place (the object's own array)."""
+        return self._state
+
+    @property
+    def kernel_normals(self) -> FloatArray:
+        """The buffer of standard normal draws the compiled measurement takes, row by row."""
+        return self._normals
+
+    def adopt_state(self, state: FloatArray) -> None:
         """Keep the state in `state` (a view of a larger buffer) from now on."""
         state[:] = self._state
         self._state = state
+
+    # -- internals ---------------------------------------------------------------------------
 
     def _turn_on_bias(self) -> float:
         """As gz GaussianNoiseModel::Load: N(bias_mean, bias_stddev), negated with p = 1/2."""
@@ -416,8 +433,8 @@ class Accelerometer:
             raise ParameterError('t', f't must not go backwards: {t!r} < {last!r}')
         return float(t)
 
-    def _refill(self) -> None:
-        """The next block of normal variates, continuing the generator's stream."""
+    def refill_normals(self) -> None:
+        """The next block of kernel_normals, continuing the generator's stream (when used up)."""
         self._rng.standard_normal(out=self._normals)
         self._state[_kernels.AS_NEXT_ROW] = 0.0
 

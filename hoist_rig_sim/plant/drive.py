@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
@@ -340,12 +340,24 @@ class Drive:
         _kernels.drive_step(self._constants, self._state, float(dt), setpoint, float(command_age))
         return self.output
 
-    # -- internals ---------------------------------------------------------------------------
+    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
 
-    def _adopt(self, state: FloatArray) -> None:
+    @property
+    def kernel_constants(self) -> FloatArray:
+        """The constants the compiled step takes (the object's own array: never write it)."""
+        return self._constants
+
+    @property
+    def kernel_state(self) -> FloatArray:
+        """The state the compiled step advances in place (the object's own array)."""
+        return self._state
+
+    def adopt_state(self, state: FloatArray) -> None:
         """Keep the state in `state` (a view of a larger buffer) from now on."""
         state[:] = self._state
         self._state = state
+
+    # -- internals ---------------------------------------------------------------------------
 
     def _check_length(self, length: float) -> float:
         value = _checks.real('initial_length', length)

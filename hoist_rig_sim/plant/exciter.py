@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields, schema_metadata
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
@@ -205,7 +205,7 @@ class Exciter:
             acceleration = _required('command_acceleration', command_acceleration)
         _kernels.exciter_step(
             self._constants,
-            self._coefficients(float(dt)),
+            self.kernel_coefficients(float(dt)),
             self._state,
             float(command),
             velocity,
@@ -213,14 +213,26 @@ class Exciter:
         )
         return self.state
 
-    # -- internals ---------------------------------------------------------------------------
+    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
 
-    def _adopt(self, state: FloatArray) -> None:
+    @property
+    def kernel_constants(self) -> FloatArray:
+        """The constants the compiled step takes (the object's own array: never write it)."""
+        return self._constants
+
+    @property
+    def kernel_state(self) -> FloatArray:
+        """The state the compiled step advances in place (the object's own array)."""
+        return self._state
+
+    def adopt_state(self, state: FloatArray) -> None:
         """Keep the state in `state` (a view of a larger buffer) from now on."""
         state[:] = self._state
         self._state = state
 
-    def _coefficients(self, dt: float) -> FloatArray:
+    # -- internals ---------------------------------------------------------------------------
+
+    def kernel_coefficients(self, dt: float) -> FloatArray:
         """Exact discrete-time coefficients for dt, from the cache or one matrix exponential.
 
         x(dt) = Phi x(0) + Gamma_0 u(0) + Gamma_1 (u(dt) - u(0)) / dt for u linear over dt,

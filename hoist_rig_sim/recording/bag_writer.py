@@ -35,8 +35,8 @@ from typing import Any, BinaryIO, Literal
 
 import yaml
 
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import PathError, check_output_folder, write_text
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.recording.definitions import DefinitionError, message_definition
 from hoist_rig_sim.recording.mcap_file import (
     COMPRESSIONS,

@@ -22,7 +22,7 @@ import sys
 
 from rosbags.typesys import Stores, get_typestore
 
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 
 __all__ = ['DefinitionError', 'MessageDefinition', 'message_definition', 'type_hash']
 

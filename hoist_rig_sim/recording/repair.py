@@ -29,8 +29,8 @@ from mcap.reader import make_reader
 import yaml
 import zstandard
 
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import write_text
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.recording.bag_writer import CONTEXT_RECORD, ROSBAG2_RECORD, RecordingError
 from hoist_rig_sim.recording.mcap_file import (
     ChunkBuilder,

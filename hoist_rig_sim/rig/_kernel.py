@@ -25,7 +25,7 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim import _kernel_cache  # noqa: F401 (before the decorators: keys the cache)
+from hoist_rig_sim import kernel_cache  # noqa: F401 (before the decorators: keys the cache)
 from hoist_rig_sim.model import _kernels as rope_kernels
 from hoist_rig_sim.plant import _kernels as plant
 
@@ -108,37 +108,36 @@ _M_HEADER = 7
 
 def pack_constants(params: Array, model: RopeModel, dt: float) -> Array:
     """The rig's params (PARAMS,) followed by the rope model's constants for steps of dt (s)."""
-    # The model's private arrays are exactly what its own compiled kernels take (mats: the
+    # The model's compiled constants are exactly what its own compiled kernels take (mats: the
     # transposes of A, Bq, Kp). numba's disk cache of this module's kernels, which contain the
     # rope and plant kernels compiled in, is keyed to this file alone: a change of those kernels
     # or of their arrays' layout must also change this file, or a stale cache runs old code.
-    tableau = model._tableau
-    stability, accuracy, accuracy_high = model._factors
+    rope = model.compiled_constants
     header = [
         model.modes,
-        tableau.shape[1],
+        rope.stages,
         model.quadrature_points,
-        stability,
-        accuracy,
-        accuracy_high,
-        model._min_count(dt),
+        rope.stability,
+        rope.accuracy,
+        rope.accuracy_high,
+        rope.min_substeps(dt),
     ]
     parts = [
         params,
         np.array(header, dtype=float),
-        model._mats.ravel(),
-        model._vecs.ravel(),
-        model._phi.ravel(),
-        model._dphi.ravel(),
-        model._consts.ravel(),
-        tableau.ravel(),
+        rope.mats.ravel(),
+        rope.vecs.ravel(),
+        rope.phi.ravel(),
+        rope.dphi.ravel(),
+        rope.consts.ravel(),
+        rope.tableau.ravel(),
     ]
     return np.ascontiguousarray(np.concatenate(parts))
 
 
 def state_buffer(model: RopeModel) -> Array:
     """Zeroed state of the rig: STATE entries, then the rope's (see `rope_views`)."""
-    n, stages, points = model.modes, model._tableau.shape[1], model.quadrature_points
+    n, stages, points = model.modes, model.compiled_constants.stages, model.quadrature_points
     return np.zeros(STATE + 5 * n + 12 + (2 * stages + 2) * n + points + n)
 
 

@@ -68,6 +68,11 @@ class CommandDerivativeEstimator:
             )
         )
 
+    @property
+    def derivative_filter(self) -> Exciter:
+        """The critically damped second-order filter (an exciter model) that estimates u', u''."""
+        return self._filter
+
     def reset(self, command: float = 0.0) -> None:
         """At rest at `command` (m): both derivative estimates zero."""
         self._filter.reset(displacement=command)

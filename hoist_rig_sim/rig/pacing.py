@@ -9,7 +9,7 @@ from __future__ import annotations
 from fractions import Fraction
 import math
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 
 __all__ = ['LagStatistics', 'RateLimiter', 'SampleClock']
 

@@ -39,7 +39,7 @@ from numba.core.types import float64
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim.model.errors import ModelDivergenceError, ParameterError
+from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, TravelParameters
@@ -464,15 +464,15 @@ class RigSimulation:
         """The kernel's arrays; the plant objects become views of their slices of the state."""
         k, dt = _kernel, self._dt
         params = np.zeros(k.PARAMS)
-        params[k.P_DRIVE : k.P_EXCITER] = self._drive._constants
-        params[k.P_EXCITER : k.P_EXCITER_COEFFICIENTS] = self._exciter._constants
-        params[k.P_EXCITER_COEFFICIENTS : k.P_ESTIMATOR] = self._exciter._coefficients(dt)
+        params[k.P_DRIVE : k.P_EXCITER] = self._drive.kernel_constants
+        params[k.P_EXCITER : k.P_EXCITER_COEFFICIENTS] = self._exciter.kernel_constants
+        params[k.P_EXCITER_COEFFICIENTS : k.P_ESTIMATOR] = self._exciter.kernel_coefficients(dt)
         if self._estimator is not None:
-            shaker = self._estimator._filter
-            params[k.P_ESTIMATOR : k.P_ESTIMATOR_COEFFICIENTS] = shaker._constants
-            params[k.P_ESTIMATOR_COEFFICIENTS : k.P_SENSOR] = shaker._coefficients(dt)
+            shaker = self._estimator.derivative_filter
+            params[k.P_ESTIMATOR : k.P_ESTIMATOR_COEFFICIENTS] = shaker.kernel_constants
+            params[k.P_ESTIMATOR_COEFFICIENTS : k.P_SENSOR] = shaker.kernel_coefficients(dt)
             params[k.P_ESTIMATED] = 1.0
-        params[k.P_SENSOR : k.P_DT] = self._sensor._constants
+        params[k.P_SENSOR : k.P_DT] = self._sensor.kernel_constants
         params[k.P_DT] = dt
         params[k.P_GRAVITY] = config.rig.gravity
         params[k.P_SENSOR_DISTANCE] = self._sensor_distance
@@ -480,12 +480,12 @@ class RigSimulation:
         params[k.P_SHEAVE_RADIUS] = config.drive.sheave_radius
         self._constants = k.pack_constants(params, self._model, dt)
         state = self._state = k.state_buffer(self._model)
-        self._drive._adopt(state[k.S_DRIVE : k.S_EXCITER])
-        self._exciter._adopt(state[k.S_EXCITER : k.S_ESTIMATOR])
+        self._drive.adopt_state(state[k.S_DRIVE : k.S_EXCITER])
+        self._exciter.adopt_state(state[k.S_EXCITER : k.S_ESTIMATOR])
         if self._estimator is not None:
-            self._estimator._filter._adopt(state[k.S_ESTIMATOR : k.S_SENSOR])
-        self._sensor._adopt(state[k.S_SENSOR : k.S_INDEX])
-        self._normals = self._sensor._normals
+            self._estimator.derivative_filter.adopt_state(state[k.S_ESTIMATOR : k.S_SENSOR])
+        self._sensor.adopt_state(state[k.S_SENSOR : k.S_INDEX])
+        self._normals = self._sensor.kernel_normals
         self._outputs = state[k.O_TIME : k.STATE]
         # The compiled sample for exactly these arrays (the rig's own: their types never change),
         # called without numba's dispatch on the argument types (some 0.2-0.4 us per call).
@@ -538,6 +538,17 @@ class RigSimulation:
     def drive_state(self) -> DriveState:
         """Status of the drive."""
         return self._drive.state
+
+    @property
+    def sheave(self) -> tuple[float, float, float]:
+        """The sheave now: angle (rad), speed (rad/s), torque (N m); at rest before a sample.
+
+        The angle as in every sample: (l - travel.min_length) / drive.sheave_radius.
+        """
+        output = self._drive.output
+        top = self._config.rig.travel.min_length
+        angle = (output.length - top) / self._config.drive.sheave_radius
+        return angle, output.sheave_speed, output.sheave_torque
 
     @property
     def linear_acceleration_covariance(self) -> tuple[float, ...]:
@@ -711,7 +722,7 @@ class RigSimulation:
     def _handle(self, status: int) -> None:
         """Act on a status of the kernel other than OK: refill the normals or raise."""
         if status == _kernel.NEED_NORMALS:
-            self._sensor._refill()
+            self._sensor.refill_normals()
             return
         raise ModelDivergenceError(self._divergence())
 

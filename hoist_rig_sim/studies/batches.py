@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import time
 from typing import Any
 
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.model.batch import CaseOutcome, simulate_batch
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.studies.cases import StudyCase
 from hoist_rig_sim.studies.config import UserMetric
 from hoist_rig_sim.studies.metrics import case_metrics, user_metrics

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.batch import BatchCase
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_SCHEMAS, RigParameters
 from hoist_rig_sim.studies.config import Axis, StudyConfig, StudyConfigError, describe_value
 from hoist_rig_sim.studies.scenario import scenario_run, with_axis

@@ -13,7 +13,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 import os
 
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 
 __all__ = ['ClusterError', 'ClusterInfo', 'default_workers', 'describe', 'open_client']
 

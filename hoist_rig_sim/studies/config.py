@@ -34,7 +34,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+from hoist_rig_sim.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_SCHEMAS, load_parameter_file
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
 

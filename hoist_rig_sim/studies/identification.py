@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from hoist_rig_sim.analysis.recording import Recording
 from hoist_rig_sim.analysis.replay import replay, sample_index
-from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
+from hoist_rig_sim.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.rig.simulation import RigConfig
 
 __all__ = [

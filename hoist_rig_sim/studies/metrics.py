@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.simulate import SimulationResult
 

@@ -13,7 +13,7 @@ from dataclasses import replace
 import functools
 from typing import Any
 
-from hoist_rig_sim.model.errors import ParameterError
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.excitation import Excitation, NoExcitation, SineExcitation
 from hoist_rig_sim.model.limits import check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters

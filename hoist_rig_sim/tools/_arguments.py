@@ -17,10 +17,10 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from hoist_rig_sim._usage import OneLineParser
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.files import check_output_file, check_output_folder
-from hoist_rig_sim.model.errors import ParameterError
 from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, load_parameter_file
+from hoist_rig_sim.usage import OneLineParser
 
 __all__ = [
     'OneLineParser',

@@ -23,8 +23,8 @@ from pathlib import Path
 import sys
 import time
 
-from hoist_rig_sim._usage import OneLineParser
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.usage import OneLineParser
 
 EXIT_WITHIN, EXIT_OUTSIDE, EXIT_USAGE = 0, 1, 2
 

@@ -35,27 +35,27 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from hoist_rig_sim import topics
-from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import check_output_folder, shown
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.nodes import signal_generator, vfd_controller
 from hoist_rig_sim.nodes._cli import own_arguments
 from hoist_rig_sim.nodes._params import declare_parameters
 from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
 from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
 from hoist_rig_sim.plant import AccelerometerParameters
-from hoist_rig_sim.recording import RecordingError
-from hoist_rig_sim.tools._processes import (
+from hoist_rig_sim.processes import (
     NodeProcess,
     StopResult,
     installed_executable,
     parameter_arguments,
     ros_environment,
 )
+from hoist_rig_sim.recording import RecordingError
 from hoist_rig_sim.tools.paper_figures import crossing_frequency
+from hoist_rig_sim.usage import OneLineParser
 
 INITIAL_WAIT_S = 1.0
 PAUSE_S = 2.0
@@ -97,7 +97,7 @@ NS_PER_S = 1_000_000_000
 FloatArray = NDArray[np.float64]
 
 
-class DemoError(Exception):
+class DemoError(HoistRigSimError):
     """The run did not complete; the message says what failed."""
 
 

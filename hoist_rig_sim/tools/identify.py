@@ -25,8 +25,8 @@ import sys
 import time
 from typing import TYPE_CHECKING
 
-from hoist_rig_sim._usage import OneLineParser
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.usage import OneLineParser
 
 if TYPE_CHECKING:
     from hoist_rig_sim.analysis.recording import Recording

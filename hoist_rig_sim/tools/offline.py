@@ -15,8 +15,8 @@ import os
 import sys
 
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS, check_below_nyquist
+from hoist_rig_sim.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.files import STDOUT, check_output_file, shown, write_output
-from hoist_rig_sim.model.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
 from hoist_rig_sim.model.limits import RUN_DURATION, SAMPLE_RATE
 from hoist_rig_sim.model.parameters import RigParameters

@@ -19,10 +19,9 @@ import sys
 from matplotlib.figure import Figure
 import numpy as np
 
-from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.control.motion_plan import build_cycle_plan
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import shown, write_output
-from hoist_rig_sim.model.errors import HoistRigSimError
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
 from hoist_rig_sim.model.galerkin import RopeModel
 from hoist_rig_sim.model.parameters import RigParameters
@@ -33,6 +32,7 @@ from hoist_rig_sim.tools._arguments import (
     check_writable,
     parameters_from_arguments,
 )
+from hoist_rig_sim.usage import OneLineParser
 
 PAPER_EXCITATION_AMPLITUDE = 5e-4  # m, Table 1
 

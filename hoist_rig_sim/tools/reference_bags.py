@@ -31,7 +31,7 @@ import numpy as np
 from hoist_rig_sim import topics
 from hoist_rig_sim.control.controller import CONTROLLER_SCHEMAS
 from hoist_rig_sim.control.motion_plan import CyclePlan, PlanSegment, Rest, SpeedCommander
-from hoist_rig_sim.model.errors import HoistRigSimError
+from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.model.galerkin import RopeModel
 from hoist_rig_sim.model.profiles import TrapezoidalProfile
 from hoist_rig_sim.recording import BagWriter

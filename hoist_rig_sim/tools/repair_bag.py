@@ -16,10 +16,10 @@ from collections.abc import Sequence
 from pathlib import Path
 import sys
 
-from hoist_rig_sim._usage import OneLineParser
 from hoist_rig_sim.files import PathError, check_input, check_output_folder, shown
 from hoist_rig_sim.recording import RecordingError
 from hoist_rig_sim.recording.repair import RepairReport, RepairUsageError, repair_bag
+from hoist_rig_sim.usage import OneLineParser
 
 EXIT_RECOVERED = 0
 EXIT_NOTHING = 1

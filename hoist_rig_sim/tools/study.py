@@ -20,7 +20,7 @@ import signal
 import sys
 from typing import Any
 
-from hoist_rig_sim._usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
+from hoist_rig_sim.usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
 
 __all__ = ['build_parser', 'main']
 
@@ -74,7 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # One BLAS thread per process (the LocalCluster's workers inherit it): a worker is a core.
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     options = build_parser().parse_args(argv)
-    from hoist_rig_sim.model.errors import HoistRigSimError
+    from hoist_rig_sim.errors import HoistRigSimError
     from hoist_rig_sim.studies.config import StudyFileError
 
     try:

@@ -1,0 +1,63 @@
+"""One command topic of the simulator (no ROS): flood limit, validation counts, lost commands."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from hoist_rig_sim.rig.interfaces import Take
+from hoist_rig_sim.rig.pacing import NS_PER_S, RateLimiter
+
+__all__ = ['WARNING_INTERVAL_NS', 'CommandGate']
+
+WARNING_INTERVAL_NS = 2 * NS_PER_S  # a topic's refusals are warned about at most this often
+
+
+class CommandGate:
+    """One command topic: flood limit, validation, counts, rate-limited warnings."""
+
+    REASONS = ('non_finite', 'out_of_range', 'flood')
+
+    def __init__(self, topic: str, max_rate: float, take: Take) -> None:
+        """Gate the commands `take` returns, at most `max_rate` per second."""
+        self.topic = topic
+        self.take = take
+        self.limiter = RateLimiter(max_rate)
+        self.accepted = 0
+        self.refused = dict.fromkeys(self.REASONS, 0)
+        self.lost = 0  # gaps in the publishers' sequence numbers: reader queue overflow
+        self.value = 0.0
+        self.received_ns: int | None = None  # monotonic time of the last accepted command
+        self.received_index: int | None = None  # sample count at which it was taken
+        self.answers = 0  # lockstep: messages taken since the last joint state
+        self._sequences: dict[bytes, int] = {}
+        self._unreported = 0
+        self._last_warning_ns: int | None = None
+
+    def forget(self) -> None:
+        """Drop the held command (restart interlock): 0 until a new one is accepted."""
+        self.value = 0.0
+        self.received_ns = None
+        self.received_index = None
+
+    def count_lost(self, info: Mapping[str, Any]) -> None:
+        """Count the commands a publisher sent that never reached this reader."""
+        sequence = info.get('publication_sequence_number') or 0
+        gid = info.get('publisher_gid')  # Kilted's rclpy has it, Jazzy's does not
+        if sequence <= 0 or gid is None:  # unnumbered samples, or publishers not told apart
+            return
+        publisher = bytes(gid['data'])
+        last = self._sequences.get(publisher)
+        if last is not None and sequence > last + 1:
+            self.lost += sequence - last - 1
+        self._sequences[publisher] = sequence
+
+    def refuse(self, reason: str, detail: str, now_ns: int) -> str | None:
+        """Count a refusal; return a warning text at most every WARNING_INTERVAL_NS."""
+        self.refused[reason] += 1
+        self._unreported += 1
+        last = self._last_warning_ns
+        if last is not None and now_ns - last < WARNING_INTERVAL_NS:
+            return None
+        count, self._unreported, self._last_warning_ns = self._unreported, 0, now_ns
+        return f'refused {count} command(s) on {self.topic} (latest: {reason}: {detail})'
