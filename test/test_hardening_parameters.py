@@ -102,7 +102,7 @@ def too_large_command(runs: Runs, args: list[str]) -> tuple[Command, Path]:
 
 def plain_numbers_command(runs: Runs) -> Command:
     return offline(
-        runs.folder('plain_numbers'), '-p', 'travel.min_length:=0.1',
+        runs.folder('plain_numbers'), '-p', 'travel.min_length:=0.1', '-p', 'model.modes:=1',
         '-p', 'sensor.distance_above_car:=0.05', '--initial-amplitude', '0.1',
     )  # fmt: skip
 
