@@ -10,7 +10,7 @@ from ament_index_python.packages import get_package_share_directory
 import yaml
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.nodes.rig_simulator import rope_state_labels
+from hoist_rig_sim.nodes._rig_outputs import rope_state_labels
 from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS
 
 REPO = Path(__file__).resolve().parents[1]
