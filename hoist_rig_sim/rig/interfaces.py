@@ -13,7 +13,7 @@ import time
 from typing import Any, Literal, Protocol
 
 from hoist_rig_sim.rig.pacing import NS_PER_S
-from hoist_rig_sim.rig.simulation import RigSample, RopeSnapshot
+from hoist_rig_sim.rig.samples import RigSample, RopeSnapshot
 
 __all__ = ['EngineClock', 'Health', 'Logger', 'Outputs', 'SystemClock', 'Take']
 

@@ -29,10 +29,7 @@ returned.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
 import math
-from typing import Any, NamedTuple, cast
 
 import numba
 from numba.core.types import float64
@@ -41,22 +38,21 @@ from numpy.typing import NDArray
 
 from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
-from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude
-from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters, TravelParameters
-from hoist_rig_sim.model.resolution import check_modes_resolved
-from hoist_rig_sim.model.schema import ParameterSchema, field_schemas
 from hoist_rig_sim.plant import (
-    DRIVE_STATES,
     Accelerometer,
-    AccelerometerParameters,
     Drive,
-    DriveParameters,
     DriveState,
     Exciter,
-    ExciterParameters,
 )
 from hoist_rig_sim.rig import _kernel
-from hoist_rig_sim.rig.estimator import DERIVATIVE_CUTOFF, CommandDerivativeEstimator
+from hoist_rig_sim.rig.config import (
+    INITIAL_LENGTH,
+    RIG_OPTION_SCHEMAS,
+    SEED,
+    RigConfig,
+)
+from hoist_rig_sim.rig.estimator import CommandDerivativeEstimator
+from hoist_rig_sim.rig.samples import RigBlock, RigSample, RopeSnapshot, sample_of
 
 __all__ = [
     'INITIAL_LENGTH',
@@ -70,350 +66,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-_PLANT_GROUPS = ('drive', 'exciter', 'accelerometer')
-_OPTION_NAMES = ('initial_length', 'initial_amplitude', 'seed', 'ideal_exciter.derivative_cutoff')
-_TRAVEL = {schema.name: schema for schema in field_schemas(TravelParameters, 'travel')}
-
-#: The rig's start options (the simulator's ROS names; initial_amplitude is the model's
-#: INITIAL_AMPLITUDE, derivative_cutoff the estimator's DERIVATIVE_CUTOFF). A start length must
-#: lie within the travel limits in use, which `RigConfig` checks beyond the schema.
-INITIAL_LENGTH = ParameterSchema(
-    'initial_length',
-    0.0,
-    'rope length at rest at the start and after ~/reset; 0 = travel.min_length',
-    0.0,
-    _TRAVEL['travel.max_length'].maximum,
-    unit='m',
-    limit_note='the longest travel.max_length',
-)
-#: numpy's PCG64 takes any seed >= 0; -1 stands for fresh entropy (None in RigConfig).
-SEED = ParameterSchema(
-    'seed',
-    0,
-    'accelerometer noise seed; -1 = fresh entropy at start and reset',
-    -1,
-    2**31 - 1,
-)
-DEFAULT_DERIVATIVE_CUTOFF = cast(float, DERIVATIVE_CUTOFF.default)
-RIG_OPTION_SCHEMAS = (INITIAL_LENGTH, INITIAL_AMPLITUDE, SEED, DERIVATIVE_CUTOFF)
-
-
-@dataclass(frozen=True, kw_only=True)
-class RigConfig:
-    """Everything that defines the emulated rig.
-
-    Attributes:
-        rig: rope, car, gravity, model options, sensor placement, travel limits.
-        drive: frequency converter, motor and sheave.
-        exciter: the shaker at the rope's top.
-        accelerometer: the sensor; its rate is the rig's sample rate.
-        initial_length: rope length at rest at the start and after reset (m); None (or 0) for
-            travel.min_length (the car at the top, where the paper's runs start).
-        initial_amplitude: A0 (m) of the initial rope shape y(x, 0) = A0 sin(pi x / l), at rest;
-            |A0| <= 0.1 l / pi at the start length (`model.limits.check_initial_amplitude`).
-        seed: seed of the accelerometer's noise (same seed, same stream); None (or -1) for
-            fresh entropy.
-        derivative_cutoff: f_c (Hz) of the ideal exciter's derivative estimator.
-
-    The options are checked by their schemas (RIG_OPTION_SCHEMAS), so a value is refused with
-    the simulator's line.
-    """
-
-    rig: RigParameters = field(default_factory=RigParameters)
-    drive: DriveParameters = field(default_factory=DriveParameters)
-    exciter: ExciterParameters = field(default_factory=ExciterParameters)
-    accelerometer: AccelerometerParameters = field(default_factory=AccelerometerParameters)
-    initial_length: float | None = None
-    initial_amplitude: float = 0.0
-    seed: int | None = 0
-    derivative_cutoff: float = DEFAULT_DERIVATIVE_CUTOFF
-
-    def __post_init__(self) -> None:
-        self._check_options()
-        if self.initial_length is not None:
-            self.rig.travel.check_length(self.initial_length, name='initial_length')
-        # within the small-slope limit at the start length (model.limits): the rig would
-        # otherwise start, and reset to, a rope outside its model
-        amplitude = check_initial_amplitude(self.initial_amplitude, self.start_length)
-        object.__setattr__(self, 'initial_amplitude', amplitude)
-        check_modes_resolved(self.rig, self.accelerometer.rate, rate_name='accelerometer.rate')
-
-    def _check_options(self) -> None:
-        """initial_length, seed and derivative_cutoff by their schemas; 0 and -1 as None."""
-        if self.initial_length is not None:
-            length = INITIAL_LENGTH.check(self.initial_length)
-            object.__setattr__(self, 'initial_length', length or None)
-        if self.seed is not None:
-            seed = SEED.check(self.seed)
-            object.__setattr__(self, 'seed', None if seed == -1 else seed)
-        object.__setattr__(
-            self, 'derivative_cutoff', DERIVATIVE_CUTOFF.check(self.derivative_cutoff)
-        )
-
-    @classmethod
-    def from_flat(cls, mapping: Mapping[str, object]) -> RigConfig:
-        """Build the configuration from the rig_simulator's dotted ROS 2 parameter names.
-
-        Args:
-            mapping: any of the shared rig names (``rope.linear_density`` ...), ``drive.*``,
-                ``exciter.*``, ``accelerometer.*`` and the options ``initial_length``
-                (0 = travel.min_length), ``initial_amplitude``, ``seed`` (-1 = fresh entropy)
-                and ``ideal_exciter.derivative_cutoff``; missing names keep their defaults.
-
-        Raises:
-            ParameterError: an unknown name or an invalid value, naming it.
-        """
-        groups: dict[str, dict[str, object]] = {name: {} for name in _PLANT_GROUPS}
-        rig: dict[str, object] = {}
-        options: dict[str, object] = {}
-        for name, value in mapping.items():
-            group = name.split('.', 1)[0]
-            if group in _PLANT_GROUPS:
-                groups[group][name] = value
-            elif name in PARAMETER_NAMES:
-                rig[name] = value
-            elif name in _OPTION_NAMES:
-                options[name] = value
-            else:
-                raise ParameterError(name, f'unknown rig_simulator parameter {name!r}')
-        # The values are checked by RigConfig.__post_init__ (ParameterError).
-        return cls(
-            rig=RigParameters.from_flat(rig),
-            drive=DriveParameters().with_overrides(groups['drive']),
-            exciter=ExciterParameters().with_overrides(groups['exciter']),
-            accelerometer=AccelerometerParameters().with_overrides(groups['accelerometer']),
-            initial_length=cast(float, options.get('initial_length', INITIAL_LENGTH.default)),
-            initial_amplitude=cast(float, options.get('initial_amplitude', 0.0)),
-            seed=cast(int, options.get('seed', SEED.default)),
-            derivative_cutoff=cast(
-                float, options.get('ideal_exciter.derivative_cutoff', DEFAULT_DERIVATIVE_CUTOFF)
-            ),
-        )
-
-    @property
-    def start_length(self) -> float:
-        """The rope length at rest at the start (m)."""
-        if self.initial_length is None:
-            return self.rig.travel.min_length
-        return self.initial_length
-
-
-class RigSample(NamedTuple):
-    """The rig at the end of one sample (a tuple: cheap to build at 1 kHz).
-
-    Attributes:
-        number: sample number k since the last reset (1 for the first sample).
-        time: t = k / rate (s) since the last reset.
-        measured: accelerometer output (a_x, a_y, a_z) (m/s^2): filtered, noisy, saturated,
-            quantised; x down the rope, y transverse in the excitation plane.
-        specific_force: the true specific force (f_x, f_y, f_z) (m/s^2) it measured.
-        transverse_acceleration: noise-free transverse material acceleration at the sensor
-            (m/s^2), = specific_force[1].
-        length: rope length l (m).
-        speed: v = dl/dt (m/s), positive lowering.
-        acceleration: a = dv/dt (m/s^2).
-        jerk: da/dt (m/s^3).
-        excitation: e (m).
-        excitation_velocity: e' (m/s).
-        excitation_acceleration: e'' (m/s^2).
-        sheave_angle: (l - travel.min_length) / sheave_radius (rad), positive paying out.
-        sheave_speed: sheave angular velocity (rad/s).
-        sheave_torque: torque of the car-side rope on the sheave (N m).
-        motor_speed: motor shaft speed (rad/s).
-        drive_state: status of the drive.
-        setpoint_refused: the setpoint pointed into a latched limit and was replaced by 0.
-        at_stroke_limit: the exciter is at a hard stop.
-        motor_setpoint: the setpoint held over the sample (rad/s).
-        exciter_command: the exciter command held over the sample (m).
-    """
-
-    number: int
-    time: float
-    measured: tuple[float, float, float]
-    specific_force: tuple[float, float, float]
-    transverse_acceleration: float
-    length: float
-    speed: float
-    acceleration: float
-    jerk: float
-    excitation: float
-    excitation_velocity: float
-    excitation_acceleration: float
-    sheave_angle: float
-    sheave_speed: float
-    sheave_torque: float
-    motor_speed: float
-    drive_state: DriveState
-    setpoint_refused: bool
-    at_stroke_limit: bool
-    motor_setpoint: float
-    exciter_command: float
-
-
-class RopeSnapshot(NamedTuple):
-    """The rope's state for plotting, computed on demand (tens of microseconds).
-
-    Attributes:
-        time: t since the last reset (s).
-        sensor_displacement: transverse displacement y at the sensor (m).
-        top_tension_change: dynamic tension change at the top (N), `RopeModel.top_tension_change`.
-        energy: transverse vibration energy of Eq. 17 (J).
-        q: modal coordinates q_1 .. q_n (m).
-        q_dot: their rates (m/s).
-        natural_frequencies: linear natural frequencies at rest at the current length (Hz).
-    """
-
-    time: float
-    sensor_displacement: float
-    top_tension_change: float
-    energy: float
-    q: tuple[float, ...]
-    q_dot: tuple[float, ...]
-    natural_frequencies: tuple[float, ...]
-
-
-class RigBlock:
-    """Samples advanced by one `RigSimulation.step_block` call, as arrays (one entry per sample).
-
-    The fields after `fault` are those of RigSample for the samples done, in order: read-only
-    views of the kernel's output rows, made when first read (a block costs nothing it is not
-    asked for).
-
-    Attributes:
-        done: samples done (fewer than asked when the rope diverged).
-        fault: the divergence that stopped the block (the rig is in FAULT), or None.
-        number: sample numbers k (int64).
-        time: t (s).
-        measured: accelerometer output, shape (done, 3) (m/s^2).
-        specific_force: the true specific force, shape (done, 3) (m/s^2).
-        transverse_acceleration: m/s^2.
-        length: m.
-        speed: m/s.
-        acceleration: m/s^2.
-        jerk: m/s^3.
-        excitation: m.
-        excitation_velocity: m/s.
-        excitation_acceleration: m/s^2.
-        sheave_angle: rad.
-        sheave_speed: rad/s.
-        sheave_torque: N m.
-        motor_speed: rad/s.
-        drive_state: codes (int8): DriveState DRIVE_STATES[code].
-        setpoint_refused: bool.
-        at_stroke_limit: bool.
-        motor_setpoint: rad/s (the held setpoint).
-        exciter_command: m (the held command).
-    """
-
-    __slots__ = ('_first', '_rows', 'done', 'fault')
-
-    def __init__(self, rows: FloatArray, first: int, fault: str | None) -> None:
-        """Wrap the kernel's rows (OUTPUTS, done) of samples first, first + 1, ..."""
-        rows.setflags(write=False)
-        self._rows = rows
-        self._first = first
-        self.done: int = rows.shape[1]
-        self.fault = fault
-
-    def _row(self, offset: int) -> FloatArray:
-        return self._rows[offset - _kernel.O_TIME]
-
-    @property
-    def number(self) -> NDArray[np.int64]:  # noqa: D102
-        return _read_only(np.arange(self._first, self._first + self.done, dtype=np.int64))
-
-    @property
-    def time(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_TIME)
-
-    @property
-    def measured(self) -> FloatArray:  # noqa: D102
-        row = _kernel.O_MEASURED - _kernel.O_TIME
-        return self._rows[row : row + 3].T
-
-    @property
-    def specific_force(self) -> FloatArray:  # noqa: D102
-        force = np.zeros((self.done, 3))
-        force[:, 0] = self._row(_kernel.O_FORCE_X)
-        force[:, 1] = self._row(_kernel.O_TRANSVERSE)
-        return _read_only(force)
-
-    @property
-    def transverse_acceleration(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_TRANSVERSE)
-
-    @property
-    def length(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_LENGTH)
-
-    @property
-    def speed(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_SPEED)
-
-    @property
-    def acceleration(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_ACCELERATION)
-
-    @property
-    def jerk(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_JERK)
-
-    @property
-    def excitation(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_EXCITATION)
-
-    @property
-    def excitation_velocity(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_EXCITATION_VELOCITY)
-
-    @property
-    def excitation_acceleration(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_EXCITATION_ACCELERATION)
-
-    @property
-    def sheave_angle(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_SHEAVE_ANGLE)
-
-    @property
-    def sheave_speed(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_SHEAVE_SPEED)
-
-    @property
-    def sheave_torque(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_SHEAVE_TORQUE)
-
-    @property
-    def motor_speed(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_MOTOR_SPEED)
-
-    @property
-    def drive_state(self) -> NDArray[np.int8]:  # noqa: D102
-        return _read_only(self._row(_kernel.O_DRIVE_STATE).astype(np.int8))
-
-    @property
-    def setpoint_refused(self) -> NDArray[np.bool_]:  # noqa: D102
-        return _read_only(self._row(_kernel.O_REFUSED) != 0.0)
-
-    @property
-    def at_stroke_limit(self) -> NDArray[np.bool_]:  # noqa: D102
-        return _read_only(self._row(_kernel.O_AT_STROKE_LIMIT) != 0.0)
-
-    @property
-    def motor_setpoint(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_MOTOR_SETPOINT)
-
-    @property
-    def exciter_command(self) -> FloatArray:  # noqa: D102
-        return self._row(_kernel.O_EXCITER_COMMAND)
-
-    def sample(self, k: int) -> RigSample:
-        """Sample k of the block (0 <= k < done; negative from the end) as a RigSample."""
-        if not -self.done <= k < self.done:
-            raise IndexError(f'sample {k} of a block of {self.done}')
-        o = self._rows[:, k].tolist()
-        number = self._first + (k if k >= 0 else self.done + k)
-        return _sample_of(number, o, o[_kernel.OUTPUTS - 2], o[_kernel.OUTPUTS - 1])
 
 
 class RigSimulation:
@@ -661,7 +313,7 @@ class RigSimulation:
             self._handle(status)
             status = step(setpoint, command, age, constants, state, normals)
         self._index = index = self._index + 1
-        sample = _sample_of(index, self._outputs.tolist(), motor_setpoint, command)
+        sample = sample_of(index, self._outputs.tolist(), motor_setpoint, command)
         self._last_sample = sample
         self._last_block = None
         return sample
@@ -787,9 +439,6 @@ class RigSimulation:
         return float(phi @ self._q) + inputs.excitation * (1.0 - zeta)
 
 
-_new_tuple = tuple.__new__  # RigSample(...) without the Python-level __new__ of NamedTuple
-
-
 def _checked_age(value: object) -> float:
     """command_age (s) as a float >= 0 (inf allowed), or raise ParameterError."""
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -798,43 +447,6 @@ def _checked_age(value: object) -> float:
     if not age >= 0.0:  # also refuses NaN
         raise ParameterError('command_age', f'command_age must be >= 0, got {age!r}')
     return age
-
-
-def _read_only(array: NDArray[Any]) -> NDArray[Any]:
-    array.setflags(write=False)
-    return array
-
-
-def _sample_of(
-    index: int, o: list[float], motor_setpoint: float, exciter_command: float
-) -> RigSample:
-    """The RigSample of the kernel's outputs o (O_TIME .., as a list of floats)."""
-    return _new_tuple(
-        RigSample,
-        (
-            index,
-            o[0],
-            (o[1], o[2], o[3]),
-            (o[4], o[5], 0.0),
-            o[5],
-            o[6],
-            o[7],
-            o[8],
-            o[9],
-            o[10],
-            o[11],
-            o[12],
-            o[13],
-            o[14],
-            o[15],
-            o[16],
-            DRIVE_STATES[int(o[17])],
-            o[18] != 0.0,
-            o[19] != 0.0,
-            motor_setpoint,
-            exciter_command,
-        ),
-    )
 
 
 def _clamped_length(length: float, model: RopeModel) -> float:
