@@ -16,8 +16,6 @@ from ros_support import Command, Runs, installed_executable, run_in_parallel
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
-from hoist_rig_sim.control.motion_plan import build_cycle_plan
-from hoist_rig_sim.model.parameters import TravelParameters
 from hoist_rig_sim.processes import parameter_arguments
 from hoist_rig_sim.tools import demo
 
@@ -292,54 +290,6 @@ def test_an_existing_bag_is_a_usage_error(runs: Runs) -> None:
     result = runs[existing_bag_command(runs)]
     assert result.returncode == 2
     assert 'exists already' in result.stderr
-
-
-# -- the checks, on made-up recordings ---------------------------------------------------------
-
-
-def scenario(duration_s: float = 2.0, rate: float = 1000.0) -> demo.Scenario:
-    travel = TravelParameters(min_length=0.8, max_length=1.0, max_speed=0.5, max_acceleration=1.0)
-    plan = build_cycle_plan(travel, initial_wait=0.1, pause=0.1, cycles=1)
-    return demo.Scenario(
-        plan=plan,
-        excitation_end=1.0,
-        excitation_frequency=10.0,
-        excitation_amplitude=1e-5,
-        imu_rate=rate,
-    )
-
-
-def test_every_sample_of_the_plan_span_counts_and_a_lost_one_is_a_gap() -> None:
-    plan = scenario()
-    start_ns = 1_700_000_000 * 10**9
-    expected = round(plan.duration * 1000.0)
-    stamps = start_ns + np.arange(-5, expected + 100, dtype=np.int64) * 1_000_000
-    check = demo.check_imu(stamps, start_ns, plan)
-    assert (check.expected, check.recorded, check.gaps) == (expected, expected, 0)
-    assert check.complete
-    lost = np.delete(stamps, [10, 11, 500])
-    check = demo.check_imu(lost, start_ns, plan)
-    assert (check.recorded, check.gaps, check.complete) == (expected - 3, 2, False)
-    assert check.longest_gap_s == pytest.approx(3e-3)
-
-
-def test_a_recording_that_ends_before_the_plan_misses_samples() -> None:
-    plan = scenario()
-    start_ns = 10**9
-    stamps = start_ns + np.arange(1, 1000, dtype=np.int64) * 1_000_000
-    check = demo.check_imu(stamps, start_ns, plan)
-    assert check.gaps == 0 and check.recorded == 999 < check.expected
-
-
-def test_end_lengths_are_taken_at_rest_just_before_the_next_move() -> None:
-    plan = scenario().plan
-    stamp = np.arange(0.0, plan.duration + 1.0, 0.02)
-    length = np.array([plan.sample(t).length for t in stamp])
-    length[stamp > plan.duration] += 0.006  # drifts away after the last move: 6 mm off
-    ends = demo.check_end_lengths({'stamp': stamp + 100.0, 'l': length}, 100.0, plan)
-    assert [end.move for end in ends] == ['down 1', 'up 1']
-    assert ends[0].planned == pytest.approx(1.0) and ends[0].error == pytest.approx(0.0)
-    assert ends[1].error == pytest.approx(0.006)
 
 
 def test_ros_arguments_are_passed_on_and_strings_stay_strings() -> None:

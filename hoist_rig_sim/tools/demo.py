@@ -35,11 +35,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from hoist_rig_sim import topics
-from hoist_rig_sim.analysis import Recording, Run, envelope, find_runs, read_recording
+from hoist_rig_sim.analysis import read_recording
+from hoist_rig_sim.analysis.plan_check import PlannedRun, summarise, verify
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import check_output_folder, shown
+from hoist_rig_sim.model.frequencies import crossing_frequency
 from hoist_rig_sim.nodes import signal_generator, vfd_controller
 from hoist_rig_sim.nodes._cli import own_arguments
 from hoist_rig_sim.nodes._params import declare_parameters
@@ -54,7 +56,6 @@ from hoist_rig_sim.processes import (
     ros_environment,
 )
 from hoist_rig_sim.recording import RecordingError
-from hoist_rig_sim.tools.paper_figures import crossing_frequency
 from hoist_rig_sim.usage import OneLineParser
 
 INITIAL_WAIT_S = 1.0
@@ -116,43 +117,15 @@ class Scenario:
         """Length of the plan (s)."""
         return self.plan.duration
 
-
-@dataclass(frozen=True)
-class ImuCheck:
-    """Which IMU samples of the plan's span the bag holds.
-
-    Attributes:
-        expected: samples the simulator produced in the span (duration x rate).
-        recorded: of those, how many the bag holds.
-        gaps: spacings between consecutive recorded samples other than 1 / rate.
-        longest_gap_s: the longest spacing (s) in the whole recording.
-        spacing_min_s: the shortest spacing (s) in the whole recording.
-    """
-
-    expected: int
-    recorded: int
-    gaps: int
-    longest_gap_s: float
-    spacing_min_s: float
-
-    @property
-    def complete(self) -> bool:
-        """Every sample of the span is there, and none is doubled or out of step."""
-        return self.recorded == self.expected and self.gaps == 0
-
-
-@dataclass(frozen=True)
-class EndLength:
-    """Where a move of the plan ended: measured at rest, just before the next move."""
-
-    move: str  # e.g. 'down 1'
-    planned: float  # m
-    measured: float  # m
-
-    @property
-    def error(self) -> float:
-        """Measured minus planned (m)."""
-        return self.measured - self.planned
+    def planned_run(self) -> PlannedRun:
+        """What the demonstration's bag is checked against (analysis.plan_check)."""
+        return PlannedRun(
+            plan=self.plan,
+            imu_rate=self.imu_rate,
+            excitation_end=self.excitation_end,
+            excitation_frequency=self.excitation_frequency,
+            length_tolerance=LENGTH_TOLERANCE_M,
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -552,138 +525,6 @@ class Demonstration:
         return 'exit codes: ' + ', '.join(parts)
 
 
-def check_imu(stamps_ns: NDArray[np.int64], start_ns: int, scenario: Scenario) -> ImuCheck:
-    """Every IMU sample of the plan's span (start, start + duration] against the recording."""
-    period_ns = round(NS_PER_S / scenario.imu_rate)
-    expected = round(scenario.duration * scenario.imu_rate)
-    end_ns = start_ns + expected * period_ns
-    in_span = stamps_ns[(stamps_ns > start_ns) & (stamps_ns <= end_ns)]
-    spacing = np.diff(stamps_ns)
-    return ImuCheck(
-        expected=expected,
-        recorded=len(np.unique(in_span)),
-        gaps=int(np.count_nonzero(spacing != period_ns)),
-        longest_gap_s=float(spacing.max()) / NS_PER_S if len(spacing) else float('inf'),
-        spacing_min_s=float(spacing.min()) / NS_PER_S if len(spacing) else float('inf'),
-    )
-
-
-def check_end_lengths(
-    rope: dict[str, FloatArray], start_s: float, plan: CyclePlan
-) -> list[EndLength]:
-    """The length at rest after each move of the plan, just before the next move starts.
-
-    The rope state's 'stamp' (s) minus `start_s` is the plan's clock. After the last move the
-    last recorded length counts.
-    """
-    plan_time = rope['stamp'] - start_s
-    segments = plan.segments
-    ends: list[EndLength] = []
-    counts: dict[str, int] = {}
-    for k, segment in enumerate(segments):
-        if segment.name not in ('down', 'up'):
-            continue
-        counts[segment.name] = counts.get(segment.name, 0) + 1
-        later_moves = [s for s in segments[k + 1 :] if s.name in ('down', 'up')]
-        until = later_moves[0].start_time if later_moves else float('inf')
-        before = np.flatnonzero(plan_time < until)
-        measured = float(rope['l'][before[-1]]) if len(before) else float('nan')
-        planned = segment.profile.sample(segment.profile.duration).length
-        ends.append(EndLength(f'{segment.name} {counts[segment.name]}', planned, measured))
-    return ends
-
-
-def summarise(recording: Recording, scenario: Scenario, start_s: float) -> list[str]:
-    """What the bag holds: counts, energy per run, resonance passages (t on the plan's clock)."""
-    lines = ['messages recorded:']
-    lines += [f'  {topic:32s} {count:7d}' for topic, count in sorted(recording.counts.items())]
-    rope = recording.rope
-    t, energy, speed = rope['stamp'] - start_s, rope['energy'], rope['v']
-    displacement = rope['y_sensor']
-    first_frequency = rope['f_1']
-    travel = float(np.ptp(rope['l']))
-    for run in find_runs(speed, length=rope['l'], min_distance=0.5 * travel):
-        forced = t[run.start] < scenario.excitation_end
-        e0, e1 = energy[run.start], energy[run.stop]
-        lines.append(
-            f'{"forced" if forced else "free":6s} {run.direction:4s} '
-            f't = {t[run.start]:6.2f} .. {t[run.stop]:6.2f} s, '
-            f'l = {rope["l"][run.start]:.3f} -> {rope["l"][run.stop]:.3f} m: vibration energy '
-            f'{e0 * 1e3:.4g} -> {e1 * 1e3:.4g} mJ ({100 * (e1 - e0) / e0:+.0f} %)'
-        )
-        if forced:
-            resonance = resonance_line(t, displacement, first_frequency, run, scenario)
-            lines.append('       ' + resonance)
-    return lines
-
-
-def resonance_line(
-    t: FloatArray, y: FloatArray, first_frequency: FloatArray, run: Run, scenario: Scenario
-) -> str:
-    """When f_1 crosses the excitation frequency, and when the sensor amplitude grows fastest."""
-    span = slice(run.start, run.stop + 1)
-    detuning = first_frequency[span] - scenario.excitation_frequency
-    crossings = np.flatnonzero(np.diff(np.sign(detuning)))
-    amplitude = envelope(t[span], y[span], 0.5)
-    growth = run.start + int(np.argmax(np.gradient(amplitude, t[span])))
-    crossed = f't = {t[run.start + crossings[0]]:.2f} s' if len(crossings) else 'never'
-    return (
-        f'f_1 crosses {scenario.excitation_frequency:.2f} Hz at {crossed}; the amplitude 0.5 m '
-        f'above the car grows fastest at t = {t[growth]:.2f} s, '
-        f'{amplitude[0] * 1e3:.3f} -> {amplitude[-1] * 1e3:.3f} mm over the run'
-    )
-
-
-def recorder_loss(recording: Recording) -> dict[str, int]:
-    """Messages the recorder lost per topic (the bag's custom_data, msg_docs/mcap_recorder.md)."""
-    custom = recording.metadata.get('custom_data')
-    if not isinstance(custom, dict):
-        return {}
-    prefix = 'loss.topic.'
-    lost = {
-        key[len(prefix) :]: int(value) for key, value in custom.items() if key.startswith(prefix)
-    }
-    return {topic: count for topic, count in lost.items() if count}
-
-
-def verify(recording: Recording, start_ns: int, scenario: Scenario) -> tuple[list[str], list[str]]:
-    """Check the recording against the plan: (summary lines, failures)."""
-    lines: list[str] = []
-    failures: list[str] = []
-    imu = check_imu(recording.imu_stamp_ns, start_ns, scenario)
-    lines.append(
-        f'IMU: {imu.recorded} of {imu.expected} samples of the {scenario.duration:.3f} s plan '
-        f'recorded ({scenario.imu_rate:g} Hz); stamp spacing {imu.spacing_min_s * 1e3:.3f} .. '
-        f'{imu.longest_gap_s * 1e3:.3f} ms, {imu.gaps} gaps'
-    )
-    lost = recorder_loss(recording)
-    if 'loss.total' in recording.metadata.get('custom_data', {}):  # type: ignore[operator]
-        lines.append(f'recorder: {sum(lost.values())} messages lost {lost or ""}'.rstrip())
-    if lost:
-        failures.append(f'the recorder lost {sum(lost.values())} messages: {lost}')
-    if not imu.complete:
-        failures.append(
-            f'the bag misses {imu.expected - imu.recorded} of {imu.expected} IMU samples of the '
-            f'plan ({imu.gaps} gaps, the longest {imu.longest_gap_s * 1e3:.1f} ms)'
-        )
-    if not len(recording.rope.get('l', ())):
-        failures.append(f'the bag holds no {topics.ROPE_STATE}: the end lengths are unknown')
-        return lines, failures
-    ends = check_end_lengths(recording.rope, start_ns / NS_PER_S, scenario.plan)
-    lines.append(
-        'end lengths: '
-        + ', '.join(f'{e.move} {e.measured:.4f} m ({e.error * 1e3:+.1f} mm)' for e in ends)
-        + f'; tolerance {LENGTH_TOLERANCE_M * 1e3:g} mm'
-    )
-    failures += [
-        f"{e.move} ended at {e.measured:.4f} m, {e.error * 1e3:+.1f} mm from the plan's "
-        f'{e.planned:.4f} m (tolerance {LENGTH_TOLERANCE_M * 1e3:g} mm)'
-        for e in ends
-        if not abs(e.error) <= LENGTH_TOLERANCE_M
-    ]
-    return lines, failures
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run hoist_rig_sim demo`."""
     args = list(sys.argv if argv is None else argv)
@@ -765,9 +606,10 @@ def run_demo(
         else:
             if len(recording.joint_stamp_ns):  # the plan starts on the first joint state
                 start_ns = int(recording.joint_stamp_ns[0])
-            lines, failed = verify(recording, start_ns, scenario)
+            planned = scenario.planned_run()
+            lines, failed = verify(recording, start_ns, planned)
             if len(recording.rope.get('l', ())):
-                lines += summarise(recording, scenario, start_ns / NS_PER_S)
+                lines += summarise(recording, planned, start_ns / NS_PER_S)
             print('\n'.join(lines), flush=True)
             failures += failed
     for message in failures:

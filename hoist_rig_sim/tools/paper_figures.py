@@ -23,6 +23,7 @@ from hoist_rig_sim.control.motion_plan import build_cycle_plan
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import shown, write_output
 from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
+from hoist_rig_sim.model.frequencies import crossing_frequency
 from hoist_rig_sim.model.galerkin import RopeModel
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import paper_down, paper_up
@@ -46,13 +47,6 @@ class PaperRuns:
     forced_down: SimulationResult
     forced_up: SimulationResult
     excitation_frequency: float  # Hz
-
-
-def crossing_frequency(params: RigParameters) -> float:
-    """First natural frequency (Hz) at mid-travel: crossed half-way by both runs."""
-    travel = params.travel
-    middle = 0.5 * (travel.min_length + travel.max_length)
-    return float(RopeModel(params).natural_frequencies(middle)[0])
 
 
 def run_all(
