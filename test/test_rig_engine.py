@@ -487,7 +487,7 @@ def run_lockstep(periods: int, jitter: Callable[[int], int]) -> Bench:
     speed = Participant(bench, bench.speed, lambda t, p: 60.0 * math.sin(t * 1e-9))
     exciter = Participant(bench, bench.exciter, lambda t, p: 1e-3 * math.sin(70.0 * t * 1e-9))
     turn = 0
-    while bench.engine.lockstep_periods < periods:
+    while bench.engine.lockstep.periods < periods:
         turn += 1
         bench.engine.run_once()
         bench.clock.now_ns += jitter(turn)  # the machine's timing: must not matter
@@ -505,7 +505,7 @@ def test_lockstep_runs_are_bit_identical_whatever_the_timing() -> None:
         assert first.outputs.of(kind) == second.outputs.of(kind), kind
     imu = first.imu_stamps()
     assert imu == [k * PERIOD_NS for k in range(1, 401)]
-    assert first.engine.lockstep_extra_messages == 0
+    assert first.engine.lockstep.extra_messages == 0
 
 
 def test_lockstep_publishes_the_period_then_the_joint_state_last_then_clock() -> None:
@@ -548,10 +548,10 @@ def test_a_stalled_participant_is_reported_by_name_and_the_joint_state_republish
         bench.engine.run_once()
         speed()
         exciter()
-        if bench.engine.lockstep_timeouts >= 2:
+        if bench.engine.lockstep.timeouts >= 2:
             break
     assert bench.engine.stamp_index == 30  # the third period's answers never came
-    assert bench.engine.stalled_topics == (EXCITER,)
+    assert bench.engine.lockstep.stalled == (EXCITER,)
     level, message = bench.engine.health()
     assert level == 'error' and EXCITER in message and SPEED not in message
     errors = [text for kind, text in bench.logger.lines if kind == 'error']
@@ -592,10 +592,10 @@ def answer_until(
 def test_extra_messages_on_a_lockstep_topic_are_counted_and_the_latest_applied() -> None:
     bench = lockstep_bench(topics=[SPEED])
     speed = Participant(bench, bench.speed, lambda t, p: 0.0)
-    answer_until(bench, [speed], lambda: bench.engine.lockstep_periods == 1)
+    answer_until(bench, [speed], lambda: bench.engine.lockstep.periods == 1)
     bench.speed.items.extend([1.0, 2.0])  # two messages for the joint state of t = P
-    bench.run_until(lambda: bench.engine.lockstep_periods == 2)
-    assert bench.engine.lockstep_extra_messages == 1
+    bench.run_until(lambda: bench.engine.lockstep.periods == 2)
+    assert bench.engine.lockstep.extra_messages == 1
     assert bench.outputs.of('applied')[10][1][0] == 2.0
 
 
@@ -623,7 +623,7 @@ def run_eager(lost: tuple[int, int], periods: int = 20) -> Bench:
     bench = lockstep_bench()
     speed = EagerParticipant(bench, bench.speed, lambda t: 30.0 + 1e-7 * t, lost[0])
     exciter = EagerParticipant(bench, bench.exciter, lambda t: 1e-4, lost[1])
-    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep_periods >= periods)
+    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep.periods >= periods)
     return bench
 
 
@@ -632,11 +632,11 @@ def test_answers_lost_at_the_start_are_asked_again_and_the_run_is_the_same() -> 
     runs = [run_eager((0, 0)), run_eager((1, 0)), run_eager((2, 3))]
     for bench in runs:
         engine = bench.engine
-        assert engine.lockstep_timeouts == 0, 'no wait for lockstep.timeout'
-        assert engine.lockstep_extra_messages == 0, 'answers to re-sent t = 0: not extra'
+        assert engine.lockstep.timeouts == 0, 'no wait for lockstep.timeout'
+        assert engine.lockstep.extra_messages == 0, 'answers to re-sent t = 0: not extra'
         recorded = [stamp for _, stamp in bench.outputs.recorded_joints]
         assert recorded == [k * 10 * PERIOD_NS for k in range(len(recorded))], 't = 0 once'
-    assert runs[2].engine.lockstep_probes == 4  # t = 0 sent until both had answered once
+    assert runs[2].engine.lockstep.probes == 4  # t = 0 sent until both had answered once
     assert runs[2].outputs.unrecorded[:6] == [('joint', 0), ('clock', 0)] * 3
     for kind in ('imu', 'applied', 'rope'):
         assert runs[0].outputs.of(kind) == runs[1].outputs.of(kind) == runs[2].outputs.of(kind)
@@ -664,7 +664,7 @@ def test_a_lockstep_duration_the_run_has_passed_is_refused() -> None:
     bench = lockstep_bench()
     speed = Participant(bench, bench.speed, lambda t, p: 20.0)
     exciter = Participant(bench, bench.exciter, lambda t, p: 0.0)
-    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep_periods >= 5)
+    answer_until(bench, [speed, exciter], lambda: bench.engine.lockstep.periods >= 5)
     values: dict[str, Any] = {
         'period_s': 0.01,
         'rate': 1000.0,

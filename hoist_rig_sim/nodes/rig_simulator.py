@@ -538,11 +538,11 @@ class RigSimulator(SchemaCheckedNode):
         }
         if engine.settings.lockstep is not None:
             values |= {
-                'lockstep_periods': engine.lockstep_periods,
-                'lockstep_waiting_for': ','.join(engine.stalled_topics) or 'none',
-                'lockstep_timeouts': engine.lockstep_timeouts,
-                'lockstep_extra_messages': engine.lockstep_extra_messages,
-                'lockstep_start_joint_states': engine.lockstep_probes,
+                'lockstep_periods': engine.lockstep.periods,
+                'lockstep_waiting_for': ','.join(engine.lockstep.stalled) or 'none',
+                'lockstep_timeouts': engine.lockstep.timeouts,
+                'lockstep_extra_messages': engine.lockstep.extra_messages,
+                'lockstep_start_joint_states': engine.lockstep.probes,
                 'lockstep_finished': engine.finished,
             }
         if self._bag is not None:

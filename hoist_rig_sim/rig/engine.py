@@ -30,25 +30,27 @@ received after it (restart interlock): a held command from before is not applied
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
-from concurrent.futures import TimeoutError as FutureTimeout
 import math
-import os
 import threading
 from typing import Any
 
-from hoist_rig_sim.errors import HoistRigSimError, ModelDivergenceError, ParameterError
-from hoist_rig_sim.plant import DRIVE_STATES, DriveState
+from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
+from hoist_rig_sim.plant import DRIVE_STATES
 from hoist_rig_sim.realtime import (
     name_os_thread,
     other_threads_scheduled,
-    schedule_calling_thread,
-    share_gil_promptly,
 )
 from hoist_rig_sim.rig.command_gate import WARNING_INTERVAL_NS, CommandGate
-from hoist_rig_sim.rig.health import BehindDetector, Progress
+from hoist_rig_sim.rig.health import (
+    BehindDetector,
+    EngineCondition,
+    Progress,
+    fault_text,
+    judge_health,
+    limit_switch,
+)
 from hoist_rig_sim.rig.interfaces import (
     EngineClock,
     Health,
@@ -59,6 +61,8 @@ from hoist_rig_sim.rig.interfaces import (
 )
 from hoist_rig_sim.rig.lockstep import LockstepRun
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
+from hoist_rig_sim.rig.requests import REQUEST_TIMEOUT_S, Action, RequestQueue
+from hoist_rig_sim.rig.scheduling import SteppingScheduling
 from hoist_rig_sim.rig.settings import (
     ENGINE_SCHEMAS,
     FAULT_CODES,
@@ -89,7 +93,6 @@ __all__ = [
     'thread_priorities',
 ]
 
-REQUEST_TIMEOUT_S = 5.0
 IDLE_POLL_NS = 10_000_000  # paused or in FAULT: commands are still taken this often
 AFAP_BLOCK = 8  # as fast as possible: samples advanced between two command polls
 
@@ -144,24 +147,20 @@ class RigEngine:
         self.exciter = exciter
         self._logger = logger
         self._paused = paused
-        self._thread_priority, self._other_priority = thread_priorities(
-            thread_priority, other_threads_priority
-        )
-        self._others_raised = False
+        self._scheduling = SteppingScheduling(thread_priority, other_threads_priority, logger)
         self._on_stop = on_stop
         rate = rig.config.accelerometer.rate
         self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
         self.stamp_index = 0  # samples since start, across resets: the stamp's count
         self._last_clock_ns = -1
-        self._requests: deque[tuple[Callable[[], tuple[bool, str]], Future]] = deque()
         self._wake = threading.Event()
+        self._requests = RequestQueue(self._wake)
         self._stopping = threading.Event()
         self._running = False
         self.stats_lock = threading.Lock()
         self.lag = LagStatistics()
         self.error: str | None = None  # why stepping stopped, if it did
         self.exit_code = 0
-        self.scheduling = 'normal'
         self._behind = BehindDetector()
         self._behind_warning_ns = -WARNING_INTERVAL_NS
         self._recorded_joint_ns = -1  # the last joint-state stamp recorded (no repeat recorded)
@@ -203,34 +202,9 @@ class RigEngine:
         return self.speed, self.exciter
 
     @property
-    def stalled_topics(self) -> tuple[str, ...]:
-        """Lockstep: the topics whose answer is overdue (past lockstep.timeout), else ()."""
-        return self.lockstep.stalled
-
-    @property
     def finished(self) -> bool:
         """Lockstep: lockstep.duration reached, stepping has stopped for good."""
         return self.lockstep.finished
-
-    @property
-    def lockstep_periods(self) -> int:
-        """Lockstep: periods advanced."""
-        return self.lockstep.periods
-
-    @property
-    def lockstep_extra_messages(self) -> int:
-        """Lockstep: messages beyond one answer per period (the latest was applied)."""
-        return self.lockstep.extra_messages
-
-    @property
-    def lockstep_timeouts(self) -> int:
-        """Lockstep: waits that passed lockstep.timeout."""
-        return self.lockstep.timeouts
-
-    @property
-    def lockstep_probes(self) -> int:
-        """Lockstep: t = 0 joint states published before period 0."""
-        return self.lockstep.probes
 
     @staticmethod
     def _pacing_factor(settings: EngineSettings) -> float:
@@ -256,7 +230,7 @@ class RigEngine:
             raise
         finally:
             self._running = False
-            self._fail_requests('the simulator is shutting down')
+            self._requests.fail('the simulator is shutting down')
 
     def stop(self) -> None:
         """Ask the stepping thread to stop at the next sample boundary."""
@@ -271,7 +245,7 @@ class RigEngine:
     def run_once(self) -> None:
         """One pass of the loop: requests, then a wait or a block of samples."""
         self._wake.clear()
-        self._serve_requests()
+        self._requests.serve()
         if self._stopping.is_set():
             return
         if self._paused or self._rig.fault is not None or self.finished:
@@ -314,48 +288,14 @@ class RigEngine:
     def apply_scheduling(self) -> None:
         """Stepping thread: SCHED_FIFO while paced if thread_priority asks for it, else normal.
 
-        Never as fast as possible or in lockstep: a real-time thread that never sleeps would
-        starve its core. While paced, the GIL's switch interval is shortened too (see
-        hoist_rig_sim.realtime), with or without SCHED_FIFO. While it runs SCHED_FIFO, the
-        process's other threads run SCHED_FIFO other_threads_priority (`_schedule_other_threads`).
+        See hoist_rig_sim.rig.scheduling; `scheduling` tells what applies.
         """
-        priority = self._thread_priority
-        wanted = priority if priority > 0 and self._pacer.paced else 0
-        if self._pacer.paced:
-            share_gil_promptly()
-        refused = schedule_calling_thread(wanted)
-        if refused:
-            self.scheduling = f'normal (SCHED_FIFO {wanted} refused: {refused})'
-            self._logger.warning(f'thread_priority {wanted}: {refused}; running normal')
-            self._schedule_other_threads(False)
-            return
-        self.scheduling = f'SCHED_FIFO {wanted}' if wanted else 'normal'
-        if priority and not wanted:
-            self.scheduling += ' (thread_priority applies only while paced)'
-        others = self._schedule_other_threads(bool(wanted))
-        if others:
-            self.scheduling += f'; {others}'
+        self._scheduling.apply(paced=self._pacer.paced)
 
-    def _schedule_other_threads(self, raise_them: bool) -> str:
-        """The process's other threads at SCHED_FIFO other_threads_priority, or back to normal.
-
-        Why: the stepping thread waits for locks that normal threads hold, the GIL (the
-        executor's thread) and the middleware's reader and writer mutexes (its receive
-        threads, which handle every message of a command flood). A normal holder is preempted
-        by other processes' threads and the real-time thread waited for it (5-20 ms, measured
-        with perf sched under a 20 kHz flood). Only threads raised here are put back.
-        Returns what was done, for the diagnostics ('' when nothing).
-        """
-        priority = self._other_priority
-        if not priority or raise_them == self._others_raised:
-            return f'other threads SCHED_FIFO {priority}' if self._others_raised else ''
-        policy = os.SCHED_FIFO if raise_them else os.SCHED_OTHER
-        failed = other_threads_scheduled(policy, priority if raise_them else 0)
-        if failed:
-            self._logger.warning(f'other_threads_priority {priority}: {failed}; left normal')
-            return f'other threads normal ({failed})'
-        self._others_raised = raise_them
-        return f'other threads SCHED_FIFO {priority}' if raise_them else ''
+    @property
+    def scheduling(self) -> str:
+        """The stepping thread's scheduling now, as the diagnostics show it."""
+        return self._scheduling.description
 
     def anchor(self) -> None:
         """Sample `stamp_index` is now: the next ones follow from here (start, resume, reset)."""
@@ -443,7 +383,7 @@ class RigEngine:
     def _fault_code_now(self) -> int:
         if self._rig.fault is not None:
             return FAULT_CODES['diverged']
-        return FAULT_CODES[self._limit_switch()]
+        return FAULT_CODES[limit_switch(self._rig.drive_state)]
 
     def _note_fault(self, block: _Block, first: int) -> bool:
         """True when a fault latched in `block` (samples from index `first`): its stamp noted."""
@@ -553,37 +493,15 @@ class RigEngine:
 
     # -- requests: run by the stepping thread between two samples -----------------------------
 
-    def submit(self, action: Callable[[], tuple[bool, str]]) -> Future:
+    def submit(self, action: Action) -> Future:
         """Queue `action` for the stepping thread; its (success, message) comes in the future."""
-        future: Future = Future()
-        self._requests.append((action, future))
-        self._wake.set()
-        return future
+        return self._requests.submit(action)
 
-    def request(
-        self, action: Callable[[], tuple[bool, str]], timeout_s: float = REQUEST_TIMEOUT_S
-    ) -> tuple[bool, str]:
+    def request(self, action: Action, timeout_s: float = REQUEST_TIMEOUT_S) -> tuple[bool, str]:
         """Run `action` on the stepping thread at the next sample boundary; wait for it."""
         if not self._running:
             return False, f'the stepping thread is not running ({self.error})'
-        future = self.submit(action)
-        try:
-            return future.result(timeout=timeout_s)
-        except FutureTimeout:
-            return False, f'the stepping thread did not answer within {timeout_s} s'
-
-    def _serve_requests(self) -> None:
-        while self._requests:
-            action, future = self._requests.popleft()
-            try:
-                future.set_result(action())
-            except HoistRigSimError as error:
-                future.set_result((False, str(error)))
-
-    def _fail_requests(self, reason: str) -> None:
-        while self._requests:
-            _, future = self._requests.popleft()
-            future.set_result((False, reason))
+        return self._requests.wait(self._requests.submit(action), timeout_s)
 
     def reset(self) -> tuple[bool, str]:
         """Request: the rig back to its initial state, faults cleared, commands forgotten.
@@ -690,55 +608,28 @@ class RigEngine:
 
     @property
     def fault(self) -> str | None:
-        """What holds the rig in FAULT, or None.
-
-        The rope's divergence, an error that stopped the stepping, or a latched limit switch
-        (the drive's fault: `RigSimulation.fault` is the rope model's only).
-        """
-        if self._rig.fault is not None:
-            return self._rig.fault
-        if self.error is not None:
-            return self.error
-        switch = self._limit_switch()
-        return None if switch is None else f'{switch}: drive stopped until ~/reset'
-
-    def _limit_switch(self) -> str | None:
-        """'upper limit switch' or 'lower limit switch' while one is latched, else None."""
-        state = self._rig.drive_state
-        if not state.is_fault:
-            return None
-        return f'{"upper" if state is DriveState.FAULT_LIMIT_UPPER else "lower"} limit switch'
+        """What holds the rig in FAULT, or None (see health.fault_text)."""
+        return fault_text(self._rig.fault, self.error, self._rig.drive_state)
 
     def health(self) -> tuple[Health, str]:
         """Level and message of the simulator's state (faults, lockstep stall, falling behind).
 
         Falling behind real time is judged here too: call it once per diagnostics period.
         """
-        rig = self._rig
-        behind = self._falling_behind()
-        if self.error is not None:
-            return 'error', f'stepping stopped: {self.error}'
-        if rig.fault is not None:
-            return 'error', 'FAULT: rope model diverged, call ~/reset'
-        state = rig.drive_state
-        switch = self._limit_switch()
-        if switch is not None:
-            return 'error', f'FAULT: {switch}, call ~/reset'
-        stalled = self.lockstep.stalled
-        if stalled:
-            waited_s = (self._clock.monotonic_ns() - self.lockstep.waiting_since_ns) / NS_PER_S
-            return 'error', (
-                f'lockstep: waiting for {", ".join(stalled)} (no answer for {waited_s:.3g} s)'
+        lockstep = self.lockstep
+        waited_ns = self._clock.monotonic_ns() - lockstep.waiting_since_ns
+        return judge_health(
+            EngineCondition(
+                error=self.error,
+                rope_fault=self._rig.fault,
+                drive_state=self._rig.drive_state,
+                stalled=lockstep.stalled,
+                stalled_for_s=waited_ns / NS_PER_S,
+                behind=self._falling_behind(),
+                finished_at_s=self.stamp_index / self._pacer.rate if self.finished else None,
+                paused=self._paused,
             )
-        if behind is not None:
-            return 'error', behind
-        if self.finished:
-            end_s = self.stamp_index / self._pacer.rate
-            return 'ok', f'finished: lockstep.duration reached at t = {end_s:.6f} s'
-        running = 'paused' if self._paused else 'running'
-        if state is DriveState.STOPPING_NO_REFERENCE:
-            return 'warn', f'{running}: no speed command, drive stopping'
-        return 'ok', running
+        )
 
     def _falling_behind(self) -> str | None:
         """A text when paced samples leave later and later than their deadlines, else None."""

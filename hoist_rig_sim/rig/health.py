@@ -1,12 +1,26 @@
-"""Whether a paced simulator keeps up with real time (no ROS), and why not when it does not."""
+"""The simulator's health (no ROS): faults, a stalled lockstep, falling behind real time.
+
+What the simulator's diagnostics say, as a level and a message, from the engine's condition.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hoist_rig_sim.plant import DriveState
+from hoist_rig_sim.rig.interfaces import Health
 from hoist_rig_sim.rig.pacing import NS_PER_S, SampleClock
 
-__all__ = ['BEHIND_LAG_NS', 'STARVED_CPU_SHARE', 'BehindDetector', 'Progress']
+__all__ = [
+    'BEHIND_LAG_NS',
+    'STARVED_CPU_SHARE',
+    'BehindDetector',
+    'EngineCondition',
+    'Progress',
+    'fault_text',
+    'judge_health',
+    'limit_switch',
+]
 
 # Falling behind real time: the last sample left this long after its deadline, and later than at
 # the previous health check.
@@ -68,3 +82,73 @@ class BehindDetector:
                 'the model'
             )
         return text + f'lower model.modes (now {now.modes}) or real_time_factor'
+
+
+def limit_switch(state: DriveState) -> str | None:
+    """'upper limit switch' or 'lower limit switch' while one is latched, else None."""
+    if not state.is_fault:
+        return None
+    return f'{"upper" if state is DriveState.FAULT_LIMIT_UPPER else "lower"} limit switch'
+
+
+def fault_text(rope_fault: str | None, error: str | None, state: DriveState) -> str | None:
+    """What holds the rig in FAULT, or None.
+
+    The rope's divergence, an error that stopped the stepping, or a latched limit switch
+    (the drive's fault: `RigSimulation.fault` is the rope model's only).
+    """
+    if rope_fault is not None:
+        return rope_fault
+    if error is not None:
+        return error
+    switch = limit_switch(state)
+    return None if switch is None else f'{switch}: drive stopped until ~/reset'
+
+
+@dataclass(frozen=True)
+class EngineCondition:
+    """What the simulator's health is judged from.
+
+    Attributes:
+        error: why stepping stopped, or None.
+        rope_fault: the rope model's divergence, or None.
+        drive_state: the drive's state (a latched limit switch is a fault).
+        stalled: lockstep topics whose answer is overdue.
+        stalled_for_s: how long the current lockstep wait has lasted (s).
+        behind: a text when falling behind real time, else None.
+        finished_at_s: the rig time (s) lockstep.duration stopped the run at, or None.
+        paused: paused by ~/pause.
+    """
+
+    error: str | None
+    rope_fault: str | None
+    drive_state: DriveState
+    stalled: tuple[str, ...]
+    stalled_for_s: float
+    behind: str | None
+    finished_at_s: float | None
+    paused: bool
+
+
+def judge_health(condition: EngineCondition) -> tuple[Health, str]:
+    """Level and message: the worst that holds, faults first."""
+    if condition.error is not None:
+        return 'error', f'stepping stopped: {condition.error}'
+    if condition.rope_fault is not None:
+        return 'error', 'FAULT: rope model diverged, call ~/reset'
+    switch = limit_switch(condition.drive_state)
+    if switch is not None:
+        return 'error', f'FAULT: {switch}, call ~/reset'
+    if condition.stalled:
+        return 'error', (
+            f'lockstep: waiting for {", ".join(condition.stalled)} (no answer for '
+            f'{condition.stalled_for_s:.3g} s)'
+        )
+    if condition.behind is not None:
+        return 'error', condition.behind
+    if condition.finished_at_s is not None:
+        return 'ok', f'finished: lockstep.duration reached at t = {condition.finished_at_s:.6f} s'
+    running = 'paused' if condition.paused else 'running'
+    if condition.drive_state is DriveState.STOPPING_NO_REFERENCE:
+        return 'warn', f'{running}: no speed command, drive stopping'
+    return 'ok', running
