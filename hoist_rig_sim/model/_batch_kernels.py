@@ -1,6 +1,6 @@
 """Compiled kernels of many rope-model runs stepped together (numba, cached on disk).
 
-Private: `galerkin.run_batch` and `galerkin.outputs_batch` validate and call these. The cases of
+Private: `batched.run_batch` and `batched.outputs_batch` validate and call these. The cases of
 a batch share the mode count and the nonlinearity (so ``mats``, ``vecs``, ``phi``, ``dphi`` and
 the tableau, as in `_kernels`), the sample spacing and the number of samples; each has its own
 ``consts`` row (rho, car mass, g, EA, nonlinearity code), inputs and initial state.

@@ -6,9 +6,9 @@ a failure of the batch).
 
 The cases are checked one by one exactly as `simulate` checks them (`simulate.prepare_run`);
 those it accepts are grouped by mode count and nonlinearity and stepped together, up to
-`BATCH_WIDTH` at a time, by the batched kernel (`galerkin.run_batch`: the cases are the SIMD
+`BATCH_WIDTH` at a time, by the batched kernel (`batched.run_batch`: the cases are the SIMD
 lanes of one compiled loop, each with its own sub-step counts), and their outputs computed in one
-compiled loop too (`galerkin.outputs_batch`). A group of a single case goes the same way: a
+compiled loop too (`batched.outputs_batch`). A group of a single case goes the same way: a
 case's bits then depend on the case alone, never on how many cases share its batch, so that a
 study's table is the same whatever its batch size (test_studies_dask). The single-case path is
 the reference: each batched case equals the case run alone to rounding (test_model_batch; the
@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.model.batched import outputs_batch, run_batch
 from hoist_rig_sim.model.excitation import Excitation
-from hoist_rig_sim.model.galerkin import outputs_batch, run_batch
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile, MotionSample
 from hoist_rig_sim.model.simulate import PreparedRun, SimulationResult, prepare_run

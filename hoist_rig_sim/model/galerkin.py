@@ -19,11 +19,10 @@ e- and e^2-terms of Eq. 20), evaluated exactly on a midpoint grid of 2n + 1 poin
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 import functools
 import math
-from types import ModuleType
 from typing import Literal
 
 import numpy as np
@@ -42,8 +41,6 @@ __all__ = [
     'RopeInputs',
     'RopeModel',
     'RopeState',
-    'outputs_batch',
-    'run_batch',
 ]
 
 FloatArray = NDArray[np.float64]
@@ -266,6 +263,7 @@ class CompiledConstants:
         phi: the mode shapes at the quadrature points (Nq, n).
         dphi: their slopes (Nq, n).
         consts: rho, m_car, g, EA and the nonlinearity's code.
+        d: the modal vector d of the energy's cross term (n,).
         stability: bound on omega_n h.
         accuracy: bound on omega_1 h.
         accuracy_high: bound on omega_n h for the highest mode's phase.
@@ -278,6 +276,7 @@ class CompiledConstants:
     phi: FloatArray
     dphi: FloatArray
     consts: FloatArray
+    d: FloatArray
     stability: float
     accuracy: float
     accuracy_high: float
@@ -470,7 +469,7 @@ class RopeModel:
         """The arrays and bounds the compiled kernels take (see CompiledConstants)."""
         return CompiledConstants(
             self._tableau, self._mats, self._vecs, self._phi, self._dphi, self._consts,
-            *self._factors, self._max_substep,
+            np.ascontiguousarray(self._integrals['d']), *self._factors, self._max_substep,
         )  # fmt: skip
 
     def run_rows(
@@ -695,87 +694,6 @@ class RopeModel:
             'energy': self.energies(q, qd, rows),
             'tension': self.top_tensions(q, rows),
         }
-
-
-def _batch_kernels() -> ModuleType:
-    from hoist_rig_sim.model import _batch_kernels  # numba: only where batches are run
-
-    return _batch_kernels
-
-
-def _check_batch(models: Sequence[RopeModel]) -> RopeModel:
-    """The first model; every model must step as it does (modes, nonlinearity, scheme)."""
-    if not models:
-        raise ParameterError('models', 'a batch needs at least one model')
-    first = models[0]
-    key = (first.modes, first.nonlinearity, first.integrator, first._factors)
-    for model in models:
-        if (model.modes, model.nonlinearity, model.integrator, model._factors) != key:
-            raise ParameterError(
-                'models', 'the models of a batch must share modes, nonlinearity and stepper'
-            )
-        if model._max_substep is not None:
-            raise ParameterError('models', 'a batch runs without max_substep')
-    return first
-
-
-def run_batch(
-    models: Sequence[RopeModel], q0: FloatArray, qd0: FloatArray, dt: float, rows: FloatArray
-) -> tuple[NDArray[np.int64], FloatArray, FloatArray, FloatArray]:
-    """Run B models' fixed-step runs together in one compiled loop (the cases as SIMD lanes).
-
-    Each case is stepped as `RopeModel.run_rows` steps it alone (same sub-step counts, stages and
-    divergence check; the sums may be ordered differently in the last bits).
-
-    Args:
-        models: B models of the same modes, nonlinearity and stepper (their rigs may differ).
-        q0, qd0: (B, n) initial states.
-        dt: the spacing of the rows (s).
-        rows: (B, N, 6) inputs [l, v, a, e, e', e''] of each case.
-
-    Returns:
-        (status, q, q', q''): status (B,) is -1 or the first diverged row of the case (its rows
-        from there on are not written); q, q', q'' are (B, N, n).
-    """
-    first = _check_batch(models)
-    cases, samples = rows.shape[0], rows.shape[1]
-    shape = (cases, samples, first.modes)
-    q_out, qd_out, qdd_out = np.empty(shape), np.empty(shape), np.empty(shape)
-    status = np.empty(cases, dtype=np.int64)
-    _batch_kernels().run_batch(
-        np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(qd0, dtype=float),
-        float(dt), np.ascontiguousarray(rows, dtype=float), first._mats, first._vecs,
-        first._phi, first._dphi, np.stack([model._consts for model in models]),
-        *first._factors, first._tableau, q_out, qd_out, qdd_out, status,
-    )  # fmt: skip
-    return status, q_out, qd_out, qdd_out
-
-
-def outputs_batch(
-    models: Sequence[RopeModel],
-    q: FloatArray,
-    qd: FloatArray,
-    qdd: FloatArray,
-    rows: FloatArray,
-    ends: NDArray[np.int64],
-) -> dict[str, FloatArray]:
-    """`RopeModel.outputs_of_rows` of B cases in one compiled loop: (B, N) arrays.
-
-    q, qd, qdd are (B, N, n), rows (B, N, 6); only the rows before ends[c] of case c are
-    computed (the others are left undefined).
-    """
-    first = _check_batch(models)
-    shape = rows.shape[:2]
-    outputs = {name: np.empty(shape) for name in ('y_sensor', 'accel_sensor', 'energy', 'tension')}
-    _batch_kernels().outputs_batch(
-        q, qd, qdd, np.ascontiguousarray(rows, dtype=float),
-        np.stack([model._consts for model in models]),
-        np.array([model.params.sensor.distance_above_car for model in models]),
-        np.ascontiguousarray(ends, dtype=np.int64), first._mats, first._vecs,
-        np.ascontiguousarray(first._integrals['d']), first._dphi, outputs['y_sensor'],
-        outputs['accel_sensor'], outputs['energy'], outputs['tension'],
-    )  # fmt: skip
-    return outputs
 
 
 def _scalar_or_array(values: FloatArray, x: ArrayLike) -> float | FloatArray:
