@@ -7,10 +7,12 @@ package (a parameter, a file, a bag, a study, the test kit), never a bug's TypeE
 from __future__ import annotations
 
 __all__ = [
+    'DemoError',
     'HoistRigSimError',
     'ModelDivergenceError',
     'ParameterError',
     'ParameterFileError',
+    'RigError',
 ]
 
 
@@ -36,3 +38,11 @@ class ParameterFileError(ParameterError):
 
 class ModelDivergenceError(HoistRigSimError, RuntimeError):
     """The integration produced a non-finite state or a runaway vibration energy."""
+
+
+class RigError(HoistRigSimError):
+    """The rig or a process of a test did not do what was asked; the message says what."""
+
+
+class DemoError(HoistRigSimError):
+    """The demonstration did not complete; the message says what failed."""

@@ -34,17 +34,12 @@ What a controller must do to drive the rig: msg_docs/controller_guide.md.
 
 from __future__ import annotations
 
-from collections import deque
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-import contextlib
-from dataclasses import dataclass, field
-import fcntl
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-import random
 import re
-import tempfile
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -52,8 +47,15 @@ import numpy as np
 from numpy.typing import NDArray
 import pytest
 
-from hoist_rig_sim import topics
-from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.domains import (
+    DOMAIN_IDS,
+    LOCK_DIR,
+    acquire_domain,
+    domain_ids,
+    private_domain,
+)
+from hoist_rig_sim.domains import domain_ids as default_domain_ids
+from hoist_rig_sim.errors import RigError
 from hoist_rig_sim.processes import (
     DISCOVERY_RANGE,
     LOCALHOST,
@@ -63,23 +65,17 @@ from hoist_rig_sim.processes import (
     parameter_arguments,
     ros_environment,
 )
+from hoist_rig_sim.rig_view import RigObserver, RigState
 
 if TYPE_CHECKING:
     from hoist_rig_sim.analysis import Recording
 
-DOMAIN_IDS = range(1, 101)  # the range ROS 2 recommends on Linux
-LOCK_DIR = Path(tempfile.gettempdir()) / 'hoist_rig_sim_ros_domains'
 SIMULATOR = 'rig_simulator'
 NS_PER_S = 1_000_000_000
 START_TIMEOUT_S = 120.0  # a first start compiles the numba kernels into their cache
 SPIN_PERIOD_S = 0.02
-FAULT_PREFIX = 'FAULT: '  # the simulator's diagnostics message while a fault is latched
-# The rope state's `fault` entry (msg_docs/rig_simulator.md) by code.
-FAULT_NAMES = {1: 'upper limit switch', 2: 'lower limit switch', 3: 'rope model diverged'}
 DURATION = 'lockstep.duration'  # the simulator's parameter that ends a lockstep run (s)
-DOMAIN_VARIABLE = 'ROS_DOMAIN_ID'
 LOG_TAIL_LINES = 15  # of each process's log, in an error and in a failing test's report
-HISTORY = 100_000  # rope states the kit keeps for a failing test's plot (33 min at 50 Hz)
 FloatArray = NDArray[np.float64]
 
 __all__ = [
@@ -95,110 +91,7 @@ __all__ = [
 ]
 
 
-# -- ROS domains held by lock files ------------------------------------------------------------
-
-
-def acquire_domain(candidates: Iterable[int] | None = None) -> tuple[int, int]:
-    """Lock a free ROS_DOMAIN_ID; returns it with the open lock file descriptor.
-
-    The lock (flock on LOCK_DIR/<id>.lock) holds until the descriptor is closed or the process
-    ends, so concurrent test runs, rigs and benchmarks never share a domain.
-
-    Args:
-        candidates: the ids to choose from (default DOMAIN_IDS), in random order.
-
-    Raises:
-        RuntimeError: every candidate is held.
-    """
-    LOCK_DIR.mkdir(exist_ok=True)
-    with contextlib.suppress(OSError):
-        LOCK_DIR.chmod(0o1777)  # shared by every user of the machine, like /tmp
-    ids = list(DOMAIN_IDS if candidates is None else candidates)
-    random.shuffle(ids)
-    for domain_id in ids:
-        fd = os.open(LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return domain_id, fd
-    shown = ids[0] if len(ids) == 1 else (DOMAIN_IDS if candidates is None else sorted(ids))
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {shown} is taken by another test run or rig')
-
-
-@contextlib.contextmanager
-def private_domain(candidates: Iterable[int] | None = None) -> Iterator[int]:
-    """A ROS_DOMAIN_ID (one of `candidates`, default DOMAIN_IDS) held for the block."""
-    domain_id, fd = acquire_domain(candidates)
-    try:
-        yield domain_id
-    finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
-
-
-def domain_ids(option: str | None = None) -> list[int]:
-    """The ids a rig may take: `option` when given, else ROS_DOMAIN_ID when set, else DOMAIN_IDS.
-
-    Args:
-        option: `--rig-domain-ids` / ini `rig_domain_ids`: `A-B` (inclusive) or `a,b,c`.
-
-    Raises:
-        RigError: the option or ROS_DOMAIN_ID is not a domain id (0-232) or a range of them.
-    """
-    if option:
-        return _parse_ids(option, 'rig_domain_ids')
-    variable = os.environ.get(DOMAIN_VARIABLE, '').strip()
-    if variable:
-        return _parse_ids(variable, DOMAIN_VARIABLE)
-    return list(DOMAIN_IDS)
-
-
-_ids_default = domain_ids  # Rig's argument of the same name hides the function
-
-
-def _parse_ids(text: str, name: str) -> list[int]:
-    try:
-        if re.fullmatch(r'\s*\d+\s*-\s*\d+\s*', text):
-            low, high = (int(part) for part in text.split('-'))
-            ids = list(range(low, high + 1))
-        else:
-            ids = [int(part) for part in text.split(',')]
-    except ValueError:
-        ids = []
-    if not ids or any(not 0 <= domain_id <= 232 for domain_id in ids):
-        raise RigError(f'{name} {text!r}: not a ROS domain id (0-232), a range A-B or a list a,b')
-    return ids
-
-
 # -- what the rig reports ----------------------------------------------------------------------
-
-
-class RigError(HoistRigSimError):
-    """The rig or a process of the test did not do what was asked; the message says what."""
-
-
-@dataclass(frozen=True)
-class RigState:
-    """The rig as its last rope state reported it (50 Hz of rig time, and at once on a fault).
-
-    Attributes:
-        time: rig time since the simulator started (s); resets do not restart it.
-        length: rope length (m).
-        speed: rope speed (m/s), + lowering.
-        fault: the latched fault ('upper limit switch', 'lower limit switch', 'rope model
-            diverged') or None.
-        fault_time: rig time (s) of the sample at which that fault latched, or None.
-        values: every entry of the rope state by label (msg_docs/rig_simulator.md).
-    """
-
-    time: float
-    length: float
-    speed: float
-    fault: str | None
-    values: Mapping[str, float] = field(default_factory=dict)
-    fault_time: float | None = None
 
 
 @dataclass(frozen=True)
@@ -284,14 +177,16 @@ class Rig:
         self._paused = start_paused
         if duration is not None and not lockstep:
             raise RigError('duration ends a lockstep run: give lockstep=True too')
-        self._domain = private_domain(domain_ids if domain_ids is not None else _ids_default())
+        self._domain = private_domain(
+            domain_ids if domain_ids is not None else default_domain_ids()
+        )
         self._domain_held = False
         self.domain_id = self._domain.__enter__()
         self._domain_held = True
         self.env = ros_environment(domain_id=self.domain_id)
         os.environ.setdefault(DISCOVERY_RANGE, LOCALHOST)  # this process's own observer too
         try:
-            self._observer = _Observer(self.domain_id, namespace)
+            self._observer = RigObserver(self.domain_id, namespace)
             values: dict[str, object] = {'record.bag_path': str(self.bag)}
             if lockstep:
                 values['lockstep.enabled'] = True
@@ -682,162 +577,6 @@ def _plot_run(series: Mapping[str, FloatArray], path: Path) -> Path:
     finally:
         plt.close(figure)
     return path
-
-
-class _Observer:
-    """The test's own view of the rig: rope state and diagnostics, services; spun on demand."""
-
-    def __init__(self, domain_id: int, namespace: str = '/') -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-
-        self.context = Context()
-        rclpy.init(
-            context=self.context,
-            domain_id=domain_id,
-            signal_handler_options=SignalHandlerOptions.NO,
-        )
-        # In the rig's namespace: relative topic and service names are the rig's.
-        self.node = rclpy.create_node('rig_test_kit', context=self.context, namespace=namespace)
-        self.namespace = self.node.get_namespace()
-        self._simulator = f'{self.namespace.rstrip("/")}/{SIMULATOR}'  # its diagnostics name
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.diagnostics_fault: str | None = None
-        self._rope: dict[str, float] | None = None
-        self._origin: float | None = None
-        self._history: deque[tuple[float, float, float, float, float]] = deque(maxlen=HISTORY)
-        self._closed = False
-        # Best effort: the kit never holds a reliable writer back (nor a lockstep period).
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64MultiArray
-
-        rope_state = topics.relative(topics.ROPE_STATE)
-        self.node.create_subscription(Float64MultiArray, rope_state, self._on_rope, qos)
-        self.node.create_subscription(
-            DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10
-        )
-
-    def _on_rope(self, message: Any) -> None:
-        labels = message.layout.dim[0].label.split(',')
-        values = dict(zip(labels, message.data, strict=False))
-        if self._origin is None:
-            self._origin = values['stamp'] - values['t']
-        self._rope = values
-        self._history.append(
-            (
-                values['stamp'] - self._origin,
-                values['accel_sensor'],
-                values['l'],
-                values['motor_setpoint'],
-                values['exciter_command'],
-            )
-        )
-
-    def _on_diagnostics(self, message: Any) -> None:
-        for status in message.status:
-            if status.name.split(':')[0].strip() != self._simulator:
-                continue
-            # 'FAULT: lower limit switch, call ~/reset' (latched limit switch or divergence).
-            text = str(status.message)
-            if text.startswith(FAULT_PREFIX):
-                self.diagnostics_fault = text[len(FAULT_PREFIX) :].split(', call ')[0]
-            elif text.startswith('stepping stopped'):
-                self.diagnostics_fault = text
-            else:
-                self.diagnostics_fault = None
-
-    def current_fault(self) -> str | None:
-        """The rope state's fault; the diagnostics' before the first one or if stepping died."""
-        state = self.state()
-        if state is None or 'fault' not in state.values:
-            return self.diagnostics_fault
-        if state.fault is not None:
-            return state.fault
-        # a divergence in the first sample of a block, or a stepping thread that died, has no
-        # rope state of its own; a limit switch always has one (so no stale one after a reset)
-        diagnosed = self.diagnostics_fault
-        return None if diagnosed is None or 'limit switch' in diagnosed else diagnosed
-
-    def state(self) -> RigState | None:
-        if self._rope is None or self._origin is None:
-            return None
-        rope = self._rope
-        code = int(rope.get('fault', 0.0))
-        fault = FAULT_NAMES.get(code, f'fault code {code}') if code else None
-        return RigState(
-            time=rope['stamp'] - self._origin,
-            length=rope['l'],
-            speed=rope['v'],
-            fault=fault if 'fault' in rope else self.diagnostics_fault,
-            values=dict(rope),
-            fault_time=rope['fault_stamp'] - self._origin if fault else None,
-        )
-
-    def history(self) -> dict[str, FloatArray]:
-        """The rope states received: 'time' (s of rig time) and four entries, as arrays."""
-        columns = np.array(self._history, dtype=np.float64).reshape(-1, 5).T
-        names = ('time', 'accel_sensor', 'l', 'motor_setpoint', 'exciter_command')
-        return dict(zip(names, columns, strict=True))
-
-    def spin_once(self, timeout_s: float) -> None:
-        if not self._closed:
-            self.executor.spin_once(timeout_sec=timeout_s)
-
-    def node_names(self) -> list[tuple[str, str]]:
-        return list(self.node.get_node_names_and_namespaces())
-
-    def trigger(self, service: str, timeout_s: float = 10.0) -> str:
-        from std_srvs.srv import Trigger
-
-        client: Any = self.node.create_client(Trigger, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                raise RigError(f'service {service} is not available')
-            future = client.call_async(Trigger.Request())
-            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-            response = future.result()
-            if response is None:
-                raise RigError(f'{service} did not answer within {timeout_s:g} s')
-            if not response.success:
-                raise RigError(f'{service} refused: {response.message}')
-            return str(response.message)
-        finally:
-            self.node.destroy_client(client)
-
-    def set_parameter(self, node: str, name: str, value: object, timeout_s: float = 10.0) -> None:
-        """Set one parameter of another node (RigError with its reason when refused)."""
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
-        client: Any = self.node.create_client(SetParameters, f'{node}/set_parameters')
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                raise RigError(f'{node} offers no set_parameters service')
-            request = SetParameters.Request()
-            request.parameters = [Parameter(name, value=value).to_parameter_msg()]  # type: ignore[call-overload]
-            future = client.call_async(request)
-            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-            response = future.result()
-            if response is None:
-                raise RigError(f'{node} did not answer within {timeout_s:g} s')
-            refused = [result.reason for result in response.results if not result.successful]
-            if refused:
-                raise RigError(f'{node} refused {name} = {value!r}: {refused[0]}')
-        finally:
-            self.node.destroy_client(client)
-
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
 
 
 # -- the pytest plugin ---------------------------------------------------------------------------

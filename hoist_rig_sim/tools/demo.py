@@ -39,7 +39,7 @@ from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.analysis.plan_check import PlannedRun, summarise, verify
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
-from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.errors import DemoError, HoistRigSimError
 from hoist_rig_sim.files import check_output_folder, shown
 from hoist_rig_sim.model.frequencies import crossing_frequency
 from hoist_rig_sim.nodes import signal_generator, vfd_controller
@@ -96,10 +96,6 @@ RECORDED_BEFORE_START = tuple(
 )
 NS_PER_S = 1_000_000_000
 FloatArray = NDArray[np.float64]
-
-
-class DemoError(HoistRigSimError):
-    """The run did not complete; the message says what failed."""
 
 
 @dataclass(frozen=True)
