@@ -16,7 +16,7 @@ summarised at the exit.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 import importlib
@@ -28,9 +28,7 @@ from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
@@ -39,17 +37,20 @@ from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.files import check_output_folder
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
-from hoist_rig_sim.nodes._params import ParameterSpec, declare_parameters, parameters_help
+from hoist_rig_sim.nodes._parameter_collector import ParameterCollector
+from hoist_rig_sim.nodes._params import declare_parameters, parameters_help
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
+from hoist_rig_sim.nodes._recorder_parameters import (
+    DESCRIPTION,
+    PARAMETERS,
+    requested_qos,
+)
 from hoist_rig_sim.realtime import schedule_calling_thread, share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
 
 NODE_NAME = 'mcap_recorder'
 RCLError = rclpy_implementation.RCLError
-# Relative names: the rig's topics in the recorder's namespace (`-r __ns:=/lab1`), and the global
-# /diagnostics and /clock.
-RIG_TOPICS = [topics.relative(topic) for topic in topics.RIG_TOPICS]
 IMU_TOPIC = topics.IMU
 DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS
 PAUSED_MESSAGE = 'paused'  # how rig_simulator's diagnostics status says it is paused
@@ -57,103 +58,7 @@ DISCOVERY_PERIOD_S = 0.2
 GID_SIZE = 16  # bytes of a publisher GID that rmw_fastrtps fills (message info and graph alike)
 UNKNOWN_NAME = '_NODE_NAME_UNKNOWN_'  # rmw's name of a node not discovered yet
 PAUSE_REPORTS_KEPT = 1000  # per node: the last 1000 s of 1 Hz diagnostics
-# Keep-last depth of each reader: 1.5 s of a 20 kHz stream (30 s of the 1 kHz IMU) between two
-# takes. Fast DDS caps a reader's history at its resource limit max_samples (5000 by default,
-# 100000 in config/dds_local_only.xml, the profile env.sh selects).
-QUEUE_DEPTH = 30000
 TAKE_PERIOD_S = 0.005  # the take loop drains every subscription this often (no busy loop)
-
-PARAMETERS = (
-    ParameterSpec(
-        'bag_path',
-        '',
-        'folder of the new bag; empty = bags/rig_YYYYmmdd-HHMMSS under the working directory',
-        read_only=True,
-    ),
-    ParameterSpec(
-        'topics',
-        RIG_TOPICS,
-        "topics to record (string array); relative names are in the recorder's namespace",
-        read_only=True,
-    ),
-    ParameterSpec(
-        'metadata_version',
-        9,
-        'rosbag2 metadata version: 9 (Jazzy, Kilted) or 8 (read by Humble too)',
-        minimum=8,
-        maximum=9,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'compression',
-        'zstd',
-        'MCAP chunk compression',
-        choices=('zstd', 'lz4', 'none'),
-        read_only=True,
-    ),
-    ParameterSpec(
-        'split.max_size',
-        0,
-        'start the next storage file at this size [bytes]; 0 = never',
-        minimum=0,
-        maximum=2**62,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'split.max_duration',
-        0.0,
-        'start the next storage file when one spans this long [s]; 0 = never',
-        minimum=0.0,
-        maximum=1e9,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'imu.rate',
-        0.0,
-        'IMU sample rate whose stamp spacing (exactly 1/rate) is checked [Hz]; 0 = from the '
-        'stamps',
-        minimum=0.0,
-        maximum=1e6,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'queue_depth',
-        QUEUE_DEPTH,
-        'keep-last depth of each subscription: the messages a topic may queue while the take '
-        'loop is held up; Fast DDS holds at most its max_samples (5000 by default, 100000 '
-        'with the package profile) [messages]',
-        minimum=100,
-        maximum=10_000_000,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'thread_priority',
-        0,
-        'SCHED_FIFO priority of the take thread (1-99), so that busy neighbours cannot hold it '
-        'up; 0 = normal scheduling; refused rights fall back to normal with a warning',
-        minimum=0,
-        maximum=99,
-        read_only=True,
-    ),
-    ParameterSpec(
-        'fail_on_loss',
-        False,
-        'exit with code 1 when any message was lost (the bag is written either way)',
-        read_only=True,
-    ),
-    ParameterSpec(
-        'scenario',
-        '',
-        "what the run is, stored in the bag's custom_data as `scenario`",
-        read_only=True,
-    ),
-)
-DESCRIPTION = (
-    'Records the rig topics into a new rosbag2 bag with MCAP storage; stop it with Ctrl-C\n'
-    '(SIGINT) to finish the bag. It refuses to overwrite an existing bag. Lost messages are\n'
-    'counted per topic, reported and summarised; a bag cut off by a crash is recovered with\n'
-    'repair_bag.'
-)
 
 
 def default_bag_path() -> Path:
@@ -195,49 +100,6 @@ class RecordedTopic:
     def stamps(self) -> StampGaps | None:
         """The stamp figures of a stamped topic (the IMU), else None."""
         return self.ledger.stamp_figures() if self.ledger.stamped else None
-
-
-class ParameterCollector:
-    """Asks each node of the run for its parameters once (list, then get), without blocking.
-
-    The values go into the bag's custom_data as `parameters.<node>` (a YAML mapping).
-    """
-
-    ATTEMPTS = 50  # discovery periods to wait for a node's parameter services (10 s)
-
-    def __init__(self, node: Node, store: Callable[[str, dict[str, object]], None]) -> None:
-        self._node = node
-        self._store = store
-        self._clients: dict[str, AsyncParameterClient] = {}
-        self._attempts: dict[str, int] = {}
-        self._done: set[str] = set()
-
-    def visit(self, name: str) -> None:
-        """Ask `name` (fully qualified) for its parameters when its services are ready."""
-        if name in self._done or self._attempts.get(name, 0) >= self.ATTEMPTS:
-            return
-        client = self._clients.get(name)
-        if client is None:
-            client = self._clients[name] = AsyncParameterClient(self._node, name)
-        self._attempts[name] = self._attempts.get(name, 0) + 1
-        if not client.services_are_ready():
-            return
-        self._done.add(name)
-        client.list_parameters(callback=lambda future: self._on_list(name, client, future))
-
-    def _on_list(self, name: str, client: AsyncParameterClient, future: Any) -> None:
-        result = future.result()
-        if result is None:
-            return
-        names = sorted(result.result.names)
-        client.get_parameters(names, callback=lambda f: self._on_get(name, names, f))
-
-    def _on_get(self, name: str, names: list[str], future: Any) -> None:
-        result = future.result()
-        if result is None:
-            return
-        values = [parameter_value_to_python(value) for value in result.values]
-        self._store(name, dict(zip(names, values, strict=False)))
 
 
 class McapRecorder(Node):
@@ -707,25 +569,6 @@ def _sequence_kind(info: Mapping[str, Any]) -> str:
 def _node_name(info: Any) -> str:
     """The full name of the node of a graph endpoint."""
     return info.node_namespace.rstrip('/') + '/' + info.node_name
-
-
-def requested_qos(publishers: Sequence[Any], depth: int = QUEUE_DEPTH) -> QoSProfile:
-    """What rosbag2 requests (qos.cpp `adapt_request_to_offers`), with a deep reader queue.
-
-    Reliable only when every publisher offers reliable, transient local only when every one
-    does; keep last `depth`.
-    """
-    offers = [info.qos_profile for info in publishers]
-    reliable = bool(offers) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
-    transient = bool(offers) and all(
-        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers
-    )
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
-    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
