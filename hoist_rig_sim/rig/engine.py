@@ -36,8 +36,7 @@ import math
 import threading
 from typing import Any
 
-from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
-from hoist_rig_sim.plant import DRIVE_STATES
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.realtime import (
     name_os_thread,
     other_threads_scheduled,
@@ -62,6 +61,7 @@ from hoist_rig_sim.rig.interfaces import (
 from hoist_rig_sim.rig.lockstep import LockstepRun
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
 from hoist_rig_sim.rig.requests import REQUEST_TIMEOUT_S, Action, RequestQueue
+from hoist_rig_sim.rig.samples import SamplesDone
 from hoist_rig_sim.rig.scheduling import SteppingScheduling
 from hoist_rig_sim.rig.settings import (
     ENGINE_SCHEMAS,
@@ -72,7 +72,7 @@ from hoist_rig_sim.rig.settings import (
     LockstepSettings,
     thread_priorities,
 )
-from hoist_rig_sim.rig.simulation import RigBlock, RigSample, RigSimulation
+from hoist_rig_sim.rig.simulation import RigSimulation
 
 # The engine's neighbours are named here too: the node builds an engine from these.
 __all__ = [
@@ -336,7 +336,7 @@ class RigEngine:
         while done < count and rig.fault is None:
             first = self.stamp_index + 1
             size = min(count - done, rope_every - (first - 1) % rope_every)
-            block = _Block.step(rig, size, motor_setpoint, exciter_command, age)
+            block = SamplesDone.step(rig, size, motor_setpoint, exciter_command, age)
             measured = block.measured
             for offset in range(block.done):
                 index = first + offset
@@ -385,7 +385,7 @@ class RigEngine:
             return FAULT_CODES['diverged']
         return FAULT_CODES[limit_switch(self._rig.drive_state)]
 
-    def _note_fault(self, block: _Block, first: int) -> bool:
+    def _note_fault(self, block: SamplesDone, first: int) -> bool:
         """True when a fault latched in `block` (samples from index `first`): its stamp noted."""
         code = self._fault_code_now()
         if code == self._fault_code:
@@ -647,67 +647,3 @@ class RigEngine:
             self._behind_warning_ns = now.monotonic_ns
             self._logger.error(text)
         return text
-
-
-class _Block:
-    """Samples just advanced, as _advance reads them: a step_block, or one step_sample."""
-
-    __slots__ = ('_block', '_joints', '_sample', 'done', 'fault', 'measured')
-
-    def __init__(
-        self,
-        block: RigBlock | None,
-        sample: RigSample | None,
-        fault: str | None,
-    ) -> None:
-        self._block, self._sample, self.fault = block, sample, fault
-        self._joints: tuple[list[float], list[float], list[float]] | None = None
-        self.measured: list[Sequence[float]]
-        if block is not None:
-            self.done = block.done
-            self.measured = block.measured.tolist()
-        else:
-            self.done = 0 if sample is None else 1
-            self.measured = [] if sample is None else [sample.measured]
-
-    @classmethod
-    def step(
-        cls, rig: RigSimulation, size: int, setpoint: float, command: float, age: float
-    ) -> _Block:
-        """Advance `size` samples (>= 1) of `rig` with the commands held."""
-        if size > 1:
-            block = rig.step_block(
-                size, motor_setpoint=setpoint, exciter_command=command, command_age=age
-            )
-            return cls(block, None, block.fault)
-        try:
-            sample = rig.step_sample(
-                motor_setpoint=setpoint, exciter_command=command, command_age=age
-            )
-        except ModelDivergenceError as error:
-            return cls(None, None, str(error))
-        return cls(None, sample, None)
-
-    def first_fault(self) -> int:
-        """The offset of the first sample with a latched limit switch (0 if none is)."""
-        if self._block is not None:
-            for offset, code in enumerate(self._block.drive_state.tolist()):
-                if DRIVE_STATES[code].is_fault:
-                    return offset
-        return 0
-
-    def joints(self) -> tuple[list[float], list[float], list[float]]:
-        """Sheave angles (rad), speeds (rad/s), torques (N m) of the samples."""
-        if self._joints is None:
-            block, sample = self._block, self._sample
-            if block is not None:
-                self._joints = (
-                    block.sheave_angle.tolist(),
-                    block.sheave_speed.tolist(),
-                    block.sheave_torque.tolist(),
-                )
-            elif sample is not None:
-                self._joints = [sample.sheave_angle], [sample.sheave_speed], [sample.sheave_torque]
-            else:
-                self._joints = [], [], []
-        return self._joints

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hoist_rig_sim.errors import ModelDivergenceError
 from hoist_rig_sim.plant import DRIVE_STATES, DriveState
 from hoist_rig_sim.rig import _kernel
 
-__all__ = ['RigBlock', 'RigSample', 'RopeSnapshot', 'sample_of']
+if TYPE_CHECKING:
+    from hoist_rig_sim.rig.simulation import RigSimulation
+
+__all__ = ['RigBlock', 'RigSample', 'RopeSnapshot', 'SamplesDone', 'sample_of']
 
 FloatArray = NDArray[np.float64]
 
@@ -270,3 +275,67 @@ def sample_of(
             exciter_command,
         ),
     )
+
+
+class SamplesDone:
+    """Samples just advanced, as the engine publishes them: a step_block, or one step_sample."""
+
+    __slots__ = ('_block', '_joints', '_sample', 'done', 'fault', 'measured')
+
+    def __init__(
+        self,
+        block: RigBlock | None,
+        sample: RigSample | None,
+        fault: str | None,
+    ) -> None:
+        self._block, self._sample, self.fault = block, sample, fault
+        self._joints: tuple[list[float], list[float], list[float]] | None = None
+        self.measured: list[Sequence[float]]
+        if block is not None:
+            self.done = block.done
+            self.measured = block.measured.tolist()
+        else:
+            self.done = 0 if sample is None else 1
+            self.measured = [] if sample is None else [sample.measured]
+
+    @classmethod
+    def step(
+        cls, rig: RigSimulation, size: int, setpoint: float, command: float, age: float
+    ) -> SamplesDone:
+        """Advance `size` samples (>= 1) of `rig` with the commands held."""
+        if size > 1:
+            block = rig.step_block(
+                size, motor_setpoint=setpoint, exciter_command=command, command_age=age
+            )
+            return cls(block, None, block.fault)
+        try:
+            sample = rig.step_sample(
+                motor_setpoint=setpoint, exciter_command=command, command_age=age
+            )
+        except ModelDivergenceError as error:
+            return cls(None, None, str(error))
+        return cls(None, sample, None)
+
+    def first_fault(self) -> int:
+        """The offset of the first sample with a latched limit switch (0 if none is)."""
+        if self._block is not None:
+            for offset, code in enumerate(self._block.drive_state.tolist()):
+                if DRIVE_STATES[code].is_fault:
+                    return offset
+        return 0
+
+    def joints(self) -> tuple[list[float], list[float], list[float]]:
+        """Sheave angles (rad), speeds (rad/s), torques (N m) of the samples."""
+        if self._joints is None:
+            block, sample = self._block, self._sample
+            if block is not None:
+                self._joints = (
+                    block.sheave_angle.tolist(),
+                    block.sheave_speed.tolist(),
+                    block.sheave_torque.tolist(),
+                )
+            elif sample is not None:
+                self._joints = [sample.sheave_angle], [sample.sheave_speed], [sample.sheave_torque]
+            else:
+                self._joints = [], [], []
+        return self._joints
