@@ -47,6 +47,7 @@ from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
+from hoist_rig_sim.plant.compiled_form import CompiledForm
 
 __all__ = [
     'STANDARD_GRAVITY',
@@ -249,7 +250,7 @@ def specific_force(
     return cos * f_x + sin * f_y, cos * f_y - sin * f_x, 0.0
 
 
-class Accelerometer:
+class Accelerometer(CompiledForm):
     """The accelerometer, one call per output sample, repeatable from its seed.
 
     A validated view of the compiled sensor (`hoist_rig_sim.plant._kernels`): its state lives
@@ -390,27 +391,10 @@ class Accelerometer:
                 return out
             self.refill_normals()
 
-    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
-
-    @property
-    def kernel_constants(self) -> FloatArray:
-        """The constants the compiled step takes (the object's own array: never write it)."""
-        return self._constants
-
-    @property
-    def kernel_state(self) -> FloatArray:
-        """The state the compiled step advances in place (the object's own array)."""
-        return self._state
-
     @property
     def kernel_normals(self) -> FloatArray:
         """The buffer of standard normal draws the compiled measurement takes, row by row."""
         return self._normals
-
-    def adopt_state(self, state: FloatArray) -> None:
-        """Keep the state in `state` (a view of a larger buffer) from now on."""
-        state[:] = self._state
-        self._state = state
 
     # -- internals ---------------------------------------------------------------------------
 

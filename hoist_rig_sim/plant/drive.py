@@ -37,6 +37,7 @@ from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
+from hoist_rig_sim.plant.compiled_form import CompiledForm
 
 if TYPE_CHECKING:
     from hoist_rig_sim.model.parameters import RigParameters
@@ -206,7 +207,7 @@ class DriveOutput(NamedTuple):
     setpoint_refused: bool
 
 
-class Drive:
+class Drive(CompiledForm):
     """The converter, motor and sheave, stepped with explicit state.
 
     A validated view of the compiled drive (`hoist_rig_sim.plant._kernels`): the state lives
@@ -339,23 +340,6 @@ class Drive:
             raise ParameterError('command_age', f'command_age must be >= 0, got {command_age!r}')
         _kernels.drive_step(self._constants, self._state, float(dt), setpoint, float(command_age))
         return self.output
-
-    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
-
-    @property
-    def kernel_constants(self) -> FloatArray:
-        """The constants the compiled step takes (the object's own array: never write it)."""
-        return self._constants
-
-    @property
-    def kernel_state(self) -> FloatArray:
-        """The state the compiled step advances in place (the object's own array)."""
-        return self._state
-
-    def adopt_state(self, state: FloatArray) -> None:
-        """Keep the state in `state` (a view of a larger buffer) from now on."""
-        state[:] = self._state
-        self._state = state
 
     # -- internals ---------------------------------------------------------------------------
 

@@ -35,6 +35,7 @@ from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import check_fields, schema_metadata
 from hoist_rig_sim.model.schema import schema_metadata as _meta
 from hoist_rig_sim.plant import _checks, _kernels
+from hoist_rig_sim.plant.compiled_form import CompiledForm
 
 __all__ = ['ExcitationState', 'Exciter', 'ExciterParameters', 'InputHold']
 
@@ -112,7 +113,7 @@ class ExcitationState(NamedTuple):
     at_stroke_limit: bool
 
 
-class Exciter:
+class Exciter(CompiledForm):
     """The shaker, stepped with explicit state.
 
     A validated view of the compiled shaker (`hoist_rig_sim.plant._kernels`): the state lives
@@ -212,23 +213,6 @@ class Exciter:
             acceleration,
         )
         return self.state
-
-    # -- the compiled form, for a kernel that steps this object inside its own loop ---------
-
-    @property
-    def kernel_constants(self) -> FloatArray:
-        """The constants the compiled step takes (the object's own array: never write it)."""
-        return self._constants
-
-    @property
-    def kernel_state(self) -> FloatArray:
-        """The state the compiled step advances in place (the object's own array)."""
-        return self._state
-
-    def adopt_state(self, state: FloatArray) -> None:
-        """Keep the state in `state` (a view of a larger buffer) from now on."""
-        state[:] = self._state
-        self._state = state
 
     # -- internals ---------------------------------------------------------------------------
 
