@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 import re
 import subprocess
+import time
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from hoist_rig_sim import topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.analysis.bag_reader import read_raw
 from hoist_rig_sim.analysis.recording import recorded_namespace
+from hoist_rig_sim.nodes._graph import START_WINDOW_S
 
 DEMO_TIMEOUT_S = 300.0
 # A short travel per rig (the demo's two cycles between 0.8 m and it): different in each lab,
@@ -103,6 +105,9 @@ def test_a_second_simulator_in_the_same_namespace_is_refused_naming_it(
     with GraphProbe() as probe, NodeProcess('rig_simulator', args, ros_env):
         imu = topics.in_namespace(topics.IMU, '/lab1')
         assert probe.spin_until(lambda: probe.node.get_publishers_info_by_topic(imu), 120.0)
+        # past the first rig's own start window: a rival seen inside it would end the first
+        # one too (msg_docs/rig_simulator.md, One rig per namespace)
+        time.sleep(START_WINDOW_S + 1.0)
         with NodeProcess('rig_simulator', [*args, '-r', '__node:=second'], ros_env) as second:
             code = second.process.wait(timeout=60.0)
             output = second.output()

@@ -233,7 +233,9 @@ def test_a_process_that_dies_is_reported_with_the_end_of_its_log(rig: Rig) -> No
 
 
 @pytest.mark.slow
-@pytest.mark.rig(lockstep=True)
+# duration at the start (as run_until's docstring says): the participant drives the rig from its
+# first answer, and a fast machine passes t = 5 s before a later run_until(5.0) could land.
+@pytest.mark.rig(lockstep=True, duration=5.0)
 def test_a_participant_written_the_obvious_way_runs_in_lockstep_without_a_republish(
     rig: Rig, tmp_path: Path
 ) -> None:

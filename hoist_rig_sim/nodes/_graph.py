@@ -5,11 +5,6 @@ publisher of the wrong type on a command topic is simply not matched by DDS: nei
 anywhere else. Rigs in other namespaces (`--ros-args -r __ns:=/lab2`) have topics of their own
 and are no rivals. `GraphGuard` looks for both in the graph cache (no message is
 exchanged): `refuse_rivals` once at start, `problems` at the diagnostics rate.
-
-A rig that finds another at its start refuses to start. Two rigs started together may miss each
-other then, so each goes on looking for START_WINDOW_S (`watch_start`); a rival seen in that
-window ends only the rig whose full name sorts after the rival's (or equals it), so that a rig
-already running is never ended by a newcomer, and two started together leave exactly one.
 """
 
 from __future__ import annotations
@@ -94,22 +89,6 @@ class GraphGuard:
                 found.append(f'{topic} is also published by {", ".join(sorted(set(others)))}')
         return found
 
-    def rival_names(self) -> set[str]:
-        """Full names of the other nodes publishing this node's outputs, or named as it is."""
-        me = (self.node.get_name(), self.node.get_namespace())
-        own = _full_name(*me)
-        twins = self.node.get_node_names_and_namespaces().count(me) > 1
-        names = {own} if twins else set()
-        for topic in self.outputs:
-            publishers = [
-                _full_name(info.node_name, info.node_namespace)
-                for info in self.node.get_publishers_info_by_topic(topic)
-            ]
-            if own in publishers:
-                publishers.remove(own)  # this node's own publisher
-            names.update(publishers)
-        return names
-
     def refuse_rivals(self, *, wait_s: float = DISCOVERY_WAIT_S) -> None:
         """Raise GraphError if another rig is seen before `wait_s` after this guard's creation.
 
@@ -126,9 +105,8 @@ class GraphGuard:
     def watch_start(self, *, window_s: float = START_WINDOW_S) -> None:
         """Go on looking for a rival while the node runs its first `window_s` seconds.
 
-        A rival found then raises GraphError from a timer callback (the executor passes it to
-        `spin_node`, which prints it and exits 1), if the rival's full name sorts before this
-        node's or equals it: of two rigs that see each other now, the same one yields in both.
+        A rival found then raises GraphError from a timer callback: the executor passes it to
+        `spin_node`, which prints it and exits 1.
         """
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         end = time.monotonic() + window_s
@@ -137,21 +115,16 @@ class GraphGuard:
             if time.monotonic() >= end:
                 timer.cancel()
                 return
-            self._raise_on_rivals(running=True)
+            self._raise_on_rivals()
 
         timer = self.node.create_timer(_WATCH_PERIOD_S, check, clock=steady)
 
-    def _raise_on_rivals(self, *, running: bool = False) -> None:
+    def _raise_on_rivals(self) -> None:
         found = self.rivals()
         deadline = time.monotonic() + NAME_WAIT_S
         while found and _UNKNOWN in ' '.join(found) and time.monotonic() < deadline:
             time.sleep(_POLL_S)  # its endpoints are known, its node name not yet: wait for it
             found = self.rivals() or found
-        if found and running:
-            own = _full_name(self.node.get_name(), self.node.get_namespace())
-            named = {name for name in self.rival_names() if _UNKNOWN not in name}
-            if not any(name <= own for name in named):
-                return  # the rival yields (or, not yet named, is looked at again next time)
         if found:
             namespace = self.node.get_namespace()
             raise GraphError(
