@@ -36,7 +36,6 @@ from hoist_rig_sim.model.parameters import (
     TravelParameters,
 )
 from hoist_rig_sim.model.schema import field_schemas
-from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes.rig_simulator import PARAMETERS as SIMULATOR_PARAMETERS
 from hoist_rig_sim.nodes.vfd_controller import PARAMETERS as CONTROLLER_PARAMETERS
 from hoist_rig_sim.plant import DriveParameters, ExciterParameters
@@ -175,7 +174,8 @@ def test_the_nodes_declare_the_core_schemas_ranges_on_their_descriptors() -> Non
             (bounds,) = descriptor.integer_range
             assert (bounds.from_value, bounds.to_value) == (schema.minimum, schema.maximum)
         assert schema.unit in descriptor.description or schema.unit in ('', '1')
-    assert [spec.name for spec in rig_parameter_specs()] == [s.name for s in RIG_SCHEMAS]
+    shared = SIMULATOR_PARAMETERS[: len(RIG_SCHEMAS)]
+    assert [spec.name for spec in shared] == [s.name for s in RIG_SCHEMAS]
 
 
 TOO_LARGE = [

@@ -20,15 +20,6 @@ from hoist_rig_sim import kernel_cache
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'hoist_rig_sim'
 KERNEL_GROUP = {PACKAGE / source for source in kernel_cache.PACKAGE_KERNEL_SOURCES}
-# Crossings that issue 18 still has to remove (tools/demo.py resolves the nodes' parameters
-# with short-lived nodes through the nodes' own helpers). The list may only shrink: a crossing
-# not listed here fails, and so does a listed one that is gone.
-KNOWN_CROSSINGS = {
-    ('tools/demo.py', 'hoist_rig_sim.nodes._cli'),
-    ('tools/demo.py', 'hoist_rig_sim.nodes._params'),
-    ('tools/demo.py', 'hoist_rig_sim.nodes._plant_parameters'),
-    ('tools/demo.py', 'hoist_rig_sim.nodes._rig_parameters'),
-}
 
 
 def private(name: str) -> bool:
@@ -120,19 +111,25 @@ def attribute_crossings(path: Path, tree: ast.Module, own: set[str]) -> Iterator
 
 def test_no_module_imports_another_rooms_private_names() -> None:
     found: list[str] = []
-    seen: set[tuple[str, str]] = set()
     for path in modules():
         tree = ast.parse(path.read_text())
         for crossing, module in imported_crossings(path, tree):
             target_file = PACKAGE.joinpath(*module.split('.')[1:]).with_suffix('.py')
-            if path in KERNEL_GROUP and target_file in KERNEL_GROUP:
-                continue
-            key = (path.relative_to(PACKAGE).as_posix(), module)
-            seen.add(key)
-            if key not in KNOWN_CROSSINGS:
+            if not (path in KERNEL_GROUP and target_file in KERNEL_GROUP):
                 found.append(str(crossing))
     assert not found, 'private names of another room imported:\n' + '\n'.join(found)
-    assert seen >= KNOWN_CROSSINGS, f'gone, remove from KNOWN_CROSSINGS: {KNOWN_CROSSINGS - seen}'
+
+
+def test_the_demo_knows_the_nodes_only_by_their_executables_and_parameter_tables() -> None:
+    tree = ast.parse((PACKAGE / 'tools' / 'demo.py').read_text())
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    imported |= {
+        alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for alias in node.names
+    }
+    assert not {name for name in imported if name and name.startswith('hoist_rig_sim.nodes')}
 
 
 def test_no_module_reads_another_rooms_private_attributes() -> None:

@@ -10,9 +10,9 @@ from types import ModuleType
 
 import pytest
 
+from hoist_rig_sim.model.parameters import RIG_SCHEMAS
 from hoist_rig_sim.model.schema import ParameterSchema
 import hoist_rig_sim.nodes
-from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.tools.offline import OPTION_SCHEMAS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -41,7 +41,7 @@ def test_every_declared_parameter_is_documented(name: str) -> None:
         pytest.skip(f'{name} declares no parameters yet')
     text = (MSG_DOCS / f'{module.NODE_NAME}.md').read_text()
     declared = {spec.name for spec in module.PARAMETERS}
-    shared = {spec.name for spec in rig_parameter_specs()}
+    shared = {spec.name for spec in RIG_SCHEMAS}
     documented = documented_names(text)
     if shared & declared:
         documented |= documented_names((MSG_DOCS / 'shared_parameters.md').read_text())
@@ -144,7 +144,7 @@ def test_shared_parameter_defaults_in_the_docs_are_the_code_defaults() -> None:
         re.MULTILINE,
     )
     documented = dict(rows)
-    for spec in rig_parameter_specs():
+    for spec in RIG_SCHEMAS:
         value = documented[spec.name]
         if isinstance(spec.default, str):
             assert value == spec.default

@@ -22,15 +22,24 @@ own, so the same calls give the same outputs.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 import math
 from typing import Any
 
-from hoist_rig_sim.control.waveforms import Off, Waveform
+from hoist_rig_sim.control.waveforms import Off, Waveform, WaveformSettings, make_waveform
 from hoist_rig_sim.model.checks import set_field
 from hoist_rig_sim.model.schema import ParameterSchema
+from hoist_rig_sim.plant import ExciterParameters
 
-__all__ = ['GATE_MODES', 'GATE_SCHEMAS', 'GateSettings', 'GeneratorCore', 'raised_cosine']
+__all__ = [
+    'GATE_MODES',
+    'GATE_SCHEMAS',
+    'GateSettings',
+    'GeneratorCore',
+    'generator_settings',
+    'raised_cosine',
+]
 
 GATE_MODES = ('always', 'never', 'moving')
 
@@ -172,3 +181,40 @@ class GeneratorCore:
             return 0.0
         source = self._fading if off and self._fading is not None else self.waveform
         return gain * source.value(tau)
+
+
+def generator_settings(values: Mapping[str, object]) -> tuple[Waveform, GateSettings]:
+    """The checked waveform and gate of the generator's parameter values (its whole table).
+
+    Raises:
+        ParameterError: naming what is refused, including what depends on other parameters
+            (the stroke, half the publish_rate, a burst that fits its period).
+    """
+    waveform = make_waveform(
+        WaveformSettings(
+            waveform=str(values['waveform']),
+            amplitude=values['amplitude'],  # type: ignore[arg-type]
+            frequency=values['frequency'],  # type: ignore[arg-type]
+            phase=values['phase'],  # type: ignore[arg-type]
+            offset=values['offset'],  # type: ignore[arg-type]
+            chirp_end_frequency=values['chirp.end_frequency'],  # type: ignore[arg-type]
+            chirp_sweep_time=values['chirp.sweep_time'],  # type: ignore[arg-type]
+            burst_cycles=values['burst.cycles'],  # type: ignore[arg-type]
+            burst_period=values['burst.period'],  # type: ignore[arg-type]
+            noise_bandwidth=values['noise.bandwidth'],  # type: ignore[arg-type]
+            noise_seed=values['noise.seed'],  # type: ignore[arg-type]
+            noise_period=values['noise.period'],  # type: ignore[arg-type]
+        ),
+        stroke_limit=ExciterParameters(
+            stroke_limit=values['exciter.stroke_limit']  # type: ignore[arg-type]
+        ).stroke_limit,
+        output_rate=float(values['publish_rate']),  # type: ignore[arg-type]
+    )
+    gate = GateSettings(
+        mode=str(values['gate.mode']),
+        fade_time=values['gate.fade_time'],  # type: ignore[arg-type]
+        speed_threshold=values['gate.speed_threshold'],  # type: ignore[arg-type]
+        start_delay=values['start_delay'],  # type: ignore[arg-type]
+        duration=values['duration'],  # type: ignore[arg-type]
+    )
+    return waveform, gate

@@ -80,6 +80,7 @@ class ParameterSchema:
         renamed: (old value, new value) of choices renamed because YAML read the old one as a
             bool ('off' -> 'none'); the old one, as a string or as the bool YAML made of it,
             is refused with a message that names the new one.
+        read_only: the value is set at start-up only; a node refuses a change while running.
     """
 
     name: str
@@ -93,6 +94,7 @@ class ParameterSchema:
     limit_note: str = ''
     exclusive_minimum: bool = False
     renamed: tuple[tuple[str, str], ...] = ()
+    read_only: bool = False
 
     def __post_init__(self) -> None:
         """Register an enumerated schema (see `enumerated_schemas`)."""

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Sequence
 import os
-import re
 import signal
 import sys
 from types import FrameType
@@ -28,38 +27,20 @@ from types import FrameType
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from hoist_rig_sim.errors import HoistRigSimError
-from hoist_rig_sim.files import shown
+from hoist_rig_sim.ros_arguments import (
+    RCL_ERRORS,
+    ROS_ARGUMENT_ERRORS,
+    own_arguments,
+    rcl_message,
+)
 from hoist_rig_sim.usage import EXIT_FAILED, EXIT_OK, EXIT_USAGE, OneLineParser
 
 SPIN_PERIOD_S = 0.1  # the spin loop looks at the stop request at least this often
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-# rcl's errors end in ', at /path/file.c:123' (once per layer): not for the user.
-_RCL_LOCATION = re.compile(r',? at [^,]*?:\d+')
-_ROS_ARGUMENT_ERRORS: tuple[type[BaseException], ...] = tuple(
-    error
-    for error in (
-        getattr(rclpy_implementation, 'RCLInvalidROSArgsError', None),
-        getattr(rclpy_implementation, 'UnknownROSArgsError', None),
-    )
-    if isinstance(error, type)
-)
-_RCL_ERRORS: tuple[type[BaseException], ...] = (rclpy_implementation.RCLError,)
-
-
-def rcl_message(error: BaseException) -> str:
-    """The text of an rcl error on one line, without rcl's source locations."""
-    text = ' '.join(_RCL_LOCATION.sub('', str(error)).split())
-    text = text.removeprefix('Failed to parse ROS arguments: ')
-    if type(error).__name__ == 'UnknownROSArgsError':
-        text = f'unknown ROS arguments {text}'
-    return text
 
 
 def parse_node_arguments(
@@ -83,33 +64,6 @@ def parse_node_arguments(
     )
     options = parser.parse_args(own_arguments(parser, args))
     return options, args
-
-
-def own_arguments(parser: argparse.ArgumentParser, args: Sequence[str]) -> list[str]:
-    """The arguments after the program name that are not ROS arguments, for `parser`.
-
-    Malformed ROS arguments (a params file that is missing or not valid YAML, a bad remap
-    rule, ...) end the process here with one line `ERROR: invalid ROS arguments: ...`, exit 2;
-    so does an argument that is not UTF-8 (a path of other bytes), which rcl cannot take.
-    """
-    for argument in args:
-        if not _is_utf8(argument):  # rcl takes UTF-8 only: a path of other bytes cannot pass
-            parser.exit(
-                EXIT_USAGE,
-                f'ERROR: {shown(argument)}: not UTF-8 text (ROS takes UTF-8 arguments only)\n',
-            )
-    try:
-        return remove_ros_args(list(args))[1:]
-    except _ROS_ARGUMENT_ERRORS as error:
-        parser.exit(EXIT_USAGE, f'ERROR: invalid ROS arguments: {rcl_message(error)}\n')
-
-
-def _is_utf8(text: str) -> bool:
-    try:
-        text.encode('utf-8')
-    except UnicodeEncodeError:  # bytes that are not UTF-8, decoded by Python as surrogates
-        return False
-    return True
 
 
 class _StopRequest:
@@ -151,7 +105,7 @@ def spin_node(node_factory: Callable[[], Node], ros_args: list[str]) -> int:
     stop = _StopRequest()
     try:
         rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    except _ROS_ARGUMENT_ERRORS + _RCL_ERRORS as error:
+    except ROS_ARGUMENT_ERRORS + RCL_ERRORS as error:
         stop.restore()
         print(f'ERROR: invalid ROS arguments: {rcl_message(error)}', file=sys.stderr)
         return EXIT_USAGE
@@ -171,7 +125,7 @@ def spin_node(node_factory: Callable[[], Node], ros_args: list[str]) -> int:
     except (HoistRigSimError, ParameterException) as error:  # refused at start-up
         print(f'ERROR: {error}', file=sys.stderr)
         code = EXIT_FAILED
-    except _RCL_ERRORS as error:  # e.g. a remapped node name that rcl refuses
+    except RCL_ERRORS as error:  # e.g. a remapped node name that rcl refuses
         print(f'ERROR: {rcl_message(error)}', file=sys.stderr)
         code = EXIT_FAILED
     finally:

@@ -18,7 +18,6 @@ from rclpy.node import Node
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.errors import HoistRigSimError
-from hoist_rig_sim.nodes._params import ParameterSpec
 
 #: How long after its creation a starting node waits for discovery before it goes on (s).
 DISCOVERY_WAIT_S = 0.5
@@ -31,15 +30,6 @@ _UNKNOWN = '_NODE_NAME_UNKNOWN_'
 _WATCH_PERIOD_S = 0.1
 
 
-#: The simulator's parameter that lets several rigs share a graph (tests that want two).
-ALLOW_MULTIPLE_RIGS = ParameterSpec(
-    'allow_multiple_rigs',
-    False,
-    'start even if another rig is in this namespace of the graph (a node of the same full '
-    'name, or another publisher of its IMU, joint states or rope state); otherwise exit 1 '
-    'naming it. Rigs in other namespaces are no rivals',
-    read_only=True,
-)
 RIG_OUTPUTS = (topics.IMU, topics.JOINT_STATES, topics.ROPE_STATE)
 RIG_INPUTS = (topics.SPEED_COMMAND, topics.EXCITER_COMMAND)
 

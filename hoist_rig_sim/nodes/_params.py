@@ -1,16 +1,16 @@
 """Parameter tables shared by a node's declaration, its `--help` and its documentation.
 
-A `ParameterSpec` is the core's `ParameterSchema` (name, type, unit, meaning, range, default)
-plus what only ROS knows (read-only). The shared rig and plant parameters are built from the
-schemas of the ROS-free core (`_rig_parameters`, `_plant_parameters`); a node's own parameters
-are written as specs in its module. Either way `ParameterSchema.check` decides what is accepted,
+A `ParameterSpec` is the core's `ParameterSchema` (name, type, unit, meaning, range, default,
+read-only) with its ROS descriptor and `--help` line. Each node declares its table of the
+ROS-free registry (`hoist_rig_sim.node_parameters`), whose schemas are the rooms' own.
+`ParameterSchema.check` decides what is accepted,
 so a node refuses a value with the same message as `offline` and `compare`: at start-up
 (`declare_parameters`) and at run time (`SchemaCheckedNode`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 import dataclasses
 from dataclasses import dataclass
 import sys
@@ -26,32 +26,26 @@ from rclpy.parameter import Parameter
 
 from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.model.schema import ParameterSchema, format_number
+from hoist_rig_sim.node_parameters import refuse_renamed
 
 _INT64_MAX = 2**63 - 1
-#: Parameters renamed so that no name is also the namespace of others (`ros2 param dump` and
-#: nested params files hold every parameter): old name -> new name. The old one is refused.
-RENAMED_PARAMETERS = {'lockstep': 'lockstep.enabled'}
 
 
 @dataclass(frozen=True)
 class ParameterSpec(ParameterSchema):
-    """One ROS parameter of a node: its schema (see ParameterSchema) and its ROS options.
-
-    Attributes:
-        read_only: True when the value can only be set at start-up.
-    """
-
-    read_only: bool = False
+    """One ROS parameter of a node: its schema (see ParameterSchema) and its ROS descriptor."""
 
     @classmethod
     def from_schema(
-        cls, schema: ParameterSchema, *, default: object = None, read_only: bool = False
+        cls, schema: ParameterSchema, *, default: object = None, read_only: bool | None = None
     ) -> ParameterSpec:
-        """The spec of a core schema, with another default (e.g. a node's own) if given."""
+        """The spec of a core schema, with another default or read-only flag if given."""
         fields = {item.name: getattr(schema, item.name) for item in dataclasses.fields(schema)}
         if default is not None:
             fields['default'] = default
-        return cls(**fields, read_only=read_only)
+        if read_only is not None:
+            fields['read_only'] = read_only
+        return cls(**fields)
 
     def descriptor(self) -> ParameterDescriptor:
         """Build the ROS descriptor, with the range that rcl enforces on every set."""
@@ -91,6 +85,11 @@ class ParameterSpec(ParameterSchema):
         return f'  {self.name} (default {default}){bounds}: {self.full_description}'
 
 
+def specs_of(schemas: Sequence[ParameterSchema]) -> tuple[ParameterSpec, ...]:
+    """The ROS specs of a node's table (`hoist_rig_sim.node_parameters`)."""
+    return tuple(ParameterSpec.from_schema(schema) for schema in schemas)
+
+
 def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
     """Declare every parameter of `specs` on `node`, its start-up value checked by its schema.
 
@@ -100,27 +99,22 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> None:
 
     Raises:
         ParameterError: a start-up value refused by its schema, naming the parameter, or a
-            value for a renamed parameter (RENAMED_PARAMETERS), naming the new name.
+            value for a renamed parameter (node_parameters.RENAMED_PARAMETERS), naming the
+            new name.
     """
     # rclpy keeps the values of -p and --params-file here until each parameter is declared;
     # there is no public accessor (Jazzy and Kilted alike).
     overrides = getattr(node, '_parameter_overrides', {})
-    _refuse_renamed(overrides, {spec.name for spec in specs})
+    refuse_renamed(
+        {name: override.value for name, override in overrides.items()},
+        {spec.name for spec in specs},
+    )
     for spec in specs:
         value: object = spec.default
         override = overrides.get(spec.name)
         if override is not None:
             value = spec.check(override.value)
         node.declare_parameter(spec.name, value, spec.descriptor(), ignore_override=True)
-
-
-def _refuse_renamed(overrides: Mapping[str, Parameter], declared: set[str]) -> None:
-    """Raise ParameterError for a value given to a renamed parameter, naming its new name."""
-    for old, new in RENAMED_PARAMETERS.items():
-        if old in overrides and new in declared:
-            value = overrides[old].value
-            shown = str(value).lower() if isinstance(value, bool) else value
-            raise ParameterError(old, f'{old} is now {new}: write {new}:={shown}')
 
 
 def parameters_help(specs: Sequence[ParameterSpec]) -> str:

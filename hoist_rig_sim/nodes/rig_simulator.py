@@ -33,18 +33,14 @@ from rclpy.subscription import Subscription
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from hoist_rig_sim import topics
+from hoist_rig_sim import node_parameters, topics
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import check_output_folder
+from hoist_rig_sim.node_parameters import rig_simulator as rig_simulator_table
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
-from hoist_rig_sim.nodes._graph import ALLOW_MULTIPLE_RIGS, rig_guard
-from hoist_rig_sim.nodes._params import (
-    ParameterSpec,
-    SchemaCheckedNode,
-    parameters_help,
-)
-from hoist_rig_sim.nodes._plant_parameters import all_plant_specs
+from hoist_rig_sim.nodes._graph import rig_guard
+from hoist_rig_sim.nodes._params import SchemaCheckedNode, parameters_help, specs_of
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
 from hoist_rig_sim.nodes._rig_outputs import (
     RosOutputs,
@@ -52,13 +48,10 @@ from hoist_rig_sim.nodes._rig_outputs import (
     published_qos,
     raw_take,
 )
-from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs
 from hoist_rig_sim.nodes._rope_markers import RopeMarkers
 from hoist_rig_sim.rig import RigConfig, RigSimulation
-from hoist_rig_sim.rig.bag_sink import BAG_PATH, BagSink
+from hoist_rig_sim.rig.bag_sink import BagSink
 from hoist_rig_sim.rig.engine import (
-    ENGINE_SCHEMAS,
-    LOCKSTEP_SCHEMAS,
     CommandGate,
     EngineSettings,
     RigEngine,
@@ -66,8 +59,6 @@ from hoist_rig_sim.rig.engine import (
     thread_priorities,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
-from hoist_rig_sim.rig.rope_view import MARKER_SCHEMAS
-from hoist_rig_sim.rig.simulation import RIG_OPTION_SCHEMAS
 
 _rclpy = rclpy_implementation
 RCLError = rclpy_implementation.RCLError
@@ -83,53 +74,12 @@ APPLIED_INPUTS_TOPIC = topics.APPLIED_INPUTS
 
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 on the command topics in lockstep
 
-# The start options are the core's schemas (rig.simulation RIG_OPTION_SCHEMAS), which RigConfig
-# validates with: the ROS-free rig refuses a value with the same line.
-RIG_OPTION_PARAMETERS = tuple(ParameterSpec.from_schema(schema) for schema in RIG_OPTION_SCHEMAS)
-# The engine's settings are the core's schemas (rig.engine ENGINE_SCHEMAS, LOCKSTEP_SCHEMAS),
-# which EngineSettings and LockstepSettings check with; frame_id and joint_name are the names in
-# its messages (topics.py), record.bag_path the bag sink's (rig.bag_sink).
-READ_ONLY = frozenset(
-    {
-        'start_paused',
-        'thread_priority',
-        'other_threads_priority',
-        'lockstep.enabled',
-        'lockstep.period',
-        'lockstep.topics',
-    }
-)
-OUTPUT_PARAMETERS = (
-    *(
-        ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
-        for schema in ENGINE_SCHEMAS
-    ),
-    ParameterSpec.from_schema(topics.IMU_FRAME_ID),
-    ParameterSpec.from_schema(topics.JOINT_NAME),
-)
-LOCKSTEP_PARAMETERS = tuple(
-    ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
-    for schema in LOCKSTEP_SCHEMAS
-)
-RECORD_PARAMETERS = (ParameterSpec.from_schema(BAG_PATH, read_only=True),)
-# hoist/rope/markers (rig/rope_view.py): the exaggeration can change while running.
-MARKER_PARAMETERS = tuple(
-    ParameterSpec.from_schema(schema, read_only=schema.name != 'markers.exaggeration')
-    for schema in MARKER_SCHEMAS
-)
-PLANT_PARAMETERS = rig_parameter_specs() + all_plant_specs()
-PARAMETERS = (
-    PLANT_PARAMETERS
-    + RIG_OPTION_PARAMETERS
-    + OUTPUT_PARAMETERS
-    + LOCKSTEP_PARAMETERS
-    + RECORD_PARAMETERS
-    + MARKER_PARAMETERS
-    + (ALLOW_MULTIPLE_RIGS,)
-)
+# The table (node_parameters.rig_simulator) is the core's schemas: the ROS-free rig, its
+# EngineSettings and its RigConfig refuse a value with the same line.
+PARAMETERS = specs_of(node_parameters.table(NODE_NAME))
 SPECS = {spec.name: spec for spec in PARAMETERS}
 # Changing any of these rebuilds the rig in its initial state: accepted only while paused.
-REBUILD_NAMES = frozenset(spec.name for spec in PLANT_PARAMETERS + RIG_OPTION_PARAMETERS)
+REBUILD_NAMES = rig_simulator_table.REBUILD_NAMES
 
 DESCRIPTION = (
     'The emulated hoisting rig: rope model + drive + exciter + accelerometer.\n'

@@ -23,49 +23,22 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from hoist_rig_sim import topics
-from hoist_rig_sim.control.generator import GATE_SCHEMAS, GateSettings, GeneratorCore
-from hoist_rig_sim.control.waveforms import (
-    OUTPUT_RATE,
-    WAVEFORM_SCHEMAS,
-    Waveform,
-    WaveformSettings,
-    make_waveform,
-)
+from hoist_rig_sim import node_parameters, topics
+from hoist_rig_sim.control.generator import GeneratorCore, generator_settings
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
 from hoist_rig_sim.nodes._paced_output import PacedOutput
-from hoist_rig_sim.nodes._params import (
-    ParameterSpec,
-    SchemaCheckedNode,
-    parameters_help,
-)
-from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
-from hoist_rig_sim.plant import DriveParameters, ExciterParameters
+from hoist_rig_sim.nodes._params import SchemaCheckedNode, parameters_help, specs_of
 
 NODE_NAME = 'signal_generator'
 COMMAND_TOPIC = topics.EXCITER_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
 
-# Each parameter's own range is its schema in the core (control.waveforms, control.generator),
-# on the descriptor and checked before rclpy's checks; what depends on other parameters (the
-# stroke, half the publish_rate, a burst that fits its period) is checked by make_waveform.
-PARAMETERS = (
-    *(ParameterSpec.from_schema(schema) for schema in WAVEFORM_SCHEMAS),
-    *(ParameterSpec.from_schema(schema) for schema in GATE_SCHEMAS),
-    ParameterSpec.from_schema(OUTPUT_RATE, read_only=True),
-    # Shared with the simulator's plant parameters (same names, ranges and defaults).
-    *plant_parameter_specs(ExciterParameters(), only=('exciter.stroke_limit',)),
-    *plant_parameter_specs(DriveParameters(), only=('drive.sheave_radius',)),
-    ParameterSpec(
-        'lockstep.enabled',
-        False,
-        f'answer each {FEEDBACK_TOPIC} message with one command (no timer)',
-        read_only=True,
-    ),
-)
+# The table (node_parameters.signal_generator) is the core's schemas; what depends on other
+# parameters is checked by control.generator.generator_settings.
+PARAMETERS = specs_of(node_parameters.table(NODE_NAME))
 NS_PER_S = 1_000_000_000
 # An output interval longer than both is a gap in the schedule: reported, never hidden.
 LATE_PERIODS = 2.0  # periods of publish_rate
@@ -78,40 +51,6 @@ DESCRIPTION = (
     '(use_sim_time): on a timer at publish_rate; lockstep: one command per\n'
     f'{FEEDBACK_TOPIC} message at its stamp. See msg_docs/signal_generator.md.'
 )
-
-
-def settings_from_values(values: dict[str, object]) -> tuple[Waveform, GateSettings]:
-    """The checked waveform and gate of parameter values; ParameterError with the reason."""
-    waveform = make_waveform(
-        WaveformSettings(
-            waveform=str(values['waveform']),
-            amplitude=values['amplitude'],  # type: ignore[arg-type]
-            frequency=values['frequency'],  # type: ignore[arg-type]
-            phase=values['phase'],  # type: ignore[arg-type]
-            offset=values['offset'],  # type: ignore[arg-type]
-            chirp_end_frequency=values['chirp.end_frequency'],  # type: ignore[arg-type]
-            chirp_sweep_time=values['chirp.sweep_time'],  # type: ignore[arg-type]
-            burst_cycles=values['burst.cycles'],  # type: ignore[arg-type]
-            burst_period=values['burst.period'],  # type: ignore[arg-type]
-            noise_bandwidth=values['noise.bandwidth'],  # type: ignore[arg-type]
-            noise_seed=values['noise.seed'],  # type: ignore[arg-type]
-            noise_period=values['noise.period'],  # type: ignore[arg-type]
-        ),
-        stroke_limit=_positive_stroke(values['exciter.stroke_limit']),
-        output_rate=float(values['publish_rate']),  # type: ignore[arg-type]
-    )
-    gate = GateSettings(
-        mode=str(values['gate.mode']),
-        fade_time=values['gate.fade_time'],  # type: ignore[arg-type]
-        speed_threshold=values['gate.speed_threshold'],  # type: ignore[arg-type]
-        start_delay=values['start_delay'],  # type: ignore[arg-type]
-        duration=values['duration'],  # type: ignore[arg-type]
-    )
-    return waveform, gate
-
-
-def _positive_stroke(value: object) -> float:
-    return ExciterParameters(stroke_limit=value).stroke_limit  # type: ignore[arg-type]
 
 
 class OutputTiming:
@@ -150,7 +89,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
     def __init__(self, **node_options: object) -> None:
         super().__init__(NODE_NAME, **node_options)  # type: ignore[arg-type]
         self.declare_checked(PARAMETERS)
-        self._core = GeneratorCore(*settings_from_values(self._values()))
+        self._core = GeneratorCore(*generator_settings(self._values()))
         self._lock = threading.Lock()  # the core is shared by the executor and lockstep threads
         self._rate = float(self.get_parameter('publish_rate').value)
         self._sheave_radius = float(self.get_parameter('drive.sheave_radius').value)
@@ -191,7 +130,7 @@ class SignalGenerator(LockstepParticipant, SchemaCheckedNode):
         values = self._values()  # each value passed its schema (SchemaCheckedNode)
         values.update((parameter.name, parameter.value) for parameter in parameters)
         try:
-            waveform, gate = settings_from_values(values)
+            waveform, gate = generator_settings(values)
         except (HoistRigSimError, TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         with self._lock:

@@ -24,11 +24,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from hoist_rig_sim import topics
+from hoist_rig_sim import node_parameters, topics
 from hoist_rig_sim.control import (
-    COMMANDER_SCHEMAS,
-    CONTROLLER_SCHEMAS,
-    PLAN_SCHEMAS,
     ControllerState,
     SpeedCommander,
     VfdCore,
@@ -36,42 +33,21 @@ from hoist_rig_sim.control import (
     plan_spec_from_parameters,
 )
 from hoist_rig_sim.errors import HoistRigSimError
+from hoist_rig_sim.node_parameters.vfd_controller import travel_limits
 from hoist_rig_sim.nodes import _diagnostics as diag
 from hoist_rig_sim.nodes._cli import parse_node_arguments, spin_node
 from hoist_rig_sim.nodes._lockstep import LockstepParticipant
-from hoist_rig_sim.nodes._params import (
-    ParameterSpec,
-    SchemaCheckedNode,
-    parameters_help,
-)
-from hoist_rig_sim.nodes._plant_parameters import drive_geometry_specs
-from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
+from hoist_rig_sim.nodes._params import SchemaCheckedNode, parameters_help, specs_of
 
 NODE_NAME = 'vfd_controller'
 COMMAND_TOPIC = topics.SPEED_COMMAND
 FEEDBACK_TOPIC = topics.JOINT_STATES
 STATUS_TOPIC = '~/status'
 
-# Each parameter is its schema in the ROS-free core (control.motion_plan PLAN_SCHEMAS and
-# COMMANDER_SCHEMAS, control.controller CONTROLLER_SCHEMAS), which VfdCore, SpeedCommander and
-# cycle_spec check with too; what depends on other parameters (a target within the travel
-# limits in use, a plan file's limits) is checked when the plan is built.
-READ_ONLY = frozenset({'command_rate', 'status_rate'})
-PLAN_PARAMETERS = (
-    *(
-        ParameterSpec.from_schema(schema, read_only=schema.name in READ_ONLY)
-        for schema in PLAN_SCHEMAS + COMMANDER_SCHEMAS + CONTROLLER_SCHEMAS
-    ),
-    ParameterSpec('autostart', True, 'start the plan at launch (else on ~/start)', read_only=True),
-    ParameterSpec(
-        'lockstep.enabled',
-        False,
-        f'answer each {FEEDBACK_TOPIC} message with one setpoint (no timer)',
-        read_only=True,
-    ),
-)
-TRAVEL_PARAMETERS = rig_parameter_specs(prefixes=('travel.',))
-PARAMETERS = PLAN_PARAMETERS + TRAVEL_PARAMETERS + drive_geometry_specs()
+# The table (node_parameters.vfd_controller) is the core's schemas; what depends on other
+# parameters (a target within the travel limits in use, a plan file's limits) is checked when the
+# plan is built.
+PARAMETERS = specs_of(node_parameters.table(NODE_NAME))
 DESCRIPTION = (
     "Frequency-converter controller of the hoisting rig: plays a motion plan (the paper's\n"
     'cycle, a move to a length, or a plan file) and publishes the motor speed setpoint\n'
@@ -128,8 +104,7 @@ class VfdController(LockstepParticipant, SchemaCheckedNode):
 
     def _build_core(self, values: dict[str, object]) -> VfdCore:
         """A core for the parameter values, with the selected plan loaded (HoistRigSimError)."""
-        travel_values = {spec.name: values[spec.name] for spec in TRAVEL_PARAMETERS}
-        travel = rig_parameters_from_node(self, TRAVEL_PARAMETERS, travel_values).travel
+        travel = travel_limits(values)
         commander = SpeedCommander(
             sheave_radius=float(values['drive.sheave_radius']),  # type: ignore[arg-type]
             gear_ratio=float(values['drive.gear_ratio']),  # type: ignore[arg-type]

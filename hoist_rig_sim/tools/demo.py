@@ -14,8 +14,7 @@ IMU sample, the end lengths of the plan) and summarised.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Iterator, Mapping, Sequence
-import contextlib
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -34,20 +33,18 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from hoist_rig_sim import topics
+from hoist_rig_sim import node_parameters, topics
 from hoist_rig_sim.analysis import read_recording
 from hoist_rig_sim.analysis.plan_check import PlannedRun, summarise, verify
+from hoist_rig_sim.control.generator import generator_settings
 from hoist_rig_sim.control.motion_plan import CyclePlan, build_cycle_plan
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS
 from hoist_rig_sim.errors import DemoError, HoistRigSimError
 from hoist_rig_sim.files import check_output_folder, shown
 from hoist_rig_sim.model.frequencies import crossing_frequency
-from hoist_rig_sim.nodes import signal_generator, vfd_controller
-from hoist_rig_sim.nodes._cli import own_arguments
-from hoist_rig_sim.nodes._params import declare_parameters
-from hoist_rig_sim.nodes._plant_parameters import plant_parameter_specs
-from hoist_rig_sim.nodes._rig_parameters import rig_parameter_specs, rig_parameters_from_node
-from hoist_rig_sim.plant import AccelerometerParameters
+from hoist_rig_sim.model.parameters import PARAMETER_NAMES, RigParameters
+from hoist_rig_sim.model.schema import Value
+from hoist_rig_sim.node_parameters.vfd_controller import PLAN, TRAVEL, travel_limits
 from hoist_rig_sim.processes import (
     NodeProcess,
     StopResult,
@@ -56,6 +53,7 @@ from hoist_rig_sim.processes import (
     ros_environment,
 )
 from hoist_rig_sim.recording import RecordingError
+from hoist_rig_sim.ros_arguments import own_arguments
 from hoist_rig_sim.usage import OneLineParser
 
 INITIAL_WAIT_S = 1.0
@@ -180,45 +178,28 @@ def controller_overrides() -> dict[str, Any]:
 def resolve_scenario(context: Context, amplitude: float, *, lockstep: bool = False) -> Scenario:
     """The scenario for the parameters the nodes will get (the user's ROS arguments).
 
-    Each node's parameters are resolved as that node resolves them: a short-lived node of the
-    same name declares them with the same command line (parameter files match by node name).
-    The generator's settings, with the demo's excitation switched on, are checked by the
-    generator's own code (its schemas, the stroke, half its publish_rate).
+    The values of the parameters the scenario depends on are what each node will start with:
+    the user's arguments for its name (`-p`, params files matched by node name, `/**:`), read by
+    a short-lived node of the same name, checked by the node's table in
+    `hoist_rig_sim.node_parameters`, else the defaults. A node refuses the rest of its values
+    itself (and the demo then fails naming it). The generator's settings, with the demo's
+    excitation switched on, are checked by the generator's own code
+    (`control.generator.generator_settings`: the stroke, half its publish_rate).
 
     Raises:
         HoistRigSimError: a parameter is invalid; the message names it.
     """
-
-    @contextlib.contextmanager
-    def short_lived(name: str, overrides: Sequence[Parameter] = ()) -> Iterator[Node]:
-        node = Node(
-            name,
-            context=context,
-            start_parameter_services=False,
-            parameter_overrides=list(overrides),
-        )
-        try:
-            yield node
-        finally:
-            node.destroy_node()
-
-    with short_lived('rig_simulator') as node:
-        specs = rig_parameter_specs()
-        rate = plant_parameter_specs(AccelerometerParameters(), only=['accelerometer.rate'])
-        declare_parameters(node, specs + rate)
-        imu_rate = float(node.get_parameter('accelerometer.rate').value)
-        params = rig_parameters_from_node(node, specs)
-    overrides = [Parameter(name, value=value) for name, value in controller_overrides().items()]
-    with short_lived('vfd_controller', overrides) as node:
-        declare_parameters(node, vfd_controller.PLAN_PARAMETERS + vfd_controller.TRAVEL_PARAMETERS)
-        travel = rig_parameters_from_node(node, vfd_controller.TRAVEL_PARAMETERS).travel
-        plan = build_cycle_plan(
-            travel,
-            kind=str(node.get_parameter('profile').value),  # type: ignore[arg-type]
-            initial_wait=float(node.get_parameter('initial_wait').value),
-            pause=float(node.get_parameter('pause').value),
-            cycles=int(node.get_parameter('cycles').value),
-        )
+    rig = node_values(context, 'rig_simulator', only={*PARAMETER_NAMES, 'accelerometer.rate'})
+    params = RigParameters.from_flat({name: rig[name] for name in PARAMETER_NAMES})
+    plan_names = {schema.name for schema in PLAN + TRAVEL}
+    controller = node_values(context, 'vfd_controller', controller_overrides(), only=plan_names)
+    plan = build_cycle_plan(
+        travel_limits(controller),
+        kind=str(controller['profile']),  # type: ignore[arg-type]
+        initial_wait=float(controller['initial_wait']),  # type: ignore[arg-type]
+        pause=float(controller['pause']),  # type: ignore[arg-type]
+        cycles=int(controller['cycles']),  # type: ignore[arg-type]
+    )
     names = [segment.name for segment in plan.segments]
     between_cycles = plan.segments[names.index('up') + 1]  # the pause at the top
     scenario = Scenario(
@@ -226,15 +207,43 @@ def resolve_scenario(context: Context, amplitude: float, *, lockstep: bool = Fal
         excitation_end=between_cycles.start_time + 0.5 * PAUSE_S,
         excitation_frequency=crossing_frequency(params),
         excitation_amplitude=amplitude,
-        imu_rate=imu_rate,
+        imu_rate=float(rig['accelerometer.rate']),  # type: ignore[arg-type]
     )
     switched_on = {**generator_arguments(scenario, lockstep), 'waveform': 'sine'}
-    overrides = [Parameter(name, value=value) for name, value in switched_on.items()]
-    with short_lived('signal_generator', overrides) as node:
-        declare_parameters(node, signal_generator.PARAMETERS)
-        values = {s.name: node.get_parameter(s.name).value for s in signal_generator.PARAMETERS}
-        signal_generator.settings_from_values(values)
+    generator_settings(node_values(context, 'signal_generator', switched_on))
     return scenario
+
+
+def node_values(
+    context: Context,
+    name: str,
+    overrides: Mapping[str, object] | None = None,
+    *,
+    only: Collection[str] | None = None,
+) -> dict[str, Value]:
+    """The checked values node `name` starts with: the user's arguments, then `overrides`.
+
+    With `only`, just the values of those names (the node checks the others itself).
+
+    Raises:
+        ParameterError: naming the first value the node's table refuses.
+    """
+    node = Node(
+        name,
+        context=context,
+        start_parameter_services=False,
+        automatically_declare_parameters_from_overrides=True,
+    )
+    try:
+        given: dict[str, object] = {
+            key: parameter.value for key, parameter in node.get_parameters_by_prefix('').items()
+        }
+    finally:
+        node.destroy_node()
+    given.update(overrides or {})
+    schemas = node_parameters.table(name)
+    wanted = [s for s in schemas if only is None or s.name in only]
+    return node_parameters.resolve(wanted, given)
 
 
 def logs_folder(bag: Path) -> Path:
