@@ -22,7 +22,7 @@ from hoist_rig_sim.model import (
     paper_up,
     simulate,
 )
-from hoist_rig_sim.model.galerkin import modal_integrals
+from hoist_rig_sim.model.modal_integrals import modal_integrals
 
 STEEL = {'rope.youngs_modulus': 1.0e11}
 

@@ -36,8 +36,10 @@ if TYPE_CHECKING:
         build_cycle_plan,
         build_plan,
         cycle_spec,
-        load_plan_file,
         move_spec,
+    )
+    from hoist_rig_sim.control.plan_files import (
+        load_plan_file,
         plan_spec_from_mapping,
         plan_spec_from_parameters,
     )
@@ -65,10 +67,10 @@ _MODULES = {
     'build_cycle_plan': 'motion_plan',
     'build_plan': 'motion_plan',
     'cycle_spec': 'motion_plan',
-    'load_plan_file': 'motion_plan',
+    'load_plan_file': 'plan_files',
     'move_spec': 'motion_plan',
-    'plan_spec_from_mapping': 'motion_plan',
-    'plan_spec_from_parameters': 'motion_plan',
+    'plan_spec_from_mapping': 'plan_files',
+    'plan_spec_from_parameters': 'plan_files',
 }
 
 

@@ -12,7 +12,7 @@ from hoist_rig_sim.model.excitation import (
     NoExcitation,
     SineExcitation,
 )
-from hoist_rig_sim.model.galerkin import Integrator, RopeInputs, RopeModel, RopeState
+from hoist_rig_sim.model.galerkin import RopeInputs, RopeModel, RopeState
 from hoist_rig_sim.model.parameters import (
     PARAMETER_NAMES,
     CarParameters,
@@ -33,6 +33,7 @@ from hoist_rig_sim.model.profiles import (
     paper_down,
     paper_up,
 )
+from hoist_rig_sim.model.schemes import Integrator
 from hoist_rig_sim.model.simulate import CSV_COLUMNS, SimulationResult, simulate
 
 __all__ = [

@@ -19,25 +19,22 @@ e- and e^2-terms of Eq. 20), evaluated exactly on a midpoint grid of 2n + 1 poin
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-import functools
 import math
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
-from hoist_rig_sim.model import _compiled, _tableaux
+from hoist_rig_sim.model import _compiled
 from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.excitation import ExcitationSample
+from hoist_rig_sim.model.modal_integrals import modal_integrals
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionSample
+from hoist_rig_sim.model.schemes import SCHEMES, CompiledConstants, Integrator
 
 __all__ = [
-    'CompiledConstants',
-    'Integrator',
     'RopeInputs',
     'RopeModel',
     'RopeState',
@@ -145,153 +142,6 @@ class RopeState:
             array.setflags(write=False)
             object.__setattr__(state, name, array)
         return state
-
-
-def _cos_moment(power: int, k: NDArray[np.int64]) -> FloatArray:
-    """Integral over [0, 1] of z^power cos(k pi z) for integer k (closed form)."""
-    kk = np.asarray(k)
-    big_k = np.where(kk == 0, 1.0, np.pi * kk)
-    sign = np.where(kk % 2 == 0, 1.0, -1.0)
-    if power == 0:
-        general = np.zeros(kk.shape)
-    elif power == 1:
-        general = (sign - 1.0) / big_k**2
-    else:
-        general = 2.0 * sign / big_k**2
-    return np.where(kk == 0, 1.0 / (power + 1), general)
-
-
-def _sin_moment(power: int, k: NDArray[np.int64]) -> FloatArray:
-    """Integral over [0, 1] of z^power sin(k pi z) for integer k (closed form, odd in k)."""
-    kk = np.asarray(k)
-    big_k = np.where(kk == 0, 1.0, np.pi * np.abs(kk))
-    sign = np.where(kk % 2 == 0, 1.0, -1.0)
-    if power == 0:
-        general = (1.0 - sign) / big_k
-    elif power == 1:
-        general = -sign / big_k
-    else:
-        general = -sign / big_k + 2.0 * (sign - 1.0) / big_k**3
-    return np.where(kk == 0, 0.0, np.sign(kk) * general)
-
-
-def _weighted(
-    moment: Callable[[int, NDArray[np.int64]], FloatArray],
-    weight: tuple[float, ...],
-    k: NDArray[np.int64],
-) -> FloatArray:
-    return sum((w * moment(p, k) for p, w in enumerate(weight) if w), np.zeros(np.shape(k)))
-
-
-@functools.lru_cache(maxsize=128)
-def modal_integrals(modes: int) -> dict[str, FloatArray]:
-    """The constant integrals of the projection, in closed form.
-
-    Args:
-        modes: number n of trial functions.
-
-    Returns:
-        'A' [j, i] = int (1-z) phi_i' phi_j, 'Bq' [j, i] = int (1-z)^2 phi_i' phi_j',
-        'Kp' [j, i] = int (1-z) phi_i' phi_j', 'b' [j] = int (1-z) phi_j, 'c' [j] = int phi_j,
-        'd' [i] = int (1-z)^2 phi_i', over z in [0, 1], phi_i = sqrt(2) sin(i pi z).
-        Computed once per mode count (a study builds a model per case): read-only arrays.
-    """
-    index = np.arange(1, modes + 1)
-    i = index[np.newaxis, :]  # column: trial function i
-    j = index[:, np.newaxis]  # row: test function j
-    one_minus = (1.0, -1.0)
-    one_minus_sq = (1.0, -2.0, 1.0)
-    # 2 cos(i) sin(j) = sin(j + i) + sin(j - i); 2 cos(i) cos(j) = cos(i - j) + cos(i + j)
-    a_mat = (
-        np.pi
-        * i
-        * (_weighted(_sin_moment, one_minus, j + i) + _weighted(_sin_moment, one_minus, j - i))
-    )
-    cos_sum = {
-        'Bq': _weighted(_cos_moment, one_minus_sq, i - j)
-        + _weighted(_cos_moment, one_minus_sq, i + j),
-        'Kp': _weighted(_cos_moment, one_minus, i - j) + _weighted(_cos_moment, one_minus, i + j),
-    }
-    scale = np.pi**2 * i * j
-    root2 = math.sqrt(2.0)
-    integrals = {
-        'A': a_mat,
-        'Bq': scale * cos_sum['Bq'],
-        'Kp': scale * cos_sum['Kp'],
-        'b': root2 * _weighted(_sin_moment, one_minus, index),
-        'c': root2 * _sin_moment(0, index),
-        'd': root2 * np.pi * index * _weighted(_cos_moment, one_minus_sq, index),
-    }
-    for array in integrals.values():
-        array.setflags(write=False)
-    return integrals
-
-
-Integrator = Literal['dop853', 'rk4']
-
-
-@dataclass(frozen=True)
-class _Scheme:
-    """An explicit Runge-Kutta scheme and its sub-step rule (bounds on omega h)."""
-
-    tableau: FloatArray
-    stability_limit: float  # |lambda h| on the imaginary axis
-    stability: float  # omega_n h
-    accuracy: float  # omega_1 h
-    accuracy_high: float  # omega_n h
-
-
-# Phase error per radian at these bounds, highest mode: DOP853 1.3e-5 (omega h = 2), RK4 3.2e-5
-# (0.25); first mode: DOP853 6e-8 (1.0), RK4 3.4e-7 (0.08).
-SCHEMES = {
-    'dop853': _Scheme(_tableaux.DOP853, 5.96, 4.0, 1.0, 2.0),
-    'rk4': _Scheme(_tableaux.RK4, 2.0 * math.sqrt(2.0), 2.0, 0.08, 0.25),
-}
-
-
-@dataclass(frozen=True)
-class CompiledConstants:
-    """The rope model's arrays exactly as its compiled kernels take them (for other kernels).
-
-    A kernel that steps the rope inside its own compiled loop (the rig's) packs these; the
-    arrays are the model's own, not copies: never write to them.
-
-    Attributes:
-        tableau: the Runge-Kutta tableau (rows: c, then A, then b), stages columns.
-        mats: the transposes of the modal matrices A, Bq, Kp (3, n, n).
-        vecs: i pi, and the modal vectors b and c (3, n).
-        phi: the mode shapes at the quadrature points (Nq, n).
-        dphi: their slopes (Nq, n).
-        consts: rho, m_car, g, EA and the nonlinearity's code.
-        d: the modal vector d of the energy's cross term (n,).
-        stability: bound on omega_n h.
-        accuracy: bound on omega_1 h.
-        accuracy_high: bound on omega_n h for the highest mode's phase.
-        max_substep: upper bound on the sub-step (s), or None.
-    """
-
-    tableau: FloatArray
-    mats: FloatArray
-    vecs: FloatArray
-    phi: FloatArray
-    dphi: FloatArray
-    consts: FloatArray
-    d: FloatArray
-    stability: float
-    accuracy: float
-    accuracy_high: float
-    max_substep: float | None
-
-    @property
-    def stages(self) -> int:
-        """Stages of the Runge-Kutta scheme."""
-        return int(self.tableau.shape[1])
-
-    def min_substeps(self, dt: float) -> int:
-        """The fewest sub-steps of a step of dt (s): 1, or what max_substep asks."""
-        if self.max_substep is None:
-            return 1
-        return math.ceil(dt / self.max_substep - 1e-9)
 
 
 class RopeModel:

@@ -24,12 +24,13 @@ from numpy.typing import NDArray
 from hoist_rig_sim.errors import ModelDivergenceError, ParameterError
 from hoist_rig_sim.model.checks import require_positive, require_real
 from hoist_rig_sim.model.excitation import Excitation
-from hoist_rig_sim.model.galerkin import Integrator, RopeModel
+from hoist_rig_sim.model.galerkin import RopeModel
 
 # INITIAL_AMPLITUDE is the simulator's initial_amplitude, offline's --initial-amplitude
 from hoist_rig_sim.model.limits import INITIAL_AMPLITUDE, check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
+from hoist_rig_sim.model.schemes import Integrator
 
 __all__ = [
     'CSV_COLUMNS',
