@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+import math
 from typing import Any
 
+from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.rig.interfaces import Take
 from hoist_rig_sim.rig.pacing import NS_PER_S, RateLimiter
 
@@ -51,6 +53,35 @@ class CommandGate:
         if last is not None and sequence > last + 1:
             self.lost += sequence - last - 1
         self._sequences[publisher] = sequence
+
+    def admit(
+        self,
+        taken: tuple[float, Mapping[str, Any]],
+        validate: Callable[[object], float],
+        *,
+        now_ns: int,
+        sim_s: float,
+        index: int,
+    ) -> str | None:
+        """Pass one taken command (value, message info) through the gate; a warning or None.
+
+        Its losses are counted; then it is refused if the topic floods (more than the limiter's
+        rate, judged on both steady time `now_ns` and rig time `sim_s`) or `validate` refuses it,
+        else held as the gate's value, received at `now_ns` and sample count `index`.
+        """
+        data, info = taken
+        self.count_lost(info)
+        if not self.limiter.admit(now_ns / NS_PER_S, sim_s):
+            return self.refuse('flood', f'more than {self.limiter.rate:g} commands/s', now_ns)
+        try:
+            self.value = validate(data)
+        except ParameterError as error:
+            reason = 'out_of_range' if math.isfinite(data) else 'non_finite'
+            return self.refuse(reason, str(error), now_ns)
+        self.received_ns = now_ns
+        self.received_index = index
+        self.accepted += 1
+        return None
 
     def refuse(self, reason: str, detail: str, now_ns: int) -> str | None:
         """Count a refusal; return a warning text at most every WARNING_INTERVAL_NS."""

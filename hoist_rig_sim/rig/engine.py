@@ -30,13 +30,11 @@ received after it (restart interlock): a held command from before is not applied
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 import math
 import threading
-from typing import Any
 
-from hoist_rig_sim.errors import ParameterError
 from hoist_rig_sim.realtime import (
     name_os_thread,
     other_threads_scheduled,
@@ -48,7 +46,6 @@ from hoist_rig_sim.rig.health import (
     Progress,
     fault_text,
     judge_health,
-    limit_switch,
 )
 from hoist_rig_sim.rig.interfaces import (
     EngineClock,
@@ -60,6 +57,7 @@ from hoist_rig_sim.rig.interfaces import (
 )
 from hoist_rig_sim.rig.lockstep import LockstepRun
 from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
+from hoist_rig_sim.rig.publishing import SamplePublisher
 from hoist_rig_sim.rig.requests import REQUEST_TIMEOUT_S, Action, RequestQueue
 from hoist_rig_sim.rig.samples import SamplesDone
 from hoist_rig_sim.rig.scheduling import SteppingScheduling
@@ -142,7 +140,7 @@ class RigEngine:
         self._rig = rig
         self._settings = settings
         self._clock = clock
-        self._outputs = outputs
+        self._publisher = SamplePublisher(outputs)
         self.speed = speed
         self.exciter = exciter
         self._logger = logger
@@ -152,7 +150,6 @@ class RigEngine:
         rate = rig.config.accelerometer.rate
         self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
         self.stamp_index = 0  # samples since start, across resets: the stamp's count
-        self._last_clock_ns = -1
         self._wake = threading.Event()
         self._requests = RequestQueue(self._wake)
         self._stopping = threading.Event()
@@ -163,9 +160,6 @@ class RigEngine:
         self.exit_code = 0
         self._behind = BehindDetector()
         self._behind_warning_ns = -WARNING_INTERVAL_NS
-        self._recorded_joint_ns = -1  # the last joint-state stamp recorded (no repeat recorded)
-        self._fault_code = 0
-        self._fault_stamp_s = 0.0
         self.lockstep = LockstepRun(
             self,
             logger,
@@ -325,7 +319,7 @@ class RigEngine:
         a single sample (paced) by `step_sample`, which costs less than a block of one. Fewer
         than `count` only when the rig faulted (logged; nothing more is published).
         """
-        settings, rig, outputs, pacer = self._settings, self._rig, self._outputs, self._pacer
+        settings, rig, pacer = self._settings, self._rig, self._pacer
         motor_setpoint, exciter_command = self.speed.value, self.exciter.value
         age = self._command_age(self._clock.monotonic_ns())
         lockstep = settings.lockstep is not None
@@ -337,22 +331,17 @@ class RigEngine:
             first = self.stamp_index + 1
             size = min(count - done, rope_every - (first - 1) % rope_every)
             block = SamplesDone.step(rig, size, motor_setpoint, exciter_command, age)
-            measured = block.measured
-            for offset in range(block.done):
-                index = first + offset
-                stamp_ns = pacer.stamp_ns(index)
-                if clock_every and index % clock_every == 0:
-                    self._publish_clock(stamp_ns)
-                outputs.imu(stamp_ns, measured[offset])
-                outputs.applied_inputs(stamp_ns, motor_setpoint, exciter_command, age)
-                if joint_every and index % joint_every == 0:
-                    angle, speed, torque = block.joints()
-                    outputs.joint_state(
-                        stamp_ns, angle[offset], speed[offset], torque[offset], record=True
-                    )
-                self.stamp_index = index
+            self._publisher.samples(
+                block,
+                first,
+                pacer,
+                (motor_setpoint, exciter_command, age),
+                clock_every=clock_every,
+                joint_every=joint_every,
+            )
+            self.stamp_index += block.done
             done += block.done
-            faulted = self._note_fault(block, first)
+            faulted = self._publisher.note_fault(rig, block, first, self.stamp_index, pacer)
             if faulted or (block.done and self.stamp_index % rope_every == 0):
                 self.publish_rope_state()  # a fault at once (again at a stamp, if none done)
             if block.fault is not None:
@@ -372,56 +361,18 @@ class RigEngine:
 
     def publish_rope_state(self) -> None:
         """The rope state of the current sample, if anyone receives it."""
-        rig = self._rig
-        sample = rig.last_sample
-        if sample is None or not self._outputs.rope_state_wanted():
-            return
-        fault = (self._fault_code, self._fault_stamp_s)
-        stamp_ns = self._pacer.stamp_ns(self.stamp_index)
-        self._outputs.rope_state(stamp_ns, sample, rig.rope_snapshot(), fault)
-
-    def _fault_code_now(self) -> int:
-        if self._rig.fault is not None:
-            return FAULT_CODES['diverged']
-        return FAULT_CODES[limit_switch(self._rig.drive_state)]
-
-    def _note_fault(self, block: SamplesDone, first: int) -> bool:
-        """True when a fault latched in `block` (samples from index `first`): its stamp noted."""
-        code = self._fault_code_now()
-        if code == self._fault_code:
-            return False
-        self._fault_code = code
-        if not code:
-            self._fault_stamp_s = 0.0
-            return False
-        if code == FAULT_CODES['diverged']:  # the samples before it are kept: the last one
-            self._fault_stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
-            return True
-        self._fault_stamp_s = self._pacer.stamp_ns(first + block.first_fault()) / NS_PER_S
-        return True
+        self._publisher.rope_state(self._rig, self._pacer.stamp_ns(self.stamp_index))
 
     def _publish_clock(self, stamp_ns: int) -> None:
-        if self._settings.sim_time and stamp_ns > self._last_clock_ns:
-            self._outputs.clock(stamp_ns, record=True)
-            self._last_clock_ns = stamp_ns
+        if self._settings.sim_time:
+            self._publisher.clock(stamp_ns)
 
     def publish_joint_now(self) -> None:
         """The sheave as it is now, stamped with the current sample count (lockstep).
 
-        A stamp published before (the t = 0 joint state re-sent at the start, a republication
-        after a timeout) is published again but not recorded again.
+        A stamp published before is published again but not recorded again.
         """
-        stamp_ns = self._pacer.stamp_ns(self.stamp_index)
-        sample = self._rig.last_sample
-        if sample is not None:
-            joint = (sample.sheave_angle, sample.sheave_speed, sample.sheave_torque)
-        else:  # at rest in the initial state: no sample since the start or the last reset
-            joint = self._rig.sheave
-        record = stamp_ns > self._recorded_joint_ns
-        self._recorded_joint_ns = max(self._recorded_joint_ns, stamp_ns)
-        self._outputs.joint_state(stamp_ns, *joint, record=record)
-        self._outputs.clock(stamp_ns, record=record)
-        self._last_clock_ns = max(self._last_clock_ns, stamp_ns)
+        self._publisher.joint_now(self._rig, self._pacer.stamp_ns(self.stamp_index))
 
     # -- what lockstep uses (LockstepHost) --------------------------------------------------
 
@@ -462,34 +413,17 @@ class RigEngine:
             while taken is not None:
                 if answering:
                     gate.answers += 1
-                self._admit(gate, taken, validate)
+                index = self.stamp_index
+                warning = gate.admit(
+                    taken,
+                    validate,
+                    now_ns=self._clock.monotonic_ns(),
+                    sim_s=index * self._pacer.period_ns / NS_PER_S,
+                    index=index,
+                )
+                if warning is not None:
+                    self._logger.warning(warning)
                 taken = gate.take()
-
-    def _admit(
-        self,
-        gate: CommandGate,
-        taken: tuple[float, Mapping[str, Any]],
-        validate: Callable[[object], float],
-    ) -> None:
-        data, info = taken
-        gate.count_lost(info)
-        now_ns = self._clock.monotonic_ns()
-        sim_s = self.stamp_index * self._pacer.period_ns / NS_PER_S
-        warning = None
-        if not gate.limiter.admit(now_ns / NS_PER_S, sim_s):
-            limit = gate.limiter.rate
-            warning = gate.refuse('flood', f'more than {limit:g} commands/s', now_ns)
-        else:
-            try:
-                gate.value = validate(data)
-                gate.received_ns = now_ns
-                gate.received_index = self.stamp_index
-                gate.accepted += 1
-            except ParameterError as error:
-                reason = 'out_of_range' if math.isfinite(data) else 'non_finite'
-                warning = gate.refuse(reason, str(error), now_ns)
-        if warning is not None:
-            self._logger.warning(warning)
 
     # -- requests: run by the stepping thread between two samples -----------------------------
 
@@ -512,7 +446,7 @@ class RigEngine:
         self.poll_commands()  # commands sent before the reset are taken now, then forgotten
         self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
         self.speed.forget()
-        self._fault_code, self._fault_stamp_s = 0, 0.0
+        self._publisher.clear_fault()
         if faulted and not self._paused and self._settings.lockstep is None:
             self.anchor()  # the time in FAULT is not caught up, as after a pause
         length = self._rig.config.start_length
