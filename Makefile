@@ -25,6 +25,9 @@ SOURCES := $(shell find hoist_rig_sim config msg_docs -type f -not -name '*.pyc'
 	-not -path '*/__pycache__/*') setup.py setup.cfg package.xml resource/hoist_rig_sim
 ENV := . ./env.sh $(ROS_DISTRO) &&
 PYTEST_ARGS ?= test
+# pytest-xdist workers, each taking whole test files (--dist loadfile: a module's fixtures run
+# once); 0 runs the tests in this process, one at a time.
+PYTEST_WORKERS ?= 2
 # Compiles the numba kernels into their on-disk cache in the install tree (the rig's sample and
 # block, the rope model's offline run, the study engine's batched runs), so that the first run after a build starts in seconds;
 # then the offline run's kernels ahead of time (hoist_rig_sim/model/_compiled.py: `offline`
@@ -60,7 +63,7 @@ $(INSTALL_BASE)/.built: $(STAMP) $(SOURCES)
 	touch $@
 
 test: build
-	$(ENV) python -m pytest $(PYTEST_ARGS)
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 demo: build
 	$(ENV) ros2 run hoist_rig_sim demo
