@@ -189,7 +189,7 @@ class RigObserver:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 raise RigError(f'{node} offers no set_parameters service')
             request = SetParameters.Request()
-            request.parameters = [Parameter(name, value=value).to_parameter_msg()]  # type: ignore[call-overload]
+            request.parameters = [Parameter(name, value=value).to_parameter_msg()]  # type: ignore[call-overload, unused-ignore]
             future = client.call_async(request)
             self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
             response = future.result()

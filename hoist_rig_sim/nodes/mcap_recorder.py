@@ -48,6 +48,7 @@ from hoist_rig_sim.nodes._recorder_parameters import (
 from hoist_rig_sim.realtime import schedule_calling_thread, share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
+from hoist_rig_sim.recording.matched import MatchedPublishers
 
 NODE_NAME = 'mcap_recorder'
 RCLError = rclpy_implementation.RCLError
@@ -85,9 +86,8 @@ class RecordedTopic:
     subscription: Subscription
     message_class: type
     ledger: TopicLedger
+    matched: MatchedPublishers  # Jazzy: publishers told apart by the matched count (no ids)
     received: int = 0
-    single_publisher: bool = False  # Jazzy: sequence numbers usable without publisher ids
-    forget_publishers: bool = False  # set by discovery, done by the take loop
     warned_lost: int = 0
     warned_gaps: int = 0
 
@@ -188,12 +188,6 @@ class McapRecorder(Node):
         for recorded in list(self._recorded.values()):
             publishers = self.get_publishers_info_by_topic(recorded.name)
             self._learn_publishers(recorded.name, publishers)
-            if len(publishers) > 1 and recorded.single_publisher:
-                recorded.single_publisher = False
-                recorded.forget_publishers = True
-            elif len(publishers) == 1 and not recorded.single_publisher:
-                recorded.single_publisher = True
-                recorded.forget_publishers = True
             self._warn_new_offers(recorded, publishers)
             if recorded.name == DIAGNOSTICS_TOPIC:
                 continue  # every node publishes it: one that publishes nothing else is no part
@@ -212,6 +206,12 @@ class McapRecorder(Node):
             self._publisher_names[bytes(info.endpoint_gid)[:GID_SIZE]] = _node_name(info)
         if len(publishers) == 1 and named:
             self._single_names[topic] = _node_name(named[0])
+
+    def _publisher_ids(self, topic: str) -> list[bytes]:
+        """The GIDs of the topic's publishers in the graph, its nodes learnt (take thread)."""
+        publishers = self.get_publishers_info_by_topic(topic)
+        self._learn_publishers(topic, publishers)
+        return [bytes(info.endpoint_gid) for info in publishers]
 
     def _publisher_name(self, topic: str, key: bytes) -> str:
         """The node of a publisher key (b'': the topic's single publisher); asks the graph once."""
@@ -292,8 +292,10 @@ class McapRecorder(Node):
             name_of=lambda key: self._publisher_name(topic, key),
             paused_between=self._paused_between,
         )
-        recorded = RecordedTopic(topic, msgtype, subscription, cls, ledger)
-        recorded.single_publisher = len(publishers) == 1
+        matched = MatchedPublishers(
+            subscription.get_publisher_count, ledger, lambda: self._publisher_ids(topic)
+        )
+        recorded = RecordedTopic(topic, msgtype, subscription, cls, ledger, matched)
         with self._lock:
             self._recorded[topic] = recorded
 
@@ -350,11 +352,9 @@ class McapRecorder(Node):
             cls = topic.message_class
             name = topic.name
             ledger = topic.ledger
-            if topic.forget_publishers:
-                topic.forget_publishers = False
-                ledger.forget_publishers()
             observe = ledger.observe
-            single_key = b'' if topic.single_publisher else None
+            matched = topic.matched
+            matched.follow(time.monotonic_ns())
             stamped = ledger.stamped
             diagnostics = self._note_diagnostics if name == DIAGNOSTICS_TOPIC else None
             count = 0
@@ -370,7 +370,7 @@ class McapRecorder(Node):
                     count += 1
                     gid = info.get('publisher_gid')  # Kilted's rclpy gives it, Jazzy's not
                     observe(
-                        single_key if gid is None else gid['data'],
+                        gid['data'] if gid is not None else matched.key(),
                         info['publication_sequence_number'] or 0,
                         received,
                         cdr_header_stamp_ns(data) if stamped else None,

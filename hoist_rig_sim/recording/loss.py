@@ -166,6 +166,7 @@ class SequenceGaps:
 # Causes of a gap in a topic's stamps or publishers that is not a loss (msg_docs/mcap_recorder.md)
 PAUSED = 'paused'  # the publisher's node reported itself paused during the gap
 NOT_SENT = 'not sent'  # the sequence numbers run on: the publisher sent nothing in between
+UNATTRIBUTED = 'unknown'  # the publisher of messages that cannot be told apart
 RESTARTED = 'restarted'  # a new publisher of the same node took over (or its numbering restarted)
 ANOTHER_PUBLISHER = 'another publisher'  # a publisher of another node sent on the topic
 
@@ -225,6 +226,8 @@ class TopicLedger:
         self._merged_received_ns = 0
         self._excused = 0  # merged-stamp samples missing while the publisher was paused
         self._order: list[bytes] = []  # publisher keys as they first sent
+        self._new_publisher = False  # the next keyed message opens a stream (forget_publishers)
+        self._unattributed = 0  # messages of no known publisher (several, no ids)
         self.received = 0
         self.sequence_lost = 0
         self.stamp_gaps: Counter[str] = Counter()  # gaps in stamps or numbering, by cause
@@ -249,9 +252,12 @@ class TopicLedger:
             self._observe_unkeyed(received_ns, stamp)
             return
         stream = self._streams.get(key)
-        if stream is None:
+        if stream is None or self._new_publisher:
+            self._new_publisher = False
             self._order.append(key)
+            messages = 0 if stream is None else stream.messages
             stream = self._streams[key] = self._stream(key)
+            stream.messages = messages
         elif sequence <= stream.sequence:  # numbering restarted: a new publisher, same key
             self.stamp_gaps[RESTARTED] += 1
             messages = stream.messages
@@ -294,6 +300,7 @@ class TopicLedger:
         return gaps
 
     def _observe_unkeyed(self, received_ns: int, stamp: int | None) -> None:
+        self._unattributed += 1
         since, self._merged_received_ns = self._merged_received_ns, received_ns
         if self._rate_hz is None or stamp is None:
             return
@@ -306,8 +313,13 @@ class TopicLedger:
             self.stamp_gaps[PAUSED] += 1
             self.samples_not_sent += missing
 
-    def forget_publishers(self) -> None:
-        """The publishers changed and their messages can no longer be told apart: start anew."""
+    def forget_publishers(self, *, new_publisher: bool = False) -> None:
+        """The publishers changed and their messages can no longer be told apart: start anew.
+
+        `new_publisher`: a publisher appeared where none was, so the next keyed message opens a
+        new stream (a gap `restarted` or `another publisher`), even under a key seen before.
+        """
+        self._new_publisher = self._new_publisher or new_publisher
         for stream in self._streams.values():
             stream.sequence = 0
             if stream.stamps is not None:
@@ -315,10 +327,15 @@ class TopicLedger:
         self._merged.restart()
 
     def publishers(self) -> dict[str, int]:
-        """Messages per publishing node (several publishers of one node added up)."""
+        """Messages per publishing node (several publishers of one node added up).
+
+        Messages whose publisher could not be told (several publishers, no ids) are `unknown`.
+        """
         counts: Counter[str] = Counter()
         for key, stream in self._streams.items():
             counts[self._name_of(key)] += stream.messages
+        if self._unattributed:
+            counts[UNATTRIBUTED] += self._unattributed
         return dict(counts)
 
     def stamp_figures(self) -> StampGaps:

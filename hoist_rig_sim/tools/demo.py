@@ -154,9 +154,9 @@ def node_values(
         automatically_declare_parameters_from_overrides=True,
     )
     try:
-        given: dict[str, object] = {
-            key: parameter.value for key, parameter in node.get_parameters_by_prefix('').items()
-        }
+        # Parameter objects by name on both releases (Jazzy's annotation says values).
+        declared: Mapping[str, Any] = node.get_parameters_by_prefix('')
+        given: dict[str, object] = {key: parameter.value for key, parameter in declared.items()}
     finally:
         node.destroy_node()
     given.update(overrides)
