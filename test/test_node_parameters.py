@@ -19,33 +19,34 @@ NODES = {
 }
 
 
+def run_python(code: str) -> str:
+    """What a fresh interpreter prints running `code` (it must succeed)."""
+    result = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, check=False, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
 def test_every_table_loads_without_ros() -> None:
-    code = (
+    smallest = run_python(
         'import sys\n'
         'from hoist_rig_sim import node_parameters\n'
         'sizes = [len(node_parameters.table(n)) for n in node_parameters.NODE_NAMES]\n'
         "assert not [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')]\n"
         'print(min(sizes))\n'
     )
-    result = subprocess.run(
-        [sys.executable, '-c', code], capture_output=True, text=True, check=False, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
-    assert int(result.stdout) > 0
+    assert int(smallest) > 0
 
 
 def test_the_recorders_table_does_not_import_the_rope_model() -> None:
-    code = (
+    imported = run_python(
         'import sys\n'
         'from hoist_rig_sim import node_parameters\n'
         "node_parameters.table('mcap_recorder')\n"
         "print(sorted(m for m in sys.modules if m.startswith(('hoist_rig_sim.rig', 'numba'))))\n"
     )
-    result = subprocess.run(
-        [sys.executable, '-c', code], capture_output=True, text=True, check=False, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == '[]'
+    assert imported == '[]'
 
 
 @pytest.mark.parametrize('name', node_parameters.NODE_NAMES)
