@@ -185,6 +185,7 @@ class McapRecorder(Node):
                 if publishers:
                     self._subscribe(topic, types[0], publishers)
         own = self.get_fully_qualified_name()
+        nodes: set[str] = set()  # of the run: each asked for its parameters once per pass
         for recorded in list(self._recorded.values()):
             publishers = self.get_publishers_info_by_topic(recorded.name)
             self._learn_publishers(recorded.name, publishers)
@@ -197,7 +198,9 @@ class McapRecorder(Node):
                 if rig_only and info.node_namespace != self.get_namespace():
                     continue
                 if name != own and not info.node_name.startswith('_'):
-                    self._collector.visit(name)
+                    nodes.add(name)
+        for name in sorted(nodes):
+            self._collector.visit(name)
 
     def _learn_publishers(self, topic: str, publishers: Sequence[Any]) -> None:
         """Remember which node each publisher GID belongs to (the ledger names publishers)."""
