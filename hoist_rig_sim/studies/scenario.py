@@ -14,7 +14,7 @@ import functools
 from typing import Any
 
 from hoist_rig_sim.errors import ParameterError
-from hoist_rig_sim.model.excitation import Excitation, NoExcitation, SineExcitation
+from hoist_rig_sim.model.excitation import Excitation
 from hoist_rig_sim.model.limits import check_initial_amplitude, check_run_size
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import MotionProfile
@@ -110,20 +110,12 @@ def scenario_run(params: RigParameters, scenario: Scenario) -> ScenarioRun:
         ParameterError, StudyConfigError: a value refused by offline's checks, the travel
             limits, the initial shape's slope or the run's size.
     """
-    from hoist_rig_sim.tools.offline import REST_AFTER_MOTION_S, build_profile
+    from hoist_rig_sim.tools.offline import build_excitation, build_profile, run_duration
 
     options = check_scenario(scenario)
     profile = build_profile(params, options)
-    excitation: Excitation = (
-        SineExcitation(
-            amplitude=options.excitation_amplitude, frequency=options.excitation_frequency
-        )
-        if options.excitation_amplitude != 0.0
-        else NoExcitation()
-    )
-    duration = options.duration
-    if duration is None:
-        duration = profile.duration + REST_AFTER_MOTION_S
+    excitation = build_excitation(options)
+    duration = run_duration(options, profile)
     _check_run_size(duration, options.rate, params.model.modes)
     check_modes_resolved(params, fixed_step_rate(options.rate), rate_name='scenario.rate')
     start_length = float(getattr(profile, 'start_length', profile.sample(0.0).length))

@@ -17,7 +17,7 @@ import sys
 from hoist_rig_sim.control.waveforms import WAVEFORM_SCHEMAS, check_below_nyquist
 from hoist_rig_sim.errors import HoistRigSimError, ParameterError
 from hoist_rig_sim.files import STDOUT, check_output_file, shown, write_output
-from hoist_rig_sim.model.excitation import NoExcitation, SineExcitation
+from hoist_rig_sim.model.excitation import Excitation, NoExcitation, SineExcitation
 from hoist_rig_sim.model.limits import RUN_DURATION, SAMPLE_RATE
 from hoist_rig_sim.model.parameters import RigParameters
 from hoist_rig_sim.model.profiles import (
@@ -132,6 +132,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def build_excitation(options: argparse.Namespace) -> Excitation:
+    """The excitation of --excitation-amplitude and --excitation-frequency (0 m: none)."""
+    if options.excitation_amplitude == 0.0:
+        return NoExcitation()
+    return SineExcitation(
+        amplitude=options.excitation_amplitude, frequency=options.excitation_frequency
+    )
+
+
+def run_duration(options: argparse.Namespace, profile: MotionProfile) -> float:
+    """--duration (s), or the profile's and REST_AFTER_MOTION_S of rest after it."""
+    if options.duration is None:
+        return float(profile.duration + REST_AFTER_MOTION_S)
+    return float(options.duration)
+
+
 def build_profile(params: RigParameters, options: argparse.Namespace) -> MotionProfile:
     """The prescribed motion of --profile, --length and --speed-profile."""
     travel = params.travel
@@ -174,16 +190,8 @@ def run(options: argparse.Namespace) -> SimulationResult:
     params = parameters_from_arguments(options.params_file, options.param)
     check_modes_resolved(params, fixed_step_rate(options.rate), rate_name='--rate')
     profile = build_profile(params, options)
-    excitation = (
-        SineExcitation(
-            amplitude=options.excitation_amplitude, frequency=options.excitation_frequency
-        )
-        if options.excitation_amplitude != 0.0
-        else NoExcitation()
-    )
-    duration = options.duration
-    if duration is None:
-        duration = profile.duration + REST_AFTER_MOTION_S
+    excitation = build_excitation(options)
+    duration = run_duration(options, profile)
     return simulate(
         params,
         profile,
