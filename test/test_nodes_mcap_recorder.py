@@ -320,12 +320,16 @@ def test_a_topic_whose_publisher_comes_late_is_recorded_with_the_qos_it_offers(
         publisher = probe.node.create_publisher(Float64, topic, latched)
         matched = probe.spin_until(lambda: publisher.get_subscription_count() > 1, 20.0)
         assert matched, 'the recorder never subscribed to the late publisher'
-        requested = [
-            info.qos_profile
-            for info in probe.node.get_subscriptions_info_by_topic(topic)
-            if info.node_name == 'mcap_recorder'
-        ]
-        assert [(q.reliability, q.durability) for q in requested] == [
+
+        def requested() -> list[QoSProfile]:  # DDS matches before the graph names the node
+            return [
+                info.qos_profile
+                for info in probe.node.get_subscriptions_info_by_topic(topic)
+                if info.node_name == 'mcap_recorder'
+            ]
+
+        assert probe.spin_until(lambda: bool(requested()), 20.0), 'no subscription of the recorder'
+        assert [(q.reliability, q.durability) for q in requested()] == [
             (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
         ]
         for k in range(100):

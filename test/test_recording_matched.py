@@ -98,3 +98,25 @@ def test_the_count_is_read_between_takes_no_more_often_than_its_period() -> None
     matched.follow(2 * FOLLOW_PERIOD_NS)
     matched.follow(2 * FOLLOW_PERIOD_NS + 1)
     assert len(reads) == 2
+
+
+def test_an_intruder_sampled_first_after_it_matched_is_still_an_outlier() -> None:
+    graph, ledger, matched = setup()
+    graph.ids = [b'rig-1']
+    take(ledger, matched, range(1, 5001), 0)
+    graph.ids = [b'rig-1', b'probe']  # its one sample, 2 s ahead, taken before the rig's next
+    ledger.observe(matched.key(), 1, START_NS, START_NS + 7000 * PERIOD_NS)
+    take(ledger, matched, range(5001, 8000), 5000)
+    assert ledger.lost == 0
+    assert ledger.gaps == {'another publisher': 1}
+
+
+def test_when_one_of_several_leaves_the_stamps_go_on_from_the_last_one() -> None:
+    graph, ledger, matched = setup()
+    graph.ids = [b'rig-1']
+    take(ledger, matched, range(1, 1001), 0)
+    graph.ids = [b'rig-1', b'probe']
+    take(ledger, matched, range(1001, 4001), 1000)
+    graph.ids = [b'rig-1']  # the probe leaves; the rig's samples go on, still unattributed
+    take(ledger, matched, range(4001, 4101), 4000)
+    assert ledger.lost == 0 and not ledger.gaps

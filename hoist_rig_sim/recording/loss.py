@@ -131,6 +131,11 @@ class StampGaps:
         self._last_ns = None
         self._jump = None
 
+    def resume_after(self, stamp_ns: int) -> None:
+        """The next stamp follows `stamp_ns`, a sample of the same stream counted elsewhere."""
+        self._last_ns = stamp_ns
+        self._jump = None
+
 
 @dataclass
 class SequenceGaps:
@@ -228,6 +233,7 @@ class TopicLedger:
         self._order: list[bytes] = []  # publisher keys as they first sent
         self._new_publisher = False  # the next keyed message opens a stream (forget_publishers)
         self._unattributed = 0  # messages of no known publisher (several, no ids)
+        self._last_stamp: int | None = None  # the topic's last stamp, whoever sent it
         self.received = 0
         self.sequence_lost = 0
         self.stamp_gaps: Counter[str] = Counter()  # gaps in stamps or numbering, by cause
@@ -266,6 +272,7 @@ class TopicLedger:
         skipped = sequence - stream.sequence - 1 if stream.sequence else 0
         self.sequence_lost += skipped
         if stream.stamps is not None and stamp is not None:
+            self._last_stamp = stamp
             missing = stream.stamps.observe(stamp)
             not_sent = missing - skipped
             if not_sent > 0:
@@ -304,6 +311,7 @@ class TopicLedger:
         since, self._merged_received_ns = self._merged_received_ns, received_ns
         if self._rate_hz is None or stamp is None:
             return
+        self._last_stamp = stamp
         outliers = self._merged.outliers
         missing = self._merged.observe(stamp)
         if self._merged.outliers > outliers:
@@ -325,6 +333,8 @@ class TopicLedger:
             if stream.stamps is not None:
                 stream.stamps.restart()
         self._merged.restart()
+        if self._last_stamp is not None:  # the stamps go on from the topic's last one
+            self._merged.resume_after(self._last_stamp)
 
     def publishers(self) -> dict[str, int]:
         """Messages per publishing node (several publishers of one node added up).
