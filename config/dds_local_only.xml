@@ -23,6 +23,11 @@
   were repaired (1022 of 160 000 lost with three 0.3 s stops of the recorder). 16384 descriptors
   (0.8 s at 20 kHz) and an 8 MB segment to back them: nothing lost in the same test. The
   segment is a file in /dev/shm per participant, its pages used as messages pass.
+  A writer's watchdog declares a reader's port dead, and drops every message queued in it, when
+  the reader's receiving thread has not taken what waits there for healthy_check_timeout_ms
+  (1000 by default): a recorder held up for just over a second (SIGSTOP while 8000 samples were
+  sent, on a machine with a core busy) lost all 8000. 10 s keeps them; a port whose reader has
+  really died is found 10 s later, and until then what is sent to it is dropped as it would be.
 
   Readers: Fast DDS keeps at most resource_limits max_samples samples in a reader's history,
   5000 by default whatever keep-last depth was asked for, and a full reliable reader refuses
@@ -40,6 +45,7 @@
         <type>SHM</type>
         <segment_size>8388608</segment_size>
         <port_queue_capacity>16384</port_queue_capacity>
+        <healthy_check_timeout_ms>10000</healthy_check_timeout_ms>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>hoist_loopback_udp</transport_id>

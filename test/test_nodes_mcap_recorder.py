@@ -182,6 +182,7 @@ def test_stamps_that_skip_with_the_numbering_running_on_are_a_gap_not_a_loss(
 
 STALL_MESSAGES = 8000  # more than Fast DDS keeps by default: 5000 per reader, 512 in a port queue
 AFTER_STALL = 10
+SENT = 1 + STALL_MESSAGES + AFTER_STALL  # a first sample shows that the recorder has matched
 
 
 @pytest.mark.parametrize('profile', ['package', 'fast_dds_defaults'])
@@ -190,10 +191,11 @@ def test_what_arrives_while_the_recorder_is_stopped_waits_in_its_dds_queues(
 ) -> None:
     """Samples sent while the recorder process is stopped wait in its DDS queues.
 
-    8000 best-effort IMU samples while the recorder is stopped (SIGSTOP: neither its take thread
-    nor Fast DDS's receiving thread runs), then 10 once it runs again (so that a loss at the end
-    of the stop shows as a gap): with the package's profile (deep reader history, 16384-entry
-    shared-memory port queue) every one is recorded; with Fast DDS's defaults what did not fit
+    One best-effort IMU sample, recorded, then 8000 while the recorder is stopped (SIGSTOP:
+    neither its take thread nor Fast DDS's receiving thread runs), then 10 once it runs again
+    (so that a loss at the end of the stop shows as a gap). With the package's profile (deep
+    reader history, 16384-entry shared-memory port queue, 10 s before a port whose reader does
+    not read is declared dead) every one is recorded; with Fast DDS's defaults what did not fit
     is lost, and counted.
     """
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -216,21 +218,26 @@ def test_what_arrives_while_the_recorder_is_stopped_waits_in_its_dds_queues(
         publisher = probe.node.create_publisher(Imu, IMU_TOPIC, qos)
         matched = probe.spin_until(lambda: publisher.get_subscription_count() > 0, 20.0)
         assert matched, 'the recorder never subscribed to the IMU'
-        probe.spin_until(lambda: False, 1.0)  # the recorder's side of the match settles
+        # Our side matching says nothing of the recorder's: until its reader has matched our
+        # writer it drops what we send (seen once with a core busy). A first sample recorded
+        # shows that it has.
+        publisher.publish(imu_bytes(0))
+        first = probe.spin_until(lambda: values().get(f'messages {IMU_TOPIC}') == '1', 20.0)
+        assert first, f'the recorder did not record a first sample: {values()}'
         os.kill(recorder.process.pid, signal.SIGSTOP)
         try:
-            for k in range(STALL_MESSAGES):
+            for k in range(1, 1 + STALL_MESSAGES):
                 publisher.publish(imu_bytes(k))
         finally:
             os.kill(recorder.process.pid, signal.SIGCONT)
         probe.spin_until(lambda: False, 1.0)
-        for k in range(STALL_MESSAGES, STALL_MESSAGES + AFTER_STALL):
+        for k in range(1 + STALL_MESSAGES, SENT):
             publisher.publish(imu_bytes(k))
 
         def accounted_for() -> bool:  # every sample sent is recorded or counted as lost
             shown = values()
             recorded = int(shown.get(f'messages {IMU_TOPIC}', 0))
-            return recorded + int(shown.get('imu samples lost', 0)) == STALL_MESSAGES + AFTER_STALL
+            return recorded + int(shown.get('imu samples lost', 0)) == SENT
 
         probe.spin_until(accounted_for, 20.0)
         code, _ = recorder.interrupt(timeout_s=20.0)
@@ -239,15 +246,17 @@ def test_what_arrives_while_the_recorder_is_stopped_waits_in_its_dds_queues(
     custom = recorded_custom_data(bag)
     recorded = int(custom['recorded./hoist/sensor/imu'])
     if profile == 'package':
-        assert recorded == STALL_MESSAGES + AFTER_STALL, output
+        assert recorded == SENT, output
         assert custom['loss.total'] == '0'
     else:
         # Usually the port queue (512) or the reader's cap (5000) kept the first ones and the
-        # rest were lost; once in the suite all 8010 got through (Fast DDS's defaults, not this
-        # package, decide). Either way every sample is recorded or counted as lost.
-        assert AFTER_STALL < recorded <= STALL_MESSAGES + AFTER_STALL, output
+        # rest were lost; once in the suite all of them got through, and with a core busy none
+        # (the stop outlasted the 1 s after which Fast DDS's watchdog empties a port whose reader
+        # does not read). Fast DDS's defaults, not this package, decide; either way every sample
+        # is recorded or counted as lost.
+        assert 1 + AFTER_STALL <= recorded <= SENT, output
         lost = int(custom['loss.total'])
-        assert lost == STALL_MESSAGES + AFTER_STALL - recorded, custom
+        assert lost == SENT - recorded, custom
         assert custom['loss.imu.samples_lost'] == str(lost)
 
 
