@@ -42,10 +42,51 @@ def run_installed(
     )
 
 
+SHM_DIR = Path('/dev/shm')
+SHM_PORT = re.compile(r'(fastdds|fastrtps)_port(\d+)(_el)?')  # Fast DDS 3.x, 2.x
+SHM_MAPPED = re.compile(r'/dev/shm/((?:fastdds|fastrtps)_port\d+)')
+
+
+def remove_stale_shm_ports(domain_id: int) -> list[str]:
+    """Remove the Fast DDS shared-memory ports of `domain_id` that no live process maps.
+
+    A process killed with a port open leaves it in /dev/shm, and Fast DDS reuses a port it finds
+    healthy with the settings it was made with (queue capacity, health-check timeout), not with
+    those of the profile in force: a test on this domain would then run with another profile's
+    transport. The domain is this test's alone (its lock), so no process may be using them.
+    The names removed.
+    """
+    first = 7400 + 250 * domain_id  # RTPS port base + domain gain * domain; 250 per domain
+    mapped: set[str] = set()
+    for maps in Path('/proc').glob('[0-9]*/maps'):
+        try:
+            mapped.update(SHM_MAPPED.findall(maps.read_text()))
+        except OSError:  # the process ended, or is not ours to read
+            continue
+    removed = []
+    for path in SHM_DIR.glob('fast*_port*'):
+        match = SHM_PORT.fullmatch(path.name)
+        if match is None or not first <= int(match[2]) < first + 250:
+            continue
+        port = f'{match[1]}_port{match[2]}'
+        if port in mapped:
+            continue
+        for stale in (path, SHM_DIR / f'sem.{port}_mutex'):
+            if stale.exists():
+                stale.unlink(missing_ok=True)
+                removed.append(stale.name)
+    return removed
+
+
 @contextmanager
 def acquire_domain_env() -> Iterator[dict[str, str]]:
-    """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends."""
+    """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends.
+
+    Shared-memory ports left on the domain by killed processes are removed first
+    (`remove_stale_shm_ports`).
+    """
     domain_id, fd = acquire_domain()
+    remove_stale_shm_ports(domain_id)
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

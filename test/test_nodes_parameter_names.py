@@ -115,11 +115,20 @@ def parameter_values(probe: GraphProbe, node: str) -> dict[str, Any]:
     }
 
 
-def call(probe: GraphProbe, client: Any, request: Any) -> Any:
-    future = client.call_async(request)
-    probe.executor.spin_until_future_complete(future, timeout_sec=10.0)
-    assert future.result() is not None, f'{client.srv_name} did not answer'
-    return future.result()
+def call(probe: GraphProbe, client: Any, request: Any, tries: int = 3) -> Any:
+    """The answer of a read-only service, asked again if none came within 5 s.
+
+    A service shows as available once its request reader has matched the client; a response
+    sent before the server's response writer has matched the client's reader is lost (seen in
+    CI with both cores loaded), so an unanswered request is sent again.
+    """
+    for _ in range(tries):
+        future = client.call_async(request)
+        probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
+        if future.result() is not None:
+            return future.result()
+        client.remove_pending_request(future)
+    raise AssertionError(f'{client.srv_name} did not answer {tries} requests in 5 s each')
 
 
 def run_until_dumped(
