@@ -336,23 +336,23 @@ def test_pause_step_resume_run_between_samples_and_answer() -> None:
         bench.engine.run_once()
     assert bench.engine.stamp_index == 0  # paused: nothing advances
     bench.speed.items.append(20.0)
-    assert bench.call(bench.engine.step) == (True, 'stepped to t = 0.001000 s')
+    assert bench.call(bench.engine.actions.step) == (True, 'stepped to t = 0.001000 s')
     assert bench.outputs.of('applied')[0][1][0] == 20.0  # the step took the queued command
     assert bench.outputs.of('clock')[-1][0] == PERIOD_NS
-    assert bench.call(bench.engine.resume) == (True, 'running from t = 0.001000 s')
+    assert bench.call(bench.engine.actions.resume) == (True, 'running from t = 0.001000 s')
     assert bench.engine.stamp_index == 1 + AFAP_BLOCK  # the request ran, then a block
-    success, message = bench.call(bench.engine.step)
+    success, message = bench.call(bench.engine.actions.step)
     assert not success and 'paused' in message
-    assert bench.call(bench.engine.pause)[0]
+    assert bench.call(bench.engine.actions.pause)[0]
     index = bench.engine.stamp_index
     bench.engine.run_once()
     assert bench.engine.stamp_index == index
-    assert bench.call(bench.engine.pause) == (True, 'already paused')
+    assert bench.call(bench.engine.actions.pause) == (True, 'already paused')
 
 
 def test_a_request_without_a_running_thread_is_refused_with_the_reason() -> None:
     bench = Bench(settings())
-    success, message = bench.engine.request(bench.engine.pause)
+    success, message = bench.engine.request(bench.engine.actions.pause)
     assert not success and 'not running' in message
 
 
@@ -364,7 +364,7 @@ def test_after_a_limit_switch_fault_and_reset_a_held_command_does_not_move_the_c
     bench.run_until(lambda: bench.rig.drive_state is DriveState.FAULT_LIMIT_UPPER)
     assert bench.engine.health()[0] == 'error'
     bench.speed.items.append(100.0)  # received before the reset, and held
-    success, message = bench.call(bench.engine.reset)
+    success, message = bench.call(bench.engine.actions.reset)
     assert success and 'new speed command' in message
     start = bench.rig.config.start_length
     for _ in range(100):  # 800 samples = 0.8 s with no new command
@@ -389,7 +389,7 @@ def test_a_limit_switch_fault_is_named_as_the_fault_until_reset() -> None:
     fault = bench.engine.fault
     assert fault is not None and 'upper limit switch' in fault
     assert 'upper limit switch' in bench.engine.health()[1]
-    assert bench.call(bench.engine.reset)[0]
+    assert bench.call(bench.engine.actions.reset)[0]
     assert bench.engine.fault is None
 
 
@@ -406,10 +406,10 @@ def test_a_divergence_stops_publishing_until_reset_and_the_fault_time_is_not_cau
         bench.engine.run_once()
     assert len(bench.outputs.events) == published
     assert all(math.isfinite(v) for _, values in bench.outputs.of('imu') for v in values)
-    assert not bench.call(bench.engine.resume)[0]
+    assert not bench.call(bench.engine.actions.resume)[0]
     bench.exciter.items.append(0.0)
     before = bench.engine.stamp_index
-    assert bench.call(bench.engine.reset)[0]  # served, then the first sample of the pass
+    assert bench.call(bench.engine.actions.reset)[0]  # served, then the first sample of the pass
     for _ in range(10):
         bench.engine.run_once()
     # re-anchored: one sample per pass (per period), no burst for the second in FAULT
@@ -677,12 +677,12 @@ def test_a_lockstep_duration_the_run_has_passed_is_refused() -> None:
     early = EngineSettings(
         **{**step.__dict__, 'lockstep': LockstepSettings.create(**values, duration_s=0.02)}
     )
-    successful, reason = bench.call(lambda: bench.engine.apply(early, None, ()))
+    successful, reason = bench.call(lambda: bench.engine.actions.apply(early, None, ()))
     assert not successful and 'lockstep.duration (0.02 s) is before the rig time' in reason
     later = EngineSettings(
         **{**step.__dict__, 'lockstep': LockstepSettings.create(**values, duration_s=0.2)}
     )
-    assert bench.call(lambda: bench.engine.apply(later, None, ()))[0]
+    assert bench.call(lambda: bench.engine.actions.apply(later, None, ()))[0]
     answer_until(bench, [speed, exciter], lambda: bench.engine.finished)
     assert bench.engine.stamp_index == 200
 
@@ -719,7 +719,7 @@ def test_a_limit_switch_in_lockstep_is_in_a_rope_state_with_the_stamp_it_latched
     assert rope_stamp == bench.engine.stamp_index * PERIOD_NS  # published at once, off-grid too
     # the first sample whose drive state is the latched switch, within the block just done
     assert rope_stamp - 10 * PERIOD_NS < round(stamp_s * NS_PER_S) <= rope_stamp
-    assert bench.call(bench.engine.reset)[0]
+    assert bench.call(bench.engine.actions.reset)[0]
     answer_until(bench, [speed], lambda: bench.outputs.of('rope')[-1][0] > rope_stamp)
     code, stamp_s = bench.outputs.of('rope')[-1][1][-2:]
     assert code == 0 and stamp_s == 0.0  # cleared by the reset

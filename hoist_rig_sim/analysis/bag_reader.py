@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from hoist_rig_sim.recording import RecordingError
+from hoist_rig_sim.recording.bag_layout import CONTEXT_RECORD
 
 __all__ = ['RawBag', 'RawTopic', 'TruncatedBagError', 'bag_files', 'read_raw']
 
@@ -39,7 +40,6 @@ _CHUNK_OPCODE = 0x06
 _SKIPPED_OPCODES = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0D, 0x0E))
 _METADATA_OPCODE = 0x0C
 # the MCAP metadata record BagWriter puts the run's custom_data in
-CONTEXT_RECORD = 'hoist_rig_sim'
 _MESSAGE_OPCODE = 0x05
 _SCHEMA_OPCODE = 0x03
 _CHANNEL_OPCODE = 0x04

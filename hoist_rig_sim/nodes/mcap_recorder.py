@@ -48,6 +48,7 @@ from hoist_rig_sim.nodes._recorder_parameters import (
 from hoist_rig_sim.realtime import schedule_calling_thread, share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
+from hoist_rig_sim.recording.loss_report import gap_text, loss_report, loss_text, stamp_figures
 from hoist_rig_sim.recording.matched import MatchedPublishers
 
 NODE_NAME = 'mcap_recorder'
@@ -99,7 +100,7 @@ class RecordedTopic:
     @property
     def stamps(self) -> StampGaps | None:
         """The stamp figures of a stamped topic (the IMU), else None."""
-        return self.ledger.stamp_figures() if self.ledger.stamped else None
+        return stamp_figures(self.ledger)
 
 
 class McapRecorder(Node):
@@ -392,29 +393,7 @@ class McapRecorder(Node):
         """The loss figures, as written into the bag's custom_data (msg_docs/mcap_recorder.md)."""
         with self._lock:
             recorded = list(self._recorded.values())
-        report: dict[str, object] = {
-            'loss.total': sum(t.lost for t in recorded),
-            'loss.sequence_numbers': self._sequence_kind,
-        }
-        for topic in recorded:
-            report[f'loss.topic.{topic.name}'] = topic.lost
-            report[f'recorded.{topic.name}'] = topic.received
-            report[f'gaps.{topic.name}'] = dict(topic.ledger.gaps)
-            report[f'publishers.{topic.name}'] = topic.ledger.publishers()
-            stamps = topic.stamps
-            if stamps is not None:
-                report.update(
-                    {
-                        'loss.imu.samples_lost': topic.lost,
-                        'loss.imu.largest_gap_s': stamps.largest_gap_ns / 1e9,
-                        'loss.imu.out_of_order': stamps.out_of_order,
-                        'loss.imu.irregular': stamps.irregular,
-                        'loss.imu.outliers': stamps.outliers,
-                        'loss.imu.rate_hz': stamps.rate_hz,
-                        'gaps.imu.samples_not_sent': topic.ledger.samples_not_sent,
-                    }
-                )
-        return report
+        return loss_report(recorded, self._sequence_kind)
 
     def _on_diagnostics(self) -> None:
         with self._lock:
@@ -446,37 +425,12 @@ class McapRecorder(Node):
         )
         for topic in recorded:
             if topic.lost > topic.warned_lost:
-                self.get_logger().warning(self._loss_text(topic, topic.lost - topic.warned_lost))
+                self.get_logger().warning(loss_text(topic, topic.lost - topic.warned_lost))
                 topic.warned_lost = topic.lost
             gaps = sum(topic.ledger.gaps.values())
             if gaps > topic.warned_gaps:
                 topic.warned_gaps = gaps
-                self.get_logger().info(self._gap_text(topic))
-
-    @staticmethod
-    def _loss_text(topic: RecordedTopic, new: int) -> str:
-        text = f'{topic.name}: {new} messages lost (total {topic.lost} of {topic.received})'
-        if topic.ledger.sequence_lost:
-            text += f'; sequence numbers: {topic.ledger.sequence_lost} skipped'
-        stamps = topic.stamps
-        if stamps is not None and topic.lost > topic.ledger.sequence_lost:
-            text += (
-                f'; IMU stamps: {topic.lost - topic.ledger.sequence_lost} samples missing, the '
-                f'longest spacing {stamps.largest_gap_ns / 1e9:.4f} s'
-            )
-        return text
-
-    @staticmethod
-    def _gap_text(topic: RecordedTopic) -> str:
-        """Gaps that are no loss, by cause (paused, not sent, restarted, another publisher)."""
-        causes = ', '.join(f'{cause} {n}' for cause, n in sorted(topic.ledger.gaps.items()))
-        text = f'{topic.name}: gaps, not losses ({causes})'
-        if topic.ledger.samples_not_sent:
-            text += f'; {topic.ledger.samples_not_sent} sample periods with nothing sent'
-        publishers = topic.ledger.publishers()
-        if len(publishers) > 1:
-            text += f'; publishers {publishers}'
-        return text
+                self.get_logger().info(gap_text(topic))
 
     def destroy_node(self) -> None:
         """Take what is still queued, finish the bag, print the summary, tear the node down."""
@@ -514,7 +468,7 @@ class McapRecorder(Node):
                     'failed, the later ones not recorded'
                 )
             if topic.ledger.gaps:
-                logger.info(self._gap_text(topic))
+                logger.info(gap_text(topic))
         total = int(report['loss.total'])  # type: ignore[call-overload]
         if self._failure is not None:
             logger.error(f'the bag is incomplete: {self._failure}')
@@ -522,7 +476,7 @@ class McapRecorder(Node):
         elif total:
             for topic in recorded:
                 if topic.lost:
-                    logger.warning('LOST ' + self._loss_text(topic, topic.lost))
+                    logger.warning('LOST ' + loss_text(topic, topic.lost))
             logger.warning(
                 f'{total} messages were lost; the bag {self._bag.path} holds the rest '
                 '(custom_data loss.* says where)'

@@ -254,10 +254,10 @@ class RigSimulator(SchemaCheckedNode):
     def _create_services(self) -> None:
         engine = self._engine()
         for name, action in (
-            ('reset', engine.reset),
-            ('pause', engine.pause),
-            ('resume', engine.resume),
-            ('step', engine.step),
+            ('reset', engine.actions.reset),
+            ('pause', engine.actions.pause),
+            ('resume', engine.actions.resume),
+            ('step', engine.actions.step),
         ):
             self.create_service(Trigger, f'~/{name}', _trigger_callback(engine, action))
         self._diagnostics = diag.create_diagnostics_publisher(self)
@@ -399,7 +399,7 @@ class RigSimulator(SchemaCheckedNode):
             )
 
         def apply() -> tuple[bool, str]:
-            successful, reason = engine.apply(settings, new_rig, rebuild)
+            successful, reason = engine.actions.apply(settings, new_rig, rebuild)
             if successful and self._bag is not None:
                 self._bag.wait_when_full = settings.real_time_factor == 0.0 or bool(
                     settings.lockstep

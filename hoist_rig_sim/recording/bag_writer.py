@@ -37,30 +37,32 @@ import yaml
 
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import PathError, check_output_folder, write_text
+from hoist_rig_sim.recording.bag_layout import (
+    channel_metadata,
+    failure_text,
+    option_error,
+    split_due,
+    storage_file_name,
+    write_file_records,
+)
 from hoist_rig_sim.recording.definitions import DefinitionError, message_definition
 from hoist_rig_sim.recording.mcap_file import (
-    COMPRESSIONS,
     ChunkBuilder,
     Compression,
     McapFileWriter,
 )
 from hoist_rig_sim.recording.metadata import (
-    METADATA_VERSIONS,
     SERIALIZATION_FORMAT,
     FileEntry,
     TopicEntry,
     bag_metadata,
     dump_metadata,
     offered_qos_list,
-    serialize_qos_profiles,
-    serialized_metadata,
 )
 
 __all__ = ['BagWriter', 'RecordingError', 'run_context']
 
 BAG_VERSION: Literal[8, 9] = 9  # rosbag2 metadata version of Jazzy and Kilted
-CONTEXT_RECORD = 'hoist_rig_sim'  # name of the MCAP metadata record holding custom_data
-ROSBAG2_RECORD = 'rosbag2'  # mcap_storage.cpp update_metadata: {'serialized_metadata': yaml}
 PACKAGE = 'hoist_rig_sim'
 Opener = Callable[[Path], BinaryIO]
 
@@ -166,23 +168,16 @@ class BagWriter:
         opener: Opener | None = None,
     ) -> None:
         self.path = Path(path)
-        if metadata_version not in METADATA_VERSIONS:
-            raise RecordingError(
-                f'bag {self.path}: metadata_version {metadata_version} is not one of '
-                f'{METADATA_VERSIONS}'
-            )
-        if compression not in COMPRESSIONS:
-            raise RecordingError(
-                f'bag {self.path}: compression {compression!r} is not one of {COMPRESSIONS}'
-            )
-        for name, value in (
-            ('chunk_size', chunk_size),
-            ('flush_interval_s', flush_interval_s),
-            ('split_size', split_size + 1),
-            ('split_duration_s', split_duration_s + 1),
-        ):
-            if not value > 0:
-                raise RecordingError(f'bag {self.path}: {name} must be positive, not {value}')
+        problem = option_error(
+            metadata_version=metadata_version,
+            compression=compression,
+            chunk_size=chunk_size,
+            flush_interval_s=flush_interval_s,
+            split_size=split_size,
+            split_duration_s=split_duration_s,
+        )
+        if problem is not None:
+            raise RecordingError(f'bag {self.path}: {problem}')
         try:
             check_output_folder(self.path, option='bag', new=True)
         except PathError as error:
@@ -220,7 +215,7 @@ class BagWriter:
         self._stream: BinaryIO | None = None
         try:
             self.path.mkdir(parents=True)
-            self._files.append(FileEntry(self._file_name(0)))
+            self._files.append(FileEntry(storage_file_name(self.path, 0)))
             self._start_file(self._files[0].path)  # here: an unwritable folder fails at once
             self._write_metadata_yaml()
         except OSError as err:
@@ -286,20 +281,11 @@ class BagWriter:
                 len(self._topics) + 1,
                 self._schemas[msgtype][0],
                 entry,
-                self._channel_metadata(entry),
+                channel_metadata(entry, self.metadata_version),
             )
             self._topics[topic] = added
             self._channel_topics[added.channel_id] = topic
             self._queue.put(('channel', topic))
-
-    def _channel_metadata(self, entry: TopicEntry) -> dict[str, str]:
-        # mcap_storage.cpp create_topic: serialize_rclcpp_qos_vector(offered_qos_profiles) with
-        # the library's version (9 on Jazzy/Kilted); Humble's plugin stores its own (v8) text.
-        version = 9 if self.metadata_version >= 9 else self.metadata_version
-        return {
-            'offered_qos_profiles': serialize_qos_profiles(entry.offered_qos, version),
-            'topic_type_hash': entry.type_hash,
-        }
 
     def write(
         self, topic: str, timestamp_ns: int, data: bytes, *, publish_time_ns: int | None = None
@@ -322,9 +308,15 @@ class BagWriter:
             raise RecordingError(f'bag {self.path}: topic {topic} was not added')
         with self._lock:
             chunk = self._chunk
-            if self._splitting and self._split_due(timestamp_ns):
+            if self._splitting and split_due(
+                file_start_ns=self._file_start_ns,
+                timestamp_ns=timestamp_ns,
+                file_bytes=self._current_file_bytes + len(chunk.data),
+                split_size=self._split_size,
+                split_duration_ns=self._split_duration_ns,
+            ):
                 self._hand_over()
-                self._files.append(FileEntry(self._file_name(len(self._files))))
+                self._files.append(FileEntry(storage_file_name(self.path, len(self._files))))
                 self._current_file_bytes = 0
                 self._queue.put(('split', self._files[-1].path))
                 self._file_start_ns = None
@@ -346,20 +338,6 @@ class BagWriter:
                 or now_ns - self._chunk_opened_ns >= self._flush_interval_ns
             ):
                 self._hand_over()
-
-    def _split_due(self, timestamp_ns: int) -> bool:
-        # sequential_writer.cpp should_split_bagfile: size reached, or duration exceeded; a file
-        # holds at least one message.
-        if self._file_start_ns is None:
-            return False
-        size = self._current_file_bytes + len(self._chunk.data)
-        return bool(
-            (self._split_size and size >= self._split_size)
-            or (
-                self._split_duration_ns
-                and timestamp_ns - self._file_start_ns > self._split_duration_ns
-            )
-        )
 
     def _hand_over(self) -> None:
         """Give the open chunk to the I/O thread (lock held)."""
@@ -430,16 +408,7 @@ class BagWriter:
             raise RecordingError(f'bag {self.path} is closed')
 
     def _failure(self) -> RecordingError:
-        err = self.error
-        cause = (
-            'the disk is full'
-            if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT)
-            else f'write failed: {err}'
-        )
-        return RecordingError(
-            f'bag {self.path}: {cause} after {self.written_bytes} bytes; the messages written '
-            f'so far are recoverable: repair_bag {self.path} --out DIR'
-        )
+        return RecordingError(failure_text(self.path, self.error, self.written_bytes))
 
     def metadata(self) -> dict[str, Any]:
         """The bag's metadata (the mapping under `rosbag2_bagfile_information`)."""
@@ -476,10 +445,6 @@ class BagWriter:
 
     # -- the I/O thread ---------------------------------------------------------------------
 
-    def _file_name(self, number: int) -> str:
-        # sequential_writer.cpp format_storage_uri: <folder name>_<n>, plus the plugin's '.mcap'
-        return f'{self.path.name}_{number}.mcap'
-
     def _start_file(self, name: str) -> None:
         """Open a storage file: header, every schema and channel, the rosbag2 record."""
         stream = self._opener(self.path / name)
@@ -495,7 +460,7 @@ class BagWriter:
             self._write_schema(msgtype)
         for topic in self._topics:
             self._write_channel(topic)
-        self._write_records()
+        write_file_records(self._file, self.metadata())
         self._sync()
 
     def _write_schema(self, msgtype: str) -> None:
@@ -514,15 +479,6 @@ class BagWriter:
             added.channel_metadata,
         )
 
-    def _write_records(self) -> None:
-        """The 'rosbag2' metadata record (as update_metadata) and the context record."""
-        assert self._file is not None
-        metadata = self.metadata()
-        self._file.add_metadata(
-            ROSBAG2_RECORD, {'serialized_metadata': serialized_metadata(metadata)}
-        )
-        self._file.add_metadata(CONTEXT_RECORD, dict(metadata['custom_data'] or {}))
-
     def _sync(self) -> None:
         assert self._stream is not None and self._file is not None
         self._stream.flush()
@@ -539,7 +495,7 @@ class BagWriter:
 
     def _finish_file(self) -> None:
         assert self._file is not None and self._stream is not None
-        self._write_records()
+        write_file_records(self._file, self.metadata())
         self._file.finish()
         self._sync()
         self._closed_bytes += self._file.offset

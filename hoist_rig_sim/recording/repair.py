@@ -31,7 +31,8 @@ import zstandard
 
 from hoist_rig_sim.errors import HoistRigSimError
 from hoist_rig_sim.files import write_text
-from hoist_rig_sim.recording.bag_writer import CONTEXT_RECORD, ROSBAG2_RECORD, RecordingError
+from hoist_rig_sim.recording.bag_layout import CONTEXT_RECORD, ROSBAG2_RECORD
+from hoist_rig_sim.recording.bag_writer import RecordingError
 from hoist_rig_sim.recording.mcap_file import (
     ChunkBuilder,
     Compression,

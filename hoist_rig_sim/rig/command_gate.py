@@ -83,6 +83,31 @@ class CommandGate:
         self.accepted += 1
         return None
 
+    def take_queued(
+        self,
+        validate: Callable[[object], float],
+        monotonic_ns: Callable[[], int],
+        *,
+        sim_s: float,
+        index: int,
+        answering: bool,
+    ) -> list[str]:
+        """Take and `admit` every queued command, at rig time `sim_s`, sample count `index`.
+
+        Each is admitted at the steady time it is taken (`monotonic_ns`); `answering` (a
+        lockstep topic) counts it in `answers`. The warnings the gate gives, in order.
+        """
+        warnings = []
+        taken = self.take()
+        while taken is not None:
+            if answering:
+                self.answers += 1
+            warning = self.admit(taken, validate, now_ns=monotonic_ns(), sim_s=sim_s, index=index)
+            if warning is not None:
+                warnings.append(warning)
+            taken = self.take()
+        return warnings
+
     def refuse(self, reason: str, detail: str, now_ns: int) -> str | None:
         """Count a refusal; return a warning text at most every WARNING_INTERVAL_NS."""
         self.refused[reason] += 1

@@ -30,7 +30,7 @@ received after it (restart interlock): a held command from before is not applied
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import Future
 import math
 import threading
@@ -40,6 +40,7 @@ from hoist_rig_sim.realtime import (
     other_threads_scheduled,
 )
 from hoist_rig_sim.rig.command_gate import WARNING_INTERVAL_NS, CommandGate
+from hoist_rig_sim.rig.engine_requests import EngineRequests, EngineState, pacing_factor
 from hoist_rig_sim.rig.health import (
     BehindDetector,
     EngineCondition,
@@ -56,7 +57,7 @@ from hoist_rig_sim.rig.interfaces import (
     Take,
 )
 from hoist_rig_sim.rig.lockstep import LockstepRun
-from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, RateLimiter, SampleClock
+from hoist_rig_sim.rig.pacing import NS_PER_S, LagStatistics, SampleClock
 from hoist_rig_sim.rig.publishing import SamplePublisher
 from hoist_rig_sim.rig.requests import REQUEST_TIMEOUT_S, Action, RequestQueue
 from hoist_rig_sim.rig.samples import SamplesDone
@@ -137,19 +138,17 @@ class RigEngine:
             on_finish: lockstep: called (stepping thread) once the run reached lockstep.duration
                 and stepping stopped, after its last outputs.
         """
-        self._rig = rig
-        self._settings = settings
+        rate = rig.config.accelerometer.rate
+        pacer = SampleClock(rate=rate, real_time_factor=pacing_factor(settings))
+        self._state = EngineState(rig, settings, pacer, paused)
+        self.actions = EngineRequests(self)  # ~/reset, ~/pause, ...: run them by `request`
         self._clock = clock
         self._publisher = SamplePublisher(outputs)
         self.speed = speed
         self.exciter = exciter
         self._logger = logger
-        self._paused = paused
         self._scheduling = SteppingScheduling(thread_priority, other_threads_priority, logger)
         self._on_stop = on_stop
-        rate = rig.config.accelerometer.rate
-        self._pacer = SampleClock(rate=rate, real_time_factor=self._pacing_factor(settings))
-        self.stamp_index = 0  # samples since start, across resets: the stamp's count
         self._wake = threading.Event()
         self._requests = RequestQueue(self._wake)
         self._stopping = threading.Event()
@@ -171,24 +170,38 @@ class RigEngine:
     # -- state (read by the node's diagnostics; plain reads of values the thread replaces) ----
 
     @property
+    def state(self) -> EngineState:
+        """What the stepping thread owns (rig, settings, pacer, paused, stamp_index)."""
+        return self._state
+
+    @property
     def rig(self) -> RigSimulation:
         """The rig (owned by the stepping thread)."""
-        return self._rig
+        return self._state.rig
 
     @property
     def settings(self) -> EngineSettings:
         """The live settings."""
-        return self._settings
+        return self._state.settings
 
     @property
     def pacer(self) -> SampleClock:
         """Deadlines and stamps of the samples."""
-        return self._pacer
+        return self._state.pacer
 
     @property
     def paused(self) -> bool:
         """True while paused."""
-        return self._paused
+        return self._state.paused
+
+    @property
+    def stamp_index(self) -> int:
+        """Samples since the start, across resets: the count the stamps follow."""
+        return self._state.stamp_index
+
+    @stamp_index.setter
+    def stamp_index(self, index: int) -> None:
+        self._state.stamp_index = index
 
     @property
     def gates(self) -> tuple[CommandGate, CommandGate]:
@@ -199,10 +212,6 @@ class RigEngine:
     def finished(self) -> bool:
         """Lockstep: lockstep.duration reached, stepping has stopped for good."""
         return self.lockstep.finished
-
-    @staticmethod
-    def _pacing_factor(settings: EngineSettings) -> float:
-        return 0.0 if settings.lockstep is not None else settings.real_time_factor
 
     # -- the stepping thread ------------------------------------------------------------------
 
@@ -242,18 +251,18 @@ class RigEngine:
         self._requests.serve()
         if self._stopping.is_set():
             return
-        if self._paused or self._rig.fault is not None or self.finished:
+        if self.paused or self.rig.fault is not None or self.finished:
             self.poll_commands()  # still counted and held while idle
             self._clock.sleep(IDLE_POLL_NS, self._wake)
             return
-        if self._settings.lockstep is not None:
-            self.lockstep.run_once(self._settings.lockstep)
+        if self.settings.lockstep is not None:
+            self.lockstep.run_once(self.settings.lockstep)
             return
         now_ns = self._clock.monotonic_ns()
-        if self._pacer.paced:
+        if self.pacer.paced:
             due = self._due(now_ns)
             if not due:
-                wakeup_ns = self._pacer.deadline_ns(self.stamp_index + self._batch())
+                wakeup_ns = self.pacer.deadline_ns(self.stamp_index + self._batch())
                 self._clock.sleep(wakeup_ns - now_ns, self._wake)
                 if self._requests or self._stopping.is_set():
                     return  # a request woke it: served first, at the next pass
@@ -267,11 +276,11 @@ class RigEngine:
             self.advance(AFAP_BLOCK, paced=False)
 
     def _batch(self) -> int:
-        return max(1, min(self._settings.samples_per_wakeup, MAX_BLOCK))
+        return max(1, min(self.settings.samples_per_wakeup, MAX_BLOCK))
 
     def _due(self, now_ns: int) -> int:
         """Samples to compute now: 0 until samples_per_wakeup are due, then all due ones."""
-        pacer, index = self._pacer, self.stamp_index
+        pacer, index = self.pacer, self.stamp_index
         count = self._batch()
         if pacer.deadline_ns(index + count) > now_ns:
             return 0
@@ -284,7 +293,7 @@ class RigEngine:
 
         See hoist_rig_sim.rig.scheduling; `scheduling` tells what applies.
         """
-        self._scheduling.apply(paced=self._pacer.paced)
+        self._scheduling.apply(paced=self.pacer.paced)
 
     @property
     def scheduling(self) -> str:
@@ -294,19 +303,19 @@ class RigEngine:
     def anchor(self) -> None:
         """Sample `stamp_index` is now: the next ones follow from here (start, resume, reset)."""
         index = self.stamp_index
-        stamp = self._pacer.stamp_ns(index) if self._settings.sim_time else self._clock.system_ns()
-        self._pacer.anchor(index=index, monotonic_ns=self._clock.monotonic_ns(), stamp_ns=stamp)
+        stamp = self.pacer.stamp_ns(index) if self.settings.sim_time else self._clock.system_ns()
+        self.pacer.anchor(index=index, monotonic_ns=self._clock.monotonic_ns(), stamp_ns=stamp)
 
     # -- advancing and publishing ------------------------------------------------------------
 
     def _command_age(self, now_ns: int) -> float:
         """Age (s) of the held speed command: steady clock, or simulated time in lockstep."""
         speed = self.speed
-        if self._settings.lockstep is not None:
+        if self.settings.lockstep is not None:
             taken = speed.received_index
             if taken is None:
                 return math.inf
-            return (self.stamp_index - taken) / self._pacer.rate
+            return (self.stamp_index - taken) / self.pacer.rate
         received = speed.received_ns
         # max(): a command may arrive between reading the clock and reading received_ns.
         return math.inf if received is None else max(0, now_ns - received) / NS_PER_S
@@ -319,7 +328,7 @@ class RigEngine:
         a single sample (paced) by `step_sample`, which costs less than a block of one. Fewer
         than `count` only when the rig faulted (logged; nothing more is published).
         """
-        settings, rig, pacer = self._settings, self._rig, self._pacer
+        settings, rig, pacer = self.settings, self.rig, self.pacer
         motor_setpoint, exciter_command = self.speed.value, self.exciter.value
         age = self._command_age(self._clock.monotonic_ns())
         lockstep = settings.lockstep is not None
@@ -361,18 +370,23 @@ class RigEngine:
 
     def publish_rope_state(self) -> None:
         """The rope state of the current sample, if anyone receives it."""
-        self._publisher.rope_state(self._rig, self._pacer.stamp_ns(self.stamp_index))
+        self._publisher.rope_state(self.rig, self.pacer.stamp_ns(self.stamp_index))
 
-    def _publish_clock(self, stamp_ns: int) -> None:
-        if self._settings.sim_time:
+    def publish_clock(self, stamp_ns: int) -> None:
+        """/clock at `stamp_ns` (recorded), on simulated time only."""
+        if self.settings.sim_time:
             self._publisher.clock(stamp_ns)
+
+    def clear_fault(self) -> None:
+        """Forget the fault latched in the published rope state (a reset)."""
+        self._publisher.clear_fault()
 
     def publish_joint_now(self) -> None:
         """The sheave as it is now, stamped with the current sample count (lockstep).
 
         A stamp published before is published again but not recorded again.
         """
-        self._publisher.joint_now(self._rig, self._pacer.stamp_ns(self.stamp_index))
+        self._publisher.joint_now(self.rig, self.pacer.stamp_ns(self.stamp_index))
 
     # -- what lockstep uses (LockstepHost) --------------------------------------------------
 
@@ -400,8 +414,8 @@ class RigEngine:
         Before the lockstep start handshake, lockstep topics are not taken (lockstep_answers
         False): participants answer only the t = 0 joint state.
         """
-        lockstep = self._settings.lockstep
-        rig = self._rig
+        lockstep, rig, index = self.settings.lockstep, self.rig, self.stamp_index
+        sim_s = index * self.pacer.period_ns / NS_PER_S
         for gate, validate in (
             (self.speed, rig.validate_motor_setpoint),
             (self.exciter, rig.validate_exciter_command),
@@ -409,21 +423,11 @@ class RigEngine:
             answering = lockstep is not None and gate.topic in lockstep.topics
             if answering and not lockstep_answers:
                 continue
-            taken = gate.take()
-            while taken is not None:
-                if answering:
-                    gate.answers += 1
-                index = self.stamp_index
-                warning = gate.admit(
-                    taken,
-                    validate,
-                    now_ns=self._clock.monotonic_ns(),
-                    sim_s=index * self._pacer.period_ns / NS_PER_S,
-                    index=index,
-                )
-                if warning is not None:
-                    self._logger.warning(warning)
-                taken = gate.take()
+            clock = self._clock.monotonic_ns
+            for warning in gate.take_queued(
+                validate, clock, sim_s=sim_s, index=index, answering=answering
+            ):
+                self._logger.warning(warning)
 
     # -- requests: run by the stepping thread between two samples -----------------------------
 
@@ -437,113 +441,12 @@ class RigEngine:
             return False, f'the stepping thread is not running ({self.error})'
         return self._requests.wait(self._requests.submit(action), timeout_s)
 
-    def reset(self) -> tuple[bool, str]:
-        """Request: the rig back to its initial state, faults cleared, commands forgotten.
-
-        Restart interlock: the drive moves only on a speed command accepted after the reset.
-        """
-        faulted = self._rig.fault is not None
-        self.poll_commands()  # commands sent before the reset are taken now, then forgotten
-        self._rig.reset()  # the deadlines and stamps go on: the clock does not restart
-        self.speed.forget()
-        self._publisher.clear_fault()
-        if faulted and not self._paused and self._settings.lockstep is None:
-            self.anchor()  # the time in FAULT is not caught up, as after a pause
-        length = self._rig.config.start_length
-        stamp_s = self._pacer.stamp_ns(self.stamp_index) / NS_PER_S
-        return True, (
-            f'reset: drive at rest at l = {length:g} m, faults cleared; the drive waits for a '
-            f'new speed command (reset at stamp {stamp_s:.9f} s)'
-        )
-
-    def pause(self) -> tuple[bool, str]:
-        """Request: stop stepping."""
-        if self._paused:
-            return True, 'already paused'
-        self._paused = True
-        if self._settings.lockstep is None:
-            self._publish_clock(self._pacer.stamp_ns(self.stamp_index))
-        return True, f'paused at t = {self._rig.time:.6f} s'
-
-    def resume(self) -> tuple[bool, str]:
-        """Request: go on (refused in FAULT)."""
-        if self._rig.fault is not None:
-            return False, f'the rig is in FAULT ({self._rig.fault}): call ~/reset first'
-        if not self._paused:
-            return True, 'already running'
-        self._paused = False
-        self.anchor()
-        return True, f'running from t = {self._rig.time:.6f} s'
-
-    def step(self) -> tuple[bool, str]:
-        """Request: one sample while paused (refused in lockstep)."""
-        if self._settings.lockstep is not None:
-            return False, 'lockstep: the participants drive the steps; ~/step is not used'
-        if not self._paused:
-            return False, 'a single step needs the simulator paused: call ~/pause first'
-        if self._rig.fault is not None:
-            return False, f'the rig is in FAULT ({self._rig.fault}): call ~/reset first'
-        self.anchor()
-        self.poll_commands()
-        if not self.advance(1, paced=False):
-            return False, f'the rig faulted: {self._rig.fault}'
-        self._publish_clock(self._pacer.stamp_ns(self.stamp_index))
-        return True, f'stepped to t = {self._rig.time:.6f} s'
-
-    def apply(
-        self, settings: EngineSettings, new_rig: RigSimulation | None, rebuild: Sequence[str]
-    ) -> tuple[bool, str]:
-        """Request: install new settings and, while paused, a rebuilt rig."""
-        if settings.sim_time != self._settings.sim_time or (settings.lockstep is None) != (
-            self._settings.lockstep is None
-        ):
-            return False, 'the time base (real time, simulated time, lockstep) is fixed at start'
-        refused = self._refused_end(settings.lockstep)
-        if refused:
-            return False, refused
-        if new_rig is not None:
-            if not self._paused:
-                return False, (
-                    f'{", ".join(rebuild)}: changes the plant, accepted only while paused '
-                    '(call ~/pause); the rig then restarts from its initial state'
-                )
-            self._rig = new_rig
-            self.speed.forget()
-        old = self._settings
-        self._settings = settings
-        if settings.max_command_rate != old.max_command_rate:
-            for gate in self.gates:
-                gate.limiter = RateLimiter(settings.max_command_rate)
-        rate = self._rig.config.accelerometer.rate
-        factor = self._pacing_factor(settings)
-        if rate != self._pacer.rate or factor != self._pacer.real_time_factor:
-            stamp = self._pacer.stamp_ns(self.stamp_index)
-            self._pacer = SampleClock(rate=rate, real_time_factor=factor)
-            self._pacer.anchor(index=self.stamp_index, monotonic_ns=0, stamp_ns=stamp)
-            if not self._paused:
-                self.anchor()
-            self.apply_scheduling()
-        return True, ''
-
-    def _refused_end(self, lockstep: LockstepSettings | None) -> str:
-        """Why a new lockstep.duration cannot apply ('' when it can): the run has passed it."""
-        old = self._settings.lockstep
-        if lockstep is None or old is None or lockstep.end_samples == old.end_samples:
-            return ''
-        now_s = self.stamp_index / self._pacer.rate
-        if self.finished:
-            return f'lockstep.duration: the run has ended (at t = {now_s:.6f} s)'
-        if lockstep.end_samples and lockstep.end_samples < self.stamp_index:
-            end_s = lockstep.end_samples / self._pacer.rate
-            return f'lockstep.duration ({end_s:g} s) is before the rig time t = {now_s:.6f} s'
-        return ''
-
     # -- health -------------------------------------------------------------------------------
 
     @property
     def fault(self) -> str | None:
         """What holds the rig in FAULT, or None (see health.fault_text)."""
-        return fault_text(self._rig.fault, self.error, self._rig.drive_state)
+        return fault_text(self.rig.fault, self.error, self.rig.drive_state)
 
     def health(self) -> tuple[Health, str]:
         """Level and message of the simulator's state (faults, lockstep stall, falling behind).
@@ -555,28 +458,28 @@ class RigEngine:
         return judge_health(
             EngineCondition(
                 error=self.error,
-                rope_fault=self._rig.fault,
-                drive_state=self._rig.drive_state,
+                rope_fault=self.rig.fault,
+                drive_state=self.rig.drive_state,
                 stalled=lockstep.stalled,
                 stalled_for_s=waited_ns / NS_PER_S,
                 behind=self._falling_behind(),
-                finished_at_s=self.stamp_index / self._pacer.rate if self.finished else None,
-                paused=self._paused,
+                finished_at_s=self.stamp_index / self.pacer.rate if self.finished else None,
+                paused=self.paused,
             )
         )
 
     def _falling_behind(self) -> str | None:
         """A text when paced samples leave later and later than their deadlines, else None."""
-        if not self._pacer.paced or self._paused or self._rig.fault is not None:
+        if not self.pacer.paced or self.paused or self.rig.fault is not None:
             self._behind.forget()
             return None
         now = Progress(
             monotonic_ns=self._clock.monotonic_ns(),
             index=self.stamp_index,
             cpu_ns=self._clock.process_time_ns(),
-            modes=self._rig.config.rig.model.modes,
+            modes=self.rig.config.rig.model.modes,
         )
-        text = self._behind.check(self._pacer, now)
+        text = self._behind.check(self.pacer, now)
         if text is not None and now.monotonic_ns - self._behind_warning_ns >= WARNING_INTERVAL_NS:
             self._behind_warning_ns = now.monotonic_ns
             self._logger.error(text)
