@@ -89,3 +89,24 @@ def test_the_serialized_template_renders_what_build_markers_builds() -> None:
             assert got.header == want.header and got.pose == want.pose
             assert got.points == want.points and got.scale == want.scale
             assert (got.type, got.id, got.ns) == (want.type, want.id, want.ns)
+
+
+def test_markers_are_drawn_for_each_viewer_that_comes_also_after_one_left(
+    ros_env: dict[str, str],
+) -> None:
+    """The markers' timer runs only while a viewer is matched, and starts again for a new one."""
+    from visualization_msgs.msg import MarkerArray
+
+    arguments = ['--ros-args', '-p', 'thread_priority:=0', '-p', 'markers.rate:=20.0']
+    with NodeProcess('rig_simulator', arguments, ros_env), GraphProbe() as probe:
+        for viewer in ('first', 'second'):
+            arrays: list[Any] = []
+            subscription = probe.node.create_subscription(MarkerArray, MARKERS, arrays.append, 10)
+            drawn = probe.spin_until(lambda arrays=arrays: len(arrays) >= 10, 30.0)
+            assert drawn, f'{viewer} viewer: {len(arrays)} marker arrays'
+            stamps = [stamp_s(array.markers[0].header.stamp) for array in arrays]
+            assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps), 'new ones each'
+            probe.node.destroy_subscription(subscription)
+            publisher_side = probe.node.get_subscriptions_info_by_topic(MARKERS)
+            assert not [s for s in publisher_side if s.node_name == probe.node.get_name()]
+            probe.spin_until(lambda: False, 1.0)  # the rig sees the viewer go

@@ -17,6 +17,7 @@ import struct
 from geometry_msgs.msg import Point
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -156,10 +157,25 @@ class RopeMarkers:
         self._published_ns: int | None = None
         self._template: MarkersTemplate | None = None
         self.publisher = node.create_publisher(
-            MarkerArray, topics.relative(topics.ROPE_MARKERS), MARKERS_QOS
+            MarkerArray,
+            topics.relative(topics.ROPE_MARKERS),
+            MARKERS_QOS,
+            event_callbacks=PublisherEventCallbacks(matched=self._on_matched),
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        node.create_timer(1.0 / rate_hz, self._on_timer, clock=steady)
+        # The timer runs only while a viewer is matched: each tick wakes the executor, whose
+        # wait-set rebuild cost ~2 % of a core at 30 Hz with no viewer at all (bench/README.md).
+        self._timer = node.create_timer(1.0 / rate_hz, self._on_timer, clock=steady)
+        if not self.wanted():
+            self._timer.cancel()
+
+    def _on_matched(self, status: QoSPublisherMatchedInfo) -> None:
+        """A viewer came or went: the timer runs while at least one is matched."""
+        if status.current_count > 0:
+            if self._timer.is_canceled():
+                self._timer.reset()
+        elif not self._timer.is_canceled():
+            self._timer.cancel()
 
     def wanted(self) -> bool:
         """A viewer is matched (the stepping thread then keeps rope snapshots for it)."""

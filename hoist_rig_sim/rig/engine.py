@@ -251,37 +251,40 @@ class RigEngine:
         self._requests.serve()
         if self._stopping.is_set():
             return
-        if self.paused or self.rig.fault is not None or self.finished:
+        state = self._state  # read once a pass: this runs at every wake-up
+        if state.paused or state.rig.fault is not None or self.finished:
             self.poll_commands()  # still counted and held while idle
             self._clock.sleep(IDLE_POLL_NS, self._wake)
             return
-        if self.settings.lockstep is not None:
-            self.lockstep.run_once(self.settings.lockstep)
+        lockstep = state.settings.lockstep
+        if lockstep is not None:
+            self.lockstep.run_once(lockstep)
             return
-        now_ns = self._clock.monotonic_ns()
-        if self.pacer.paced:
-            due = self._due(now_ns)
-            if not due:
-                wakeup_ns = self.pacer.deadline_ns(self.stamp_index + self._batch())
-                self._clock.sleep(wakeup_ns - now_ns, self._wake)
-                if self._requests or self._stopping.is_set():
-                    return  # a request woke it: served first, at the next pass
-                due = self._due(self._clock.monotonic_ns())
-                if not due:
-                    return
-            self.poll_commands()  # the inputs of these samples
-            self.advance(due, paced=True)
-        else:
+        if not state.pacer.paced:
             self.poll_commands()
             self.advance(AFAP_BLOCK, paced=False)
+            return
+        batch = self._batch()
+        now_ns = self._clock.monotonic_ns()
+        due = self._due(now_ns, batch)
+        if not due:
+            wakeup_ns = state.pacer.deadline_ns(state.stamp_index + batch)
+            self._clock.sleep(wakeup_ns - now_ns, self._wake)
+            if self._requests or self._stopping.is_set():
+                return  # a request woke it: served first, at the next pass
+            due = self._due(self._clock.monotonic_ns(), batch)
+            if not due:
+                return
+        self.poll_commands()  # the inputs of these samples
+        self.advance(due, paced=True)
 
     def _batch(self) -> int:
-        return max(1, min(self.settings.samples_per_wakeup, MAX_BLOCK))
+        return max(1, min(self._state.settings.samples_per_wakeup, MAX_BLOCK))
 
-    def _due(self, now_ns: int) -> int:
-        """Samples to compute now: 0 until samples_per_wakeup are due, then all due ones."""
-        pacer, index = self.pacer, self.stamp_index
-        count = self._batch()
+    def _due(self, now_ns: int, batch: int) -> int:
+        """Samples to compute now: 0 until `batch` are due, then all due ones (to MAX_BLOCK)."""
+        pacer, index = self._state.pacer, self._state.stamp_index
+        count = batch
         if pacer.deadline_ns(index + count) > now_ns:
             return 0
         while count < MAX_BLOCK and pacer.deadline_ns(index + count + 1) <= now_ns:
