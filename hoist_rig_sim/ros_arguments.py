@@ -11,25 +11,17 @@ import argparse
 from collections.abc import Sequence
 import re
 
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.utilities import remove_ros_args
 
 from hoist_rig_sim.files import shown
+from hoist_rig_sim.rclpy_internals import ROS_ARGUMENT_ERRORS, RCLError
 from hoist_rig_sim.usage import EXIT_USAGE
 
 __all__ = ['RCL_ERRORS', 'ROS_ARGUMENT_ERRORS', 'is_utf8', 'own_arguments', 'rcl_message']
 
 # rcl's errors end in ', at /path/file.c:123' (once per layer): not for the user.
 _RCL_LOCATION = re.compile(r',? at [^,]*?:\d+')
-ROS_ARGUMENT_ERRORS: tuple[type[BaseException], ...] = tuple(
-    error
-    for error in (
-        getattr(rclpy_implementation, 'RCLInvalidROSArgsError', None),
-        getattr(rclpy_implementation, 'UnknownROSArgsError', None),
-    )
-    if isinstance(error, type)
-)
-RCL_ERRORS: tuple[type[BaseException], ...] = (rclpy_implementation.RCLError,)
+RCL_ERRORS: tuple[type[BaseException], ...] = (RCLError,)
 
 
 def rcl_message(error: BaseException) -> str:

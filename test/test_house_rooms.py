@@ -167,3 +167,33 @@ def test_the_attribute_check_tells_a_rooms_own_names_from_others() -> None:
     path = PACKAGE / 'tools' / 'example.py'
     found = [c.what for c in attribute_crossings(path, ast.parse(source), {'_state'})]
     assert found == ['reads engine._anchor']
+
+
+RCLPY_IMPLEMENTATION = ('rclpy.impl', 'rclpy._rclpy_pybind11')
+
+
+def rclpy_implementation_imports(tree: ast.Module) -> list[tuple[int, str]]:
+    """(line, module) of every import of rclpy's implementation in `tree`."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            names = [node.module or '']
+        elif isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        else:
+            continue
+        found += [(node.lineno, n) for n in names if n.startswith(RCLPY_IMPLEMENTATION)]
+    return found
+
+
+def test_only_rclpy_internals_imports_rclpy_s_implementation() -> None:
+    """The private implementation module of rclpy is used in hoist_rig_sim.rclpy_internals only."""
+    crossings = [
+        f'{path.relative_to(PACKAGE)}:{line}: {module}'
+        for path in modules()
+        if path != PACKAGE / 'rclpy_internals.py'
+        for line, module in rclpy_implementation_imports(ast.parse(path.read_text()))
+    ]
+    assert not crossings, '\n'.join(crossings)
+    own = rclpy_implementation_imports(ast.parse((PACKAGE / 'rclpy_internals.py').read_text()))
+    assert own, 'the check finds the one import there is'

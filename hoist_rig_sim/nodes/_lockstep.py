@@ -20,7 +20,6 @@ import threading
 import time
 from typing import Any
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -28,6 +27,7 @@ from std_msgs.msg import Float64
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.nodes._polled import PolledCallbackGroup
+from hoist_rig_sim.rclpy_internals import new_wait_set
 
 FEEDBACK_TOPIC = topics.relative(topics.JOINT_STATES)  # in the node's namespace
 LOCKSTEP_DEPTH = 100  # reliable, keep last 100 (msg_docs/rig_simulator.md, QoS in lockstep)
@@ -82,7 +82,7 @@ class LockstepAnswerer:
         context_handle: Any = context.handle
         try:
             with subscription, guard, context_handle:
-                wait_set: Any = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context_handle)
+                wait_set = new_wait_set(1, 1, context_handle)
                 while not self._stop.is_set() and context.ok():
                     wait_set.clear_entities()
                     wait_set.add_subscription(subscription)

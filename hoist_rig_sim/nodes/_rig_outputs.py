@@ -13,7 +13,6 @@ import struct
 import time
 from typing import Any
 
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -25,12 +24,11 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from hoist_rig_sim import topics
 from hoist_rig_sim.nodes._serialized import SerializedTemplate, zero_padding
+from hoist_rig_sim.rclpy_internals import RCLError
 from hoist_rig_sim.rig import RigSample, RigSimulation, RopeSnapshot
 from hoist_rig_sim.rig.bag_sink import BagSink
 from hoist_rig_sim.rig.pacing import NS_PER_S
 from hoist_rig_sim.rig.rope_view import RopeView
-
-RCLError = rclpy_implementation.RCLError
 
 # The rope-state array (topics.py): these entries, then q_1..q_n, q_dot_1..q_dot_n, f_1..f_n,
 # then the fault (rig.engine FAULT_CODES) and the stamp (s) of the sample it latched at.

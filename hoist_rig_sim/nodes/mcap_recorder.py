@@ -26,7 +26,6 @@ import threading
 import time
 from typing import Any
 
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -45,6 +44,7 @@ from hoist_rig_sim.nodes._recorder_parameters import (
     PARAMETERS,
     requested_qos,
 )
+from hoist_rig_sim.rclpy_internals import RCLError
 from hoist_rig_sim.realtime import schedule_calling_thread, share_gil_promptly
 from hoist_rig_sim.recording import BagWriter, RecordingError
 from hoist_rig_sim.recording.loss import StampGaps, TopicLedger, cdr_header_stamp_ns
@@ -52,7 +52,6 @@ from hoist_rig_sim.recording.loss_report import gap_text, loss_report, loss_text
 from hoist_rig_sim.recording.matched import MatchedPublishers
 
 NODE_NAME = 'mcap_recorder'
-RCLError = rclpy_implementation.RCLError
 IMU_TOPIC = topics.IMU
 DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS
 PAUSED_MESSAGE = 'paused'  # how rig_simulator's diagnostics status says it is paused

@@ -26,7 +26,6 @@ from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -49,6 +48,7 @@ from hoist_rig_sim.nodes._rig_outputs import (
     raw_take,
 )
 from hoist_rig_sim.nodes._rope_markers import RopeMarkers
+from hoist_rig_sim.rclpy_internals import RCLError, new_wait_set
 from hoist_rig_sim.rig import RigConfig, RigSimulation
 from hoist_rig_sim.rig.bag_sink import BagSink
 from hoist_rig_sim.rig.engine import (
@@ -59,9 +59,6 @@ from hoist_rig_sim.rig.engine import (
     thread_priorities,
 )
 from hoist_rig_sim.rig.pacing import NS_PER_S
-
-_rclpy = rclpy_implementation
-RCLError = rclpy_implementation.RCLError
 
 NODE_NAME = 'rig_simulator'
 SPEED_COMMAND_TOPIC = topics.SPEED_COMMAND
@@ -324,7 +321,7 @@ class RigSimulator(SchemaCheckedNode):
                 if context.handle is None:
                     return
                 stack.enter_context(context.handle)
-                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+                wait_set = new_wait_set(len(handles), 0, context.handle)
                 wait_set.clear_entities()
                 for handle in handles:
                     wait_set.add_subscription(handle)
