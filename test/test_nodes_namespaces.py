@@ -85,7 +85,15 @@ def test_a_simulator_at_the_root_and_one_in_lab1_share_a_graph_with_their_own_na
         )
         wanted = {'/rig_simulator', '/lab1/rig_simulator'}
         assert probe.spin_until(lambda: wanted <= statuses, 120.0), statuses
-        publishers, subscribers = graph_of(probe)
+        graph: list[tuple[dict[str, set[str]], dict[str, set[str]]]] = []
+
+        def every_endpoint_named() -> bool:  # DDS knows endpoints before their nodes' names
+            graph[:] = [graph_of(probe)]
+            names = {n for side in graph[0] for found in side.values() for n in found}
+            return not any('_NODE_NAME_UNKNOWN_' in name for name in names)
+
+        assert probe.spin_until(every_endpoint_named, 20.0), graph
+        publishers, subscribers = graph[0]
         services = {name for name, _ in probe.node.get_service_names_and_types()}
         assert root.process.poll() is None and lab.process.poll() is None
     for topic in RIG_TOPICS:

@@ -437,15 +437,15 @@ class RopeModel:
         """Linear natural frequencies at rest at the rope length (m), ascending (Hz).
 
         The generalised eigenproblem K0 u = omega^2 M u of the v = 0 stiffness
-        K0 = (m g / l^2) diag((i pi)^2) + (rho g / l) Kp and M = rho I; as M is a multiple of
-        the identity, omega^2 are the eigenvalues of the symmetric K0 / rho (numpy's eigvalsh:
-        a fifth of scipy's generalised eigh, which the rig's 50 Hz rope state used to pay).
+        K0 = (m g / l^2) diag((i pi)^2) + (rho g / l) Kp and M = rho I.
         """
+        from scipy.linalg import eigh  # here: importing scipy costs `offline` ~0.15 s
+
         ell = self.params.travel.check_length(length, name='length')
-        stiffness_per_mass = (self._mass * self._g / (self._rho * ell**2)) * np.diag(
-            self._ipi**2
-        ) + (self._g / ell) * self._integrals['Kp']
-        omega_sq = np.linalg.eigvalsh(stiffness_per_mass)
+        stiffness = (self._mass * self._g / ell**2) * np.diag(self._ipi**2) + (
+            self._rho * self._g / ell
+        ) * self._integrals['Kp']
+        omega_sq = eigh(stiffness, self._rho * np.eye(self.modes), eigvals_only=True)
         return np.sqrt(omega_sq) / (2.0 * np.pi)
 
     def sensor_position(self, length: float) -> float:
