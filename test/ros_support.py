@@ -43,38 +43,71 @@ def run_installed(
 
 
 SHM_DIR = Path('/dev/shm')
-SHM_PORT = re.compile(r'(fastdds|fastrtps)_port(\d+)(_el)?')  # Fast DDS 3.x, 2.x
-SHM_MAPPED = re.compile(r'/dev/shm/((?:fastdds|fastrtps)_port\d+)')
+# Fast DDS 3.x (fastdds_) and 2.x (fastrtps_): a participant's segment <prefix><id>, a port
+# <prefix>port<N>, each with its lock file (_el) and named mutex (sem.<...>_mutex).
+FAST_DDS_FILE = re.compile(r'(?:sem\.)?(?P<base>(?:fastdds|fastrtps)_[0-9a-z]+?)(?:_el|_mutex)?')
+FAST_DDS_PORT = re.compile(r'(?:fastdds|fastrtps)_port(\d+)')
+SHM_MAPPED = re.compile(r'/dev/shm/(\S+)')
+LOCKED_INODE = re.compile(r' [0-9a-f]{2}:[0-9a-f]{2}:(\d+) ')
 
 
-def remove_stale_shm_ports(domain_id: int) -> list[str]:
-    """Remove the Fast DDS shared-memory ports of `domain_id` that no live process maps.
-
-    A process killed with a port open leaves it in /dev/shm, and Fast DDS reuses a port it finds
-    healthy with the settings it was made with (queue capacity, health-check timeout), not with
-    those of the profile in force: a test on this domain would then run with another profile's
-    transport. The domain is this test's alone (its lock), so no process may be using them.
-    The names removed.
-    """
-    first = 7400 + 250 * domain_id  # RTPS port base + domain gain * domain; 250 per domain
+def fast_dds_files_in_use() -> tuple[set[str], set[int]]:
+    """The /dev/shm names some live process maps, and the inodes some process holds a lock on."""
     mapped: set[str] = set()
     for maps in Path('/proc').glob('[0-9]*/maps'):
         try:
             mapped.update(SHM_MAPPED.findall(maps.read_text()))
         except OSError:  # the process ended, or is not ours to read
             continue
+    locks = Path('/proc/locks').read_text() if Path('/proc/locks').exists() else ''
+    return mapped, {int(inode) for inode in LOCKED_INODE.findall(locks)}
+
+
+def stale_fast_dds_files(domain_id: int | None = None) -> list[Path]:
+    """Fast DDS's shared-memory files that no live process uses (what `fastdds shm clean` takes).
+
+    A process that is killed leaves its segment, its ports and their lock files in /dev/shm.
+    Fast DDS reuses a port it finds healthy with the settings it was made with (queue size,
+    health-check timeout), not with those of the profile in force; and with some 140 stale
+    files a lockstep start waited seconds for discovery (half the runs of a test failed, none
+    once they were gone). A file is in use while a process maps it or holds the lock of its
+    `_el` file. `domain_id`: only the ports of that domain.
+    """
+    mapped, locked = fast_dds_files_in_use()
+    first = None if domain_id is None else 7400 + 250 * domain_id  # RTPS ports of the domain
+    stale = []
+    for path in sorted(SHM_DIR.glob('*fast*')):
+        match = FAST_DDS_FILE.fullmatch(path.name)
+        if match is None:
+            continue
+        base = match['base']
+        if first is not None:
+            port = FAST_DDS_PORT.fullmatch(base)
+            if port is None or not first <= int(port[1]) < first + 250:
+                continue
+        lock = SHM_DIR / f'{base}_el'
+        try:
+            if base in mapped or (lock.exists() and lock.stat().st_ino in locked):
+                continue
+        except FileNotFoundError:  # its owner removed it meanwhile
+            continue
+        stale.append(path)
+    return stale
+
+
+def remove_stale_fast_dds_files(domain_id: int | None = None) -> list[str]:
+    """Remove `stale_fast_dds_files(domain_id)`; the names removed.
+
+    Called once before a run's first test, and for a test's own domain (which it holds alone)
+    before the test.
+    """
     removed = []
-    for path in SHM_DIR.glob('fast*_port*'):
-        match = SHM_PORT.fullmatch(path.name)
-        if match is None or not first <= int(match[2]) < first + 250:
+    for path in stale_fast_dds_files(domain_id):
+        try:
+            path.unlink()
+        except FileNotFoundError:
             continue
-        port = f'{match[1]}_port{match[2]}'
-        if port in mapped:
-            continue
-        for stale in (path, SHM_DIR / f'sem.{port}_mutex'):
-            if stale.exists():
-                stale.unlink(missing_ok=True)
-                removed.append(stale.name)
+        removed.append(path.name)
     return removed
 
 
@@ -83,10 +116,10 @@ def acquire_domain_env() -> Iterator[dict[str, str]]:
     """A full environment with a ROS_DOMAIN_ID of its own, held until the block ends.
 
     Shared-memory ports left on the domain by killed processes are removed first
-    (`remove_stale_shm_ports`).
+    (`remove_stale_fast_dds_files`).
     """
     domain_id, fd = acquire_domain()
-    remove_stale_shm_ports(domain_id)
+    remove_stale_fast_dds_files(domain_id)
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

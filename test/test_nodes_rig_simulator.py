@@ -540,10 +540,14 @@ class Participant(GraphProbe):
 
     def _on_joint(self, message: Any) -> None:
         stamp = stamp_ns(message)
-        if stamp <= self.answered or stamp >= self.last_ns:
-            return  # a repeat, or the participant has stalled on purpose
+        if stamp < self.answered or stamp >= self.last_ns:
+            return  # an old one, or the participant has stalled on purpose
+        # A copy of the last one is answered again, as msg_docs/controller_guide.md asks: the
+        # rig re-sends t = 0 until it has an answer, and an answer published before the rig's
+        # reader has matched this publisher is lost. `answers` counts the stamps answered.
+        if stamp > self.answered or self.answers == 0:
+            self.answers += 1
         self.answered = stamp
-        self.answers += 1
         t = stamp / 1e9  # its time is the joint state's stamp
         position = message.position[0]
         self._speed.publish(self._float(data=60.0 * math.sin(3.0 * t) - 2.0 * position))
@@ -572,7 +576,7 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
         parameters = {
             'lockstep.enabled': True,
             'lockstep.period': 0.01,
-            'lockstep.timeout': 0.5,
+            'lockstep.timeout': 2.0,  # the start may wait ~1 s for DDS to match both ends
             'lockstep.on_timeout': on_timeout,
             'seed': 5,  # noise on, seeded
             'initial_length': 1.5,
@@ -595,7 +599,7 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
                 _, message, values = next(d for d in participant.diagnostics if d[0] == 2)
                 assert 'lockstep: waiting for /hoist/motor/speed_command' in message
                 assert values['lockstep_waiting_for'] == '/hoist/motor/speed_command'
-                assert int(values['lockstep_periods']) == round(stall_s / 0.01)
+                assert int(values['lockstep_periods']) == round(stall_s / 0.01), (values, message)
                 assert int(values['samples_since_start']) == round(stall_s * 1000)
                 code, _ = node.interrupt(timeout_s=20.0)
                 assert code == 0, node.output()

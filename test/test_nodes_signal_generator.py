@@ -87,9 +87,14 @@ def test_run_time_changes_are_validated_with_the_reason(ros_env: dict[str, str])
         assert set_parameters(probe, waveform='square', amplitude=amplitude, frequency=frequency)[
             0
         ]
+        # What was queued before the change may still arrive (seen in CI, both cores loaded):
+        # from the first square value on, every value is the new square wave.
+        assert probe.spin_until(
+            lambda: bool(values) and round(abs(values[-1]) / amplitude, 9) == 1.0, 10.0
+        )
         values.clear()
-        assert probe.spin_until(lambda: len(values) >= 100, 10.0)
-        assert set(np.round(np.array(values[-50:]) / amplitude, 9)) <= {-1.0, 1.0}
+        assert probe.spin_until(lambda: len(values) >= 50, 10.0)
+        assert set(np.round(np.array(values) / amplitude, 9)) <= {-1.0, 1.0}
 
 
 def moving_between(
