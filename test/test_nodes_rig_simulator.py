@@ -564,6 +564,12 @@ class Participant(GraphProbe):
             self.executor.spin_once(timeout_sec=0.01)
 
 
+def stalled_at_the_stall(diagnostic: tuple[int, str, dict[str, str]]) -> bool:
+    """An ERROR status of the rig after it has run (not one of a slow start)."""
+    level, _, values = diagnostic
+    return level == 2 and values.get('lockstep_periods', '0') != '0'
+
+
 def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_reported(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
@@ -576,7 +582,7 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
         parameters = {
             'lockstep.enabled': True,
             'lockstep.period': 0.01,
-            'lockstep.timeout': 2.0,  # the start may wait ~1 s for DDS to match both ends
+            'lockstep.timeout': 5.0,  # the default: under load DDS took > 2 s to match both ends
             'lockstep.on_timeout': on_timeout,
             'seed': 5,  # noise on, seeded
             'initial_length': 1.5,
@@ -590,13 +596,15 @@ def test_two_lockstep_runs_are_bit_identical_and_a_stalled_participant_is_report
             # an ERROR in diagnostics ('wait'), or the exit ('stop' ends before reporting one)
             participant.spin_until(
                 lambda: (
-                    any(level == 2 for level, _, _ in participant.diagnostics)
+                    any(stalled_at_the_stall(d) for d in participant.diagnostics)
                     or node.process.poll() is not None
                 ),
-                20.0,
+                30.0,
             )
             if on_timeout == 'wait':
-                _, message, values = next(d for d in participant.diagnostics if d[0] == 2)
+                stall = [d for d in participant.diagnostics if stalled_at_the_stall(d)]
+                assert stall, participant.diagnostics
+                _, message, values = stall[0]
                 assert 'lockstep: waiting for /hoist/motor/speed_command' in message
                 assert values['lockstep_waiting_for'] == '/hoist/motor/speed_command'
                 assert int(values['lockstep_periods']) == round(stall_s / 0.01), (values, message)
