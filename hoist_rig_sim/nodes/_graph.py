@@ -24,7 +24,7 @@ DISCOVERY_WAIT_S = 0.5
 #: After that, for this long (s) a rival still ends the starting node (discovery may be slow).
 START_WINDOW_S = 5.0
 #: How long a rival's node name is waited for once its publishers are seen (s).
-NAME_WAIT_S = 1.0
+NAME_WAIT_S = 5.0  # a rival's endpoints seen, its node's name not yet: 1 s was short under load
 _POLL_S = 0.05
 _UNKNOWN = '_NODE_NAME_UNKNOWN_'
 _WATCH_PERIOD_S = 0.1
