@@ -196,7 +196,8 @@ def test_signal_generator_drives_the_exciter_at_its_frequency_and_amplitude(rig:
     t = data.applied['time']
     # one time base: rig time (the applied stamps are float64 epoch s in real time: 0.2 us)
     assert t[0] == pytest.approx(data.imu_time[0], abs=1e-6)
-    assert data.rope['time'][0] == pytest.approx(data.rope['t'][0]), 'no reset: t is rig time'
+    # the rope state's stamp is float64 epoch s as well: rig time from it holds to 0.25 us
+    assert data.rope['time'][0] == pytest.approx(data.rope['t'][0], abs=1e-6), 'no reset'
 
     running = np.flatnonzero(command != 0.0)
     command, t = command[running[0] : running[-1]], t[running[0] : running[-1]]
