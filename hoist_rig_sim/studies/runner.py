@@ -97,6 +97,9 @@ def run_batches(
         client.cancel(futures)
     finally:
         progress.close()
+    # What is on disk is what completed: Ctrl-C can land between a part's write and its count
+    # (a part on disk that the summary did not count, seen in CI).
+    outcome.completed_cases = sum(len(layout[n]) for n in folder.finished())
     outcome.wall_seconds = time.perf_counter() - began
     outcome.retried_batches = _retried(client, topic)
     return outcome
